@@ -1,0 +1,60 @@
+# lightest — set-up, demo, tests, benchmarks. Every target installs what it needs.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+SYSTEM_LIBS := libusb-1.0-0 libgomp1 libegl1 libegl-mesa0 libgl1-mesa-dri libgles2
+DEMO_OUT ?= out/demo
+
+.PHONY: setup system venv demo test bench lint format clean
+
+# pyrealsense2 2.54 (the last SDK writing ROS1 .bag) cannot share a venv with 2.59: its own
+# venv, used by the tests that check our .bag writer against librealsense's playback.
+RS254_VENV := .venv-rs254
+RS254_STAMP := $(RS254_VENV)/.installed
+
+setup: system $(STAMP) $(RS254_STAMP)
+
+# System libraries Open3D (libusb, libgomp) and headless EGL rendering (Mesa llvmpipe) need.
+system:
+	@missing=""; for pkg in $(SYSTEM_LIBS); do \
+	  dpkg-query -W -f='$${Status}' $$pkg 2>/dev/null | grep -q "ok installed" || missing="$$missing $$pkg"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing system libraries:$$missing"; \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	@touch $(STAMP)
+
+$(RS254_STAMP):
+	@test -x $(RS254_VENV)/bin/python || $(PYTHON) -m venv $(RS254_VENV)
+	$(RS254_VENV)/bin/python -m pip install -q pyrealsense2==2.54.2.5684 numpy
+	@touch $(RS254_STAMP)
+
+demo: setup
+	$(VENV)/bin/lightest info recordings/default
+	@echo "demo: later stages (estimate, render) land with their issues"
+
+test: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	$(VENV)/bin/lightest bench
+
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: setup
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+clean:
+	rm -rf $(VENV) $(RS254_VENV) out .pytest_cache

@@ -1,0 +1,150 @@
+"""Value types shared by every stage: cameras, frames, poses.
+
+Conventions: metres; camera optical frames (x right, y down, z forward); images as numpy
+arrays in row-major (H, W[, C]) order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+#: Distortion models, with librealsense's names (rs2_distortion).
+DISTORTION_MODELS = (
+    "none",
+    "brown_conrady",
+    "modified_brown_conrady",
+    "inverse_brown_conrady",
+    "kannala_brandt4",
+)
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole camera with optional lens distortion (pixel centres at integer coordinates)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    model: str = "none"
+    coeffs: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if self.model not in DISTORTION_MODELS:
+            msg = f"unknown distortion model {self.model!r}"
+            raise ValueError(msg)
+        object.__setattr__(self, "coeffs", tuple(float(c) for c in self.coeffs))
+
+    @property
+    def matrix(self) -> npt.NDArray[np.float64]:
+        """The 3x3 camera matrix K."""
+        return np.array(
+            [[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]], dtype=np.float64
+        )
+
+    @property
+    def distorted(self) -> bool:
+        return self.model != "none" and any(c != 0.0 for c in self.coeffs)
+
+    def scaled(self, factor: float) -> Intrinsics:
+        """Intrinsics of the same camera at ``factor`` times the resolution."""
+        return Intrinsics(
+            width=round(self.width * factor),
+            height=round(self.height * factor),
+            fx=self.fx * factor,
+            fy=self.fy * factor,
+            cx=(self.cx + 0.5) * factor - 0.5,
+            cy=(self.cy + 0.5) * factor - 0.5,
+            model=self.model,
+            coeffs=self.coeffs,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "width": self.width,
+            "height": self.height,
+            "fx": self.fx,
+            "fy": self.fy,
+            "cx": self.cx,
+            "cy": self.cy,
+            "distortion": {"model": self.model, "coeffs": list(self.coeffs)},
+        }
+
+
+def _identity_rotation() -> npt.NDArray[np.float64]:
+    return np.eye(3)
+
+
+def _zero_translation() -> npt.NDArray[np.float64]:
+    return np.zeros(3)
+
+
+@dataclass(frozen=True)
+class Extrinsics:
+    """Rigid transform taking points from a source frame to a target: ``p_t = R p_s + t``."""
+
+    rotation: npt.NDArray[np.float64] = field(default_factory=_identity_rotation)
+    translation: npt.NDArray[np.float64] = field(default_factory=_zero_translation)
+
+    def __post_init__(self) -> None:
+        rotation = np.asarray(self.rotation, dtype=np.float64).reshape(3, 3)
+        translation = np.asarray(self.translation, dtype=np.float64).reshape(3)
+        rotation.setflags(write=False)
+        translation.setflags(write=False)
+        object.__setattr__(self, "rotation", rotation)
+        object.__setattr__(self, "translation", translation)
+
+    @property
+    def is_identity(self) -> bool:
+        return bool(np.allclose(self.rotation, np.eye(3)) and not np.any(self.translation))
+
+    def inverse(self) -> Extrinsics:
+        rotation_t = self.rotation.T
+        return Extrinsics(rotation_t, -rotation_t @ self.translation)
+
+    def compose(self, first: Extrinsics) -> Extrinsics:
+        """The transform applying ``first`` and then ``self``."""
+        return Extrinsics(
+            self.rotation @ first.rotation, self.rotation @ first.translation + self.translation
+        )
+
+    def apply(self, points: npt.NDArray[np.floating]) -> npt.NDArray[np.float64]:
+        """Transform (..., 3) points."""
+        return points @ self.rotation.T + self.translation
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"rotation": self.rotation.tolist(), "translation": self.translation.tolist()}
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Extrinsics):
+            return NotImplemented
+        return bool(
+            np.array_equal(self.rotation, other.rotation)
+            and np.array_equal(self.translation, other.translation)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.rotation.tobytes(), self.translation.tobytes()))
+
+
+@dataclass(frozen=True)
+class RGBDFrame:
+    """One color frame with the depth registered to it.
+
+    ``color``: (H, W, 3) uint8 RGB. ``depth``: (H, W) float32 metres in the color camera,
+    0 or NaN where invalid. ``index``: 0-based color frame index in the recording.
+    ``timestamp``: seconds.
+    """
+
+    index: int
+    timestamp: float
+    color: npt.NDArray[np.uint8]
+    depth: npt.NDArray[np.float32]

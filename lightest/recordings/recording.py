@@ -1,0 +1,143 @@
+"""The format-independent recording: pairs color with depth and registers depth to color."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lightest.interfaces import RGBDFrame
+from lightest.recordings.registration import DepthRegistration
+
+if TYPE_CHECKING:
+    from collections.abc import Iterator
+    from pathlib import Path
+
+    from lightest.interfaces import Extrinsics, Intrinsics
+    from lightest.recordings.source import Source, SourceInfo, StampedImage
+
+#: Used when a recording states no frame rate and has too few frames to measure one.
+DEFAULT_FPS = 30.0
+
+
+class Recording:
+    """A stream of :class:`RGBDFrame` read lazily from any supported format."""
+
+    def __init__(self, source: Source) -> None:
+        self.source = source
+        info = source.info
+        self._registration = DepthRegistration(
+            info.depth.intrinsics,
+            info.color.intrinsics,
+            info.depth_to_color,
+            depth_units=info.depth_units,
+        )
+
+    @property
+    def path(self) -> Path:
+        return self.source.path
+
+    @property
+    def info(self) -> SourceInfo:
+        return self.source.info
+
+    @property
+    def format(self) -> str:
+        return self.info.format
+
+    @property
+    def color_intrinsics(self) -> Intrinsics:
+        return self.info.color.intrinsics
+
+    @property
+    def depth_intrinsics(self) -> Intrinsics:
+        return self.info.depth.intrinsics
+
+    @property
+    def depth_to_color(self) -> Extrinsics:
+        return self.info.depth_to_color
+
+    @property
+    def fps(self) -> float:
+        fps = self.info.color.fps
+        return float(fps) if fps and fps > 0 else DEFAULT_FPS
+
+    @property
+    def duration_s(self) -> float:
+        return len(self) / self.fps
+
+    @property
+    def metadata(self) -> dict[str, Any]:
+        info = self.info
+        return {
+            "format": info.format,
+            "device": dict(info.device),
+            "color_stream": info.color.name,
+            "depth_stream": info.depth.name,
+            "color_encoding": info.color.encoding,
+            "depth_encoding": info.depth.encoding,
+            "color_topic": info.color.topic,
+            "depth_topic": info.depth.topic,
+            "depth_units": info.depth_units,
+            "depth_registered": info.depth_registered,
+            "fps": self.fps,
+        }
+
+    def __len__(self) -> int:
+        return self.info.color.count
+
+    def register(self, raw_depth: np.ndarray) -> np.ndarray:
+        """Raw depth of the depth camera as float32 metres in the color camera."""
+        return self._registration(raw_depth)
+
+    def frames(self, start: int = 0, stop: int | None = None) -> Iterator[RGBDFrame]:
+        """Color frames ``start..stop-1``, each with the depth nearest in time.
+
+        A color frame with no depth within half a frame period gets an all-NaN depth.
+        """
+        tolerance = 0.5 / self.fps
+        depths = _Nearest(self.source.depth_images(), tolerance)
+        invalid = None
+        for index, color in enumerate(self.source.color_images()):
+            if stop is not None and index >= stop:
+                break
+            match = depths.nearest(color.timestamp)
+            if index < start:
+                continue
+            if match is None:
+                if invalid is None:
+                    h, w = color.image.shape[:2]
+                    invalid = np.full((h, w), np.nan, dtype=np.float32)
+                depth = invalid
+            else:
+                depth = self._registration(match.image)
+            yield RGBDFrame(index=index, timestamp=color.timestamp, color=color.image, depth=depth)
+
+    def close(self) -> None:
+        self.source.close()
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class _Nearest:
+    """Streaming nearest-timestamp lookup over a time-ordered stream (bounded memory)."""
+
+    def __init__(self, stream: Iterator[StampedImage], tolerance: float) -> None:
+        self._stream = stream
+        self._tolerance = tolerance
+        self._previous: StampedImage | None = None
+        self._next: StampedImage | None = next(stream, None)
+
+    def nearest(self, timestamp: float) -> StampedImage | None:
+        while self._next is not None and self._next.timestamp <= timestamp:
+            self._previous, self._next = self._next, next(self._stream, None)
+        best, gap = None, math.inf
+        for candidate in (self._previous, self._next):
+            if candidate is not None and abs(candidate.timestamp - timestamp) < gap:
+                best, gap = candidate, abs(candidate.timestamp - timestamp)
+        return best if gap <= self._tolerance else None

@@ -1,0 +1,162 @@
+"""Depth-to-color registration: reproject every depth pixel into the color camera.
+
+The rays of the depth pixels and the footprint geometry are computed once per recording;
+per frame the work is one vectorized reprojection plus a z-buffered scatter, as
+librealsense's ``align`` does (each depth pixel covers the color pixels its footprint
+reaches, the nearest surface wins).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+    from lightest.interfaces import Extrinsics, Intrinsics
+
+
+def pixel_rays(intrinsics: Intrinsics) -> npt.NDArray[np.float32]:
+    """Unit-depth rays (H, W, 3) of every pixel centre, lens distortion removed."""
+    v, u = np.mgrid[0 : intrinsics.height, 0 : intrinsics.width].astype(np.float64)
+    if not intrinsics.distorted:
+        x = (u - intrinsics.cx) / intrinsics.fx
+        y = (v - intrinsics.cy) / intrinsics.fy
+    else:
+        pixels = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
+        k = intrinsics.matrix
+        coeffs = np.asarray(intrinsics.coeffs, dtype=np.float64)
+        if intrinsics.model == "kannala_brandt4":
+            normalized = cv2.fisheye.undistortPoints(pixels, k, coeffs[:4])
+        else:
+            normalized = cv2.undistortPoints(pixels, k, coeffs)
+        x = normalized[:, 0, 0].reshape(u.shape)
+        y = normalized[:, 0, 1].reshape(u.shape)
+    return np.stack([x, y, np.ones_like(x)], axis=-1).astype(np.float32)
+
+
+def project(
+    points: npt.NDArray[np.floating], intrinsics: Intrinsics
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Pixel coordinates (u, v) of (N, 3) points in front of the camera."""
+    x = points[:, 0] / points[:, 2]
+    y = points[:, 1] / points[:, 2]
+    if intrinsics.distorted:
+        x, y = _distort(x, y, intrinsics)
+    return intrinsics.fx * x + intrinsics.cx, intrinsics.fy * y + intrinsics.cy
+
+
+def _distort(
+    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], intrinsics: Intrinsics
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    k1, k2, p1, p2, k3 = intrinsics.coeffs
+    if intrinsics.model == "kannala_brandt4":
+        r = np.hypot(x, y)
+        theta = np.arctan(r)
+        t2 = theta * theta
+        theta_d = theta * (1 + t2 * (k1 + t2 * (k2 + t2 * (p1 + t2 * p2))))
+        scale = np.where(r > 1e-12, theta_d / np.maximum(r, 1e-12), 1.0)
+        return x * scale, y * scale
+    r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    if intrinsics.model == "modified_brown_conrady":
+        # librealsense applies the tangential terms to the radially distorted point.
+        x, y = x * radial, y * radial
+        r2 = x * x + y * y
+        radial = np.ones_like(r2)
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + 2 * p2 * x * y + p1 * (r2 + 2 * y * y)
+    return xd, yd
+
+
+class DepthRegistration:
+    """Reprojects raw depth images of one depth camera into one color camera.
+
+    ``depth_units``: metres per raw unit. Output: (H, W) float32 metres in the color
+    camera, NaN where no depth pixel lands.
+    """
+
+    def __init__(
+        self,
+        depth: Intrinsics,
+        color: Intrinsics,
+        depth_to_color: Extrinsics,
+        *,
+        depth_units: float,
+    ) -> None:
+        self.depth = depth
+        self.color = color
+        self.depth_to_color = depth_to_color
+        self.depth_units = float(depth_units)
+        self.identity = (
+            depth_to_color.is_identity
+            and (depth.width, depth.height) == (color.width, color.height)
+            and depth == color
+        )
+        self._rays = pixel_rays(depth).reshape(-1, 3)
+        # A depth pixel spans about this many color pixels along each axis.
+        self._footprint = (
+            max(color.fx / depth.fx, 1.0),
+            max(color.fy / depth.fy, 1.0),
+        )
+
+    def __call__(self, raw: npt.NDArray[np.generic]) -> npt.NDArray[np.float32]:
+        if raw.shape != (self.depth.height, self.depth.width):
+            msg = f"depth image {raw.shape} does not match intrinsics"
+            raise ValueError(msg)
+        metres = raw.astype(np.float32, copy=False) * np.float32(self.depth_units)
+        if self.identity:
+            out = np.array(metres, dtype=np.float32, copy=True)
+            out[~(out > 0)] = np.nan
+            return out
+        return self._reproject(metres.ravel())
+
+    def _reproject(self, z: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        color = self.color
+        valid = np.flatnonzero(z > 0)
+        points = self._rays[valid] * z[valid, None]
+        points = self.depth_to_color.apply(points)
+        in_front = points[:, 2] > 1e-6
+        points = points[in_front]
+        u, v = project(points, color)
+        zc = points[:, 2].astype(np.float32)
+        half_u, half_v = self._footprint[0] / 2, self._footprint[1] / 2
+        # Color pixel centres inside the footprint: the first at ceil(u - half), a second
+        # one when the footprint is wider than one pixel there.
+        u0 = np.ceil(u - half_u).astype(np.int64)
+        v0 = np.ceil(v - half_v).astype(np.int64)
+        second_u = (u0 + 1) <= (u + half_u)
+        second_v = (v0 + 1) <= (v + half_v)
+        columns = [u0, u0 + 1, u0, u0 + 1]
+        rows = [v0, v0, v0 + 1, v0 + 1]
+        keeps = [None, second_u, second_v, second_u & second_v]
+        idx_parts, z_parts = [], []
+        for col, row, keep in zip(columns, rows, keeps, strict=True):
+            inside = (col >= 0) & (col < color.width) & (row >= 0) & (row < color.height)
+            if keep is not None:
+                inside &= keep
+            idx_parts.append(row[inside] * color.width + col[inside])
+            z_parts.append(zc[inside])
+        idx = np.concatenate(idx_parts)
+        zs = np.concatenate(z_parts)
+        out = np.full(color.width * color.height, np.inf, dtype=np.float32)
+        scatter_min(out, idx, zs)
+        out[np.isinf(out)] = np.nan
+        return out.reshape(color.height, color.width)
+
+
+def scatter_min(
+    out: npt.NDArray[np.float32], idx: npt.NDArray[np.int64], values: npt.NDArray[np.float32]
+) -> None:
+    """``out[idx] = min(out[idx], values)`` with repeated indices, in place; ``out`` starts at +inf.
+
+    A plain fancy assignment keeps one writer per pixel; only the writers nearer than the
+    one kept need the slower unbuffered ``np.minimum.at``.
+    """
+    out[idx] = values
+    nearer = values < out[idx]
+    if nearer.any():
+        np.minimum.at(out, idx[nearer], values[nearer])
