@@ -19,9 +19,10 @@ if TYPE_CHECKING:
     from lightest.interfaces import Extrinsics, Intrinsics
 
 
-def pixel_rays(intrinsics: Intrinsics) -> npt.NDArray[np.float32]:
-    """Unit-depth rays (H, W, 3) of every pixel centre, lens distortion removed."""
-    v, u = np.mgrid[0 : intrinsics.height, 0 : intrinsics.width].astype(np.float64)
+def pixel_rays(intrinsics: Intrinsics, *, offset: float = 0.0) -> npt.NDArray[np.float32]:
+    """Unit-depth rays (H, W, 3) through every pixel centre (shifted by ``offset`` pixels
+    along both axes, e.g. -0.5 for the top-left corners), lens distortion removed."""
+    v, u = np.mgrid[0 : intrinsics.height, 0 : intrinsics.width].astype(np.float64) + offset
     if not intrinsics.distorted:
         x = (u - intrinsics.cx) / intrinsics.fx
         y = (v - intrinsics.cy) / intrinsics.fy
@@ -77,6 +78,11 @@ class DepthRegistration:
 
     ``depth_units``: metres per raw unit. Output: (H, W) float32 metres in the color
     camera, NaN where no depth pixel lands.
+
+    Each depth point goes to its nearest color pixel (nearest surface wins); the color
+    pixels between the splats of neighbouring depth pixels (the depth camera has fewer
+    pixels) take the nearest depth around them, so the result has no sampling holes and
+    foreground edges grow by at most one pixel, like librealsense's footprint splat.
     """
 
     def __init__(
@@ -91,17 +97,16 @@ class DepthRegistration:
         self.color = color
         self.depth_to_color = depth_to_color
         self.depth_units = float(depth_units)
-        self.identity = (
-            depth_to_color.is_identity
-            and (depth.width, depth.height) == (color.width, color.height)
-            and depth == color
-        )
-        self._rays = pixel_rays(depth).reshape(-1, 3)
-        # A depth pixel spans about this many color pixels along each axis.
-        self._footprint = (
-            max(color.fx / depth.fx, 1.0),
-            max(color.fy / depth.fy, 1.0),
-        )
+        self.identity = depth_to_color.is_identity and depth == color
+        # Points are z * ray in the depth camera, so in the color camera z * (R ray) + t.
+        rotated = pixel_rays(depth).reshape(-1, 3) @ depth_to_color.rotation.T
+        self._directions = [np.ascontiguousarray(rotated[:, i], dtype=np.float32) for i in range(3)]
+        self._offset = depth_to_color.translation.astype(np.float32)
+        # Gap between splats of neighbouring depth pixels, in color pixels.
+        spacing = max(color.fx / depth.fx, color.fy / depth.fy)
+        radius = max(1, int(np.ceil(spacing / 2)))
+        self._fill_kernel = np.ones((2 * radius + 1, 2 * radius + 1), dtype=np.uint8)
+        self._trash = color.width * color.height
 
     def __call__(self, raw: npt.NDArray[np.generic]) -> npt.NDArray[np.float32]:
         if raw.shape != (self.depth.height, self.depth.width):
@@ -116,36 +121,27 @@ class DepthRegistration:
 
     def _reproject(self, z: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
         color = self.color
-        valid = np.flatnonzero(z > 0)
-        points = self._rays[valid] * z[valid, None]
-        points = self.depth_to_color.apply(points)
-        in_front = points[:, 2] > 1e-6
-        points = points[in_front]
-        u, v = project(points, color)
-        zc = points[:, 2].astype(np.float32)
-        half_u, half_v = self._footprint[0] / 2, self._footprint[1] / 2
-        # Color pixel centres inside the footprint: the first at ceil(u - half), a second
-        # one when the footprint is wider than one pixel there.
-        u0 = np.ceil(u - half_u).astype(np.int64)
-        v0 = np.ceil(v - half_v).astype(np.int64)
-        second_u = (u0 + 1) <= (u + half_u)
-        second_v = (v0 + 1) <= (v + half_v)
-        columns = [u0, u0 + 1, u0, u0 + 1]
-        rows = [v0, v0, v0 + 1, v0 + 1]
-        keeps = [None, second_u, second_v, second_u & second_v]
-        idx_parts, z_parts = [], []
-        for col, row, keep in zip(columns, rows, keeps, strict=True):
-            inside = (col >= 0) & (col < color.width) & (row >= 0) & (row < color.height)
-            if keep is not None:
-                inside &= keep
-            idx_parts.append(row[inside] * color.width + col[inside])
-            z_parts.append(zc[inside])
-        idx = np.concatenate(idx_parts)
-        zs = np.concatenate(z_parts)
-        out = np.full(color.width * color.height, np.inf, dtype=np.float32)
-        scatter_min(out, idx, zs)
-        out[np.isinf(out)] = np.nan
-        return out.reshape(color.height, color.width)
+        (ax, ay, az), (tx, ty, tz) = self._directions, self._offset
+        zc = z * az + tz
+        valid = (z > 0) & (zc > 1e-6)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = (z * ax + tx) / zc
+            y = (z * ay + ty) / zc
+        if color.distorted:
+            xd, yd = _distort(x.astype(np.float64), y.astype(np.float64), color)
+            x, y = xd.astype(np.float32), yd.astype(np.float32)
+        u = np.rint(x * np.float32(color.fx) + np.float32(color.cx))
+        v = np.rint(y * np.float32(color.fy) + np.float32(color.cy))
+        valid &= (u >= 0) & (u < color.width) & (v >= 0) & (v < color.height)
+        idx = np.where(valid, v * color.width + u, self._trash).astype(np.int64)
+        out = np.full(self._trash + 1, np.inf, dtype=np.float32)
+        scatter_min(out, idx, np.where(valid, zc, np.inf).astype(np.float32, copy=False))
+        image = out[:-1].reshape(color.height, color.width)
+        holes = np.isinf(image)
+        nearest_around = cv2.erode(image, self._fill_kernel, borderType=cv2.BORDER_REPLICATE)
+        image = np.where(holes, nearest_around, image)
+        image[np.isinf(image)] = np.nan
+        return image
 
 
 def scatter_min(
