@@ -44,10 +44,16 @@ def describe(recording: Recording) -> dict[str, Any]:
         "depth_to_color": recording.depth_to_color.to_dict(),
         "depth_frames": recording.info.depth.count,
         "streams": {
-            "color": {"name": meta["color_stream"], "encoding": meta["color_encoding"],
-                      "topic": meta["color_topic"]},
-            "depth": {"name": meta["depth_stream"], "encoding": meta["depth_encoding"],
-                      "topic": meta["depth_topic"]},
+            "color": {
+                "name": meta["color_stream"],
+                "encoding": meta["color_encoding"],
+                "topic": meta["color_topic"],
+            },
+            "depth": {
+                "name": meta["depth_stream"],
+                "encoding": meta["depth_encoding"],
+                "topic": meta["depth_topic"],
+            },
         },
         "depth_registered": meta["depth_registered"],
         "device": meta["device"],
@@ -60,8 +66,9 @@ def _camera(intrinsics: Any) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    with open_recording(args.recording, color_topic=args.color_topic,
-                        depth_topic=args.depth_topic) as recording:
+    with open_recording(
+        args.recording, color_topic=args.color_topic, depth_topic=args.depth_topic
+    ) as recording:
         info = describe(recording)
     if args.json:
         print(json.dumps(info, indent=2))

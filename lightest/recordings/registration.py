@@ -133,14 +133,13 @@ class DepthRegistration:
         u = np.rint(x * np.float32(color.fx) + np.float32(color.cx))
         v = np.rint(y * np.float32(color.fy) + np.float32(color.cy))
         valid &= (u >= 0) & (u < color.width) & (v >= 0) & (v < color.height)
-        idx = np.where(valid, v * color.width + u, self._trash).astype(np.int64)
+        idx = np.where(valid, v * np.float32(color.width) + u, self._trash).astype(np.intp)
         out = np.full(self._trash + 1, np.inf, dtype=np.float32)
         scatter_min(out, idx, np.where(valid, zc, np.inf).astype(np.float32, copy=False))
         image = out[:-1].reshape(color.height, color.width)
-        holes = np.isinf(image)
         nearest_around = cv2.erode(image, self._fill_kernel, borderType=cv2.BORDER_REPLICATE)
-        image = np.where(holes, nearest_around, image)
-        image[np.isinf(image)] = np.nan
+        np.copyto(image, nearest_around, where=image == np.inf)
+        image[image == np.inf] = np.nan
         return image
 
 

@@ -29,7 +29,9 @@ def test_identity_is_a_pure_scale() -> None:
     out = reg(raw)
     assert out.dtype == np.float32
     assert np.isnan(out[0, 0])
-    np.testing.assert_array_equal(out.ravel()[1:], raw.ravel()[1:].astype(np.float32) * np.float32(0.001))
+    np.testing.assert_array_equal(
+        out.ravel()[1:], raw.ravel()[1:].astype(np.float32) * np.float32(0.001)
+    )
 
 
 def test_tilted_plane_lands_where_geometry_says() -> None:
