@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from lightest.recordings.detect import detect_format
+from lightest.recordings.detect import detect_format, single_bag
 from lightest.recordings.errors import RecordingError
 from lightest.recordings.recording import Recording
 from lightest.recordings.source import RecordingContent, SourceInfo, StampedImage, StreamInfo
@@ -34,6 +34,7 @@ def open_source(path: str | Path, **options: Any) -> Source:
     """The format reader for ``path``; ``options``: ``color_topic``, ``depth_topic``."""
     path = Path(path)
     fmt = detect_format(path)
+    path = single_bag(path) or path
     if fmt == "librealsense-ros1":
         from lightest.recordings.librealsense_ros1 import open_librealsense_ros1
 

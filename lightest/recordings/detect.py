@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sqlite3
+import struct
 from pathlib import Path
 
 from lightest.recordings.errors import RecordingError
@@ -44,14 +45,22 @@ def _detect_folder(path: Path) -> str:
         return "tum"
     if (path / "color").is_dir() and (path / "depth").is_dir():
         return "redwood"
-    bags = sorted(path.glob("*.db3"))
-    if len(bags) == 1:
-        return detect_format(bags[0])
+    inner = single_bag(path)
+    if inner is not None:
+        return detect_format(inner)
     raise RecordingError(
         path,
         "folder is not a recording (expected a ROS2 bag, a TUM RGB-D folder with rgb.txt and "
         "depth.txt, or an Open3D/Redwood folder with color/ and depth/)",
     )
+
+
+def single_bag(path: Path) -> Path | None:
+    """The one ``.db3`` or ``.bag`` file of a folder that holds a single recording file."""
+    if not path.is_dir() or (path / "metadata.yaml").is_file():
+        return None
+    bags = sorted([*path.glob("*.db3"), *path.glob("*.bag")])
+    return bags[0] if len(bags) == 1 else None
 
 
 def _is_librealsense(topics: list[str]) -> bool:
@@ -64,13 +73,17 @@ def ros1_topics(path: Path) -> list[str]:
     try:
         with Reader(path) as reader:
             return [connection.topic for connection in reader.connections]
-    except ReaderError as err:
-        raise RecordingError(path, f"corrupt ROS1 bag ({err})") from err
+    except (ReaderError, AssertionError, ValueError, KeyError, OSError, struct.error) as err:
+        # rosbags' ROS1 reader asserts on some corrupt records and decodes names as UTF-8;
+        # a corrupt index position makes it seek outside the file (OSError).
+        raise RecordingError(path, f"corrupt ROS1 bag ({err or type(err).__name__})") from err
 
 
 def db3_topics(path: Path) -> list[str]:
     try:
         with sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True) as db:
-            return [row[0] for row in db.execute("SELECT name FROM topics")]
-    except sqlite3.Error as err:
+            # A corrupt row may hold NULL or a number for a name.
+            query = "SELECT name FROM topics WHERE typeof(name) = 'text'"
+            return [row[0] for row in db.execute(query)]
+    except (sqlite3.Error, UnicodeDecodeError) as err:
         raise RecordingError(path, f"not a ROS2 bag database ({err})") from err

@@ -23,12 +23,20 @@ RECORDING_NAMES = {
 }
 
 
-def write_recording(path: Path, content: RecordingContent, *, fmt: str) -> None:
-    """Write ``content`` to ``path`` atomically (a temporary sibling, then a rename)."""
+def write_recording(
+    path: Path, content: RecordingContent, *, fmt: str, color_codec: str = "png"
+) -> None:
+    """Write ``content`` to ``path`` atomically (a temporary sibling, then a rename).
+
+    ``color_codec`` ("png" or "jpeg") applies to the compressed ``db3`` format only.
+    """
+    if color_codec != "png" and fmt != "db3":
+        msg = f"--color-codec {color_codec} needs --format db3"
+        raise ValueError(msg)
     if fmt == "db3":
         from lightest.recordings.librealsense_ros2 import write_librealsense_ros2
 
-        write_librealsense_ros2(path, content)
+        write_librealsense_ros2(path, content, color_codec=color_codec)
     elif fmt == "bag":
         from lightest.recordings.librealsense_ros1 import write_librealsense_ros1
 
