@@ -10,7 +10,7 @@ import sys
 from lightest.recordings.errors import RecordingError
 
 #: Subcommand modules; each has ``add_parser(subparsers)`` and ``run(args) -> int``.
-COMMANDS = ("info", "bench")
+COMMANDS = ("info", "bench", "synth", "ratio")
 
 
 class UsageError(Exception):

@@ -1,0 +1,141 @@
+"""``lightest synth --out DIR``: a synthetic R200-like recording with its exact ground truth."""
+
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING, Any
+
+from lightest.cli import UsageError
+from lightest.recordings.writers import RECORDING_NAMES, WRITE_FORMATS
+from lightest.synth import PRESETS, generate_scene, write_synth
+
+if TYPE_CHECKING:
+    from lightest.synth import SceneConfig
+
+_SEGMENT_OPTIONS = ("reference", "static", "move", "switch", "dim")
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = sub.add_parser(
+        "synth",
+        help="generate a synthetic RGB-D recording with ground-truth lights and shadows",
+        description=(
+            "Render a seeded synthetic scene as an Intel RealSense R200 would record it: a "
+            "textured table seen obliquely, occluders standing on it, 1-3 point lights above "
+            "it, auto-exposed noisy sRGB color (640x480) and R200-like depth (480x360, its own "
+            "camera, holes, flying pixels, z^2 noise). The frames are a shadowless reference "
+            "segment, a static segment, then one light moves, one switches off and on, one "
+            "dims. DIR receives the recording, truth.json (calibration, plane, occluders, per "
+            "frame lights and exposure) and masks.npz (plane, occluder, shadow, visibility)."
+        ),
+        epilog="presets: " + "; ".join(f"{k}: {_describe(c)}" for k, c in PRESETS.items()),
+    )
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    parser.add_argument(
+        "--format",
+        choices=WRITE_FORMATS,
+        default="db3",
+        help="recording format: "
+        + ", ".join(f"{k} ({v})" for k, v in RECORDING_NAMES.items())
+        + " (default: db3)",
+    )
+    parser.add_argument(
+        "--color-codec",
+        choices=("png", "jpeg"),
+        default="png",
+        help="color compression of the db3 format (default: png, lossless; jpeg is ~10x smaller)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="scene seed (default: 0)")
+    parser.add_argument(
+        "--preset",
+        choices=tuple(PRESETS),
+        default="default",
+        help="starting configuration (default: default)",
+    )
+    for name in _SEGMENT_OPTIONS:
+        parser.add_argument(
+            f"--{name}-frames", type=_count, metavar="N", help=f"frames of the {name} segment"
+        )
+    parser.add_argument("--lights", type=int, metavar="N", help="point lights (1-8)")
+    parser.add_argument("--occluders", type=_count, metavar="N", help="occluders (0-8)")
+    parser.add_argument(
+        "--exposure-jitter",
+        type=float,
+        metavar="X",
+        help="auto-exposure wander: gain within exp(+-X) (0: fixed exposure; default 0.25)",
+    )
+    colour = parser.add_mutually_exclusive_group()
+    colour.add_argument(
+        "--tint",
+        dest="tint",
+        action="store_true",
+        default=None,
+        help="lights with colour temperatures of 2700-6500 K (default)",
+    )
+    colour.add_argument("--white", dest="tint", action="store_false", help="white lights")
+    parser.add_argument(
+        "--scale", type=float, metavar="F", help="shrink both cameras by F (e.g. 0.5 for tests)"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(run=run)
+
+
+def _describe(config: SceneConfig) -> str:
+    lights = "tinted" if config.tint else "white"
+    exposure = "auto exposure" if config.exposure_jitter else "fixed exposure"
+    return (
+        f"{config.frame_count} frames, {config.lights} {lights} lights, "
+        f"{config.occluders} occluders, {exposure}"
+    )
+
+
+def _count(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        msg = f"{text} is negative"
+        raise argparse.ArgumentTypeError(msg)
+    return value
+
+
+def config_from_args(args: argparse.Namespace) -> SceneConfig:
+    """The preset with the options given on the command line applied."""
+    changes: dict[str, Any] = {
+        f"{name}_frames": getattr(args, f"{name}_frames") for name in _SEGMENT_OPTIONS
+    }
+    changes.update(
+        lights=args.lights,
+        occluders=args.occluders,
+        exposure_jitter=args.exposure_jitter,
+        tint=args.tint,
+        scale=args.scale,
+    )
+    try:
+        return PRESETS[args.preset].replace(**{k: v for k, v in changes.items() if v is not None})
+    except ValueError as err:
+        raise UsageError(str(err)) from err
+
+
+def run(args: argparse.Namespace) -> int:
+    config = config_from_args(args)
+    try:
+        scene = generate_scene(config, args.seed)
+    except ValueError as err:
+        raise UsageError(str(err)) from err
+    try:
+        path = write_synth(
+            args.out,
+            scene,
+            fmt=args.format,
+            color_codec=args.color_codec,
+            progress=not args.quiet,
+        )
+    except ValueError as err:
+        raise UsageError(str(err)) from err
+    start, stop = scene.reference_frames
+    print(f"recording   {path}")
+    print(f"truth       {path.parent / 'truth.json'} and masks.npz")
+    print(
+        f"frames      {len(scene.frames)} (reference {start}-{stop - 1}), "
+        f"{len(scene.lights)} lights, {len(scene.occluders)} occluders, seed {args.seed}"
+    )
+    return 0

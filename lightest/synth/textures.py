@@ -1,0 +1,148 @@
+"""Albedo of the synthetic surfaces: photographed textures and coloured patches, in metres.
+
+Textures are small CC0 photographs (see ``data/README.md``) tiled over surfaces with a scale in
+metres per tile, so their apparent frequency follows the perspective like a real table top.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from importlib import resources
+from typing import TYPE_CHECKING, Any
+
+import cv2
+import numpy as np
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+    from lightest.synth.shapes import Occluder
+
+    Array = npt.NDArray[np.float64]
+
+#: Textures shipped in ``lightest/synth/data`` (grayscale PNG).
+TEXTURES = ("brick", "grass", "gravel")
+
+#: Tile size (m) of the light texture on occluders.
+OCCLUDER_TILE_M = 0.2
+
+
+@functools.cache
+def texture(name: str) -> npt.NDArray[np.float32]:
+    """Texture ``name`` as (H, W) float32 in [0, 1], rescaled to span the whole range."""
+    if name not in TEXTURES:
+        msg = f"unknown texture {name!r} (choose from {', '.join(TEXTURES)})"
+        raise ValueError(msg)
+    data = resources.files("lightest.synth").joinpath(f"data/{name}.png").read_bytes()
+    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_GRAYSCALE)
+    image = image.astype(np.float32)
+    lo, hi = np.percentile(image, [1, 99])
+    image = np.clip((image - lo) / max(hi - lo, 1.0), 0.0, 1.0)
+    image.setflags(write=False)
+    return image
+
+
+def sample(name: str, uv: Array, tile_m: float) -> npt.NDArray[np.float32]:
+    """Texture ``name`` tiled every ``tile_m`` metres, bilinearly sampled at (N, 2) metres."""
+    image = texture(name)
+    h, w = image.shape
+    # cv2.remap takes at most 32767 points per row: sample as a (rows, 4096) map.
+    n = len(uv)
+    cols = 4096
+    rows = max(-(-n // cols), 1)
+    grid = np.zeros((rows * cols, 2), dtype=np.float32)
+    grid[:n] = np.mod(np.asarray(uv) / tile_m, 1.0) * (w, h)
+    grid = grid.reshape(rows, cols, 2)
+    out = cv2.remap(image, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+    return out.reshape(-1)[:n]
+
+
+@dataclass(frozen=True)
+class Patch:
+    """A rotated rectangle of another albedo on the plane: a sheet, a mat, a painted stripe.
+
+    ``centre``/``size``: in-plane (u, v) metres; ``angle``: radians; ``albedo``: (3,) linear;
+    ``texture``: optional texture modulating it (tile ``tile_m``).
+    """
+
+    centre: tuple[float, float]
+    size: tuple[float, float]
+    angle: float
+    albedo: tuple[float, float, float]
+    texture: str | None = None
+    tile_m: float = 0.3
+
+    def contains(self, uv: Array) -> npt.NDArray[np.bool_]:
+        c, s = np.cos(self.angle), np.sin(self.angle)
+        d = uv - np.asarray(self.centre)
+        along = d[:, 0] * c + d[:, 1] * s
+        across = -d[:, 0] * s + d[:, 1] * c
+        return (np.abs(along) <= self.size[0] / 2) & (np.abs(across) <= self.size[1] / 2)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "centre": list(self.centre),
+            "size": list(self.size),
+            "angle": self.angle,
+            "albedo": list(self.albedo),
+            "texture": self.texture,
+            "tile_m": self.tile_m,
+        }
+
+
+@dataclass(frozen=True)
+class PlaneMaterial:
+    """The table top: a tinted texture (``albedo`` × texture in [1 - contrast, 1]) plus patches."""
+
+    texture: str
+    albedo: tuple[float, float, float]
+    tile_m: float
+    contrast: float
+    patches: tuple[Patch, ...] = ()
+
+    def __call__(self, uv: Array) -> npt.NDArray[np.float32]:
+        """Linear albedo (N, 3) at (N, 2) in-plane coordinates."""
+        out = _modulated(self.albedo, sample(self.texture, uv, self.tile_m), self.contrast)
+        for patch in self.patches:
+            inside = patch.contains(uv)
+            if not inside.any():
+                continue
+            if patch.texture is None:
+                out[inside] = patch.albedo
+            else:
+                shade = sample(patch.texture, uv[inside], patch.tile_m)
+                out[inside] = _modulated(patch.albedo, shade, self.contrast)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "texture": self.texture,
+            "albedo": list(self.albedo),
+            "tile_m": self.tile_m,
+            "contrast": self.contrast,
+            "patches": [patch.to_dict() for patch in self.patches],
+        }
+
+
+def occluder_albedo(occluder: Occluder, points: Array, normals: Array) -> npt.NDArray[np.float32]:
+    """Linear albedo (N, 3) of surface points of an occluder, lightly textured if it says so.
+
+    The texture is projected along the local axis closest to the normal (triplanar mapping),
+    so each face of a box gets an undistorted copy.
+    """
+    if occluder.texture is None:
+        return np.broadcast_to(occluder.albedo.astype(np.float32), (len(points), 3)).copy()
+    local = occluder.local(points)
+    axis = np.argmax(np.abs(normals @ occluder.rotation), axis=-1)
+    pairs = np.array([[1, 2], [0, 2], [0, 1]])[axis]
+    uv = np.take_along_axis(local, pairs, axis=-1)
+    shade = sample(occluder.texture, uv, OCCLUDER_TILE_M)
+    return _modulated(occluder.albedo, shade, 0.2)
+
+
+def _modulated(
+    albedo: tuple[float, ...] | Array, shade: npt.NDArray[np.float32], contrast: float
+) -> npt.NDArray[np.float32]:
+    factor = (1.0 - contrast) + contrast * shade
+    return factor[:, None] * np.asarray(albedo, dtype=np.float32)[None, :]
