@@ -1,0 +1,94 @@
+"""The one place that creates OpenGL contexts, and the loader of the GLSL files in ``shaders/``.
+
+Contexts are headless EGL (Mesa llvmpipe on a CPU-only machine, the GPU driver when present).
+Shaders live as files, one per stage (``NAME.vert``, ``NAME.frag``, optional ``NAME.geom``),
+in the ``shaders/`` folder at the root of the source checkout (found from an editable
+install); the environment variable ``LIGHTEST_SHADERS`` names another folder instead.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import moderngl
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+#: Environment variable naming the shader folder (overrides the checkout's ``shaders/``).
+SHADERS_ENV = "LIGHTEST_SHADERS"
+
+#: System packages providing headless EGL rendering on Debian/Ubuntu.
+EGL_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri"
+
+#: Shader stages by file suffix, as moderngl's ``Context.program`` names them.
+_STAGES = {".vert": "vertex_shader", ".geom": "geometry_shader", ".frag": "fragment_shader"}
+
+
+class GLError(RuntimeError):
+    """OpenGL cannot be used: no EGL, no shader folder, or a shader that does not compile."""
+
+
+def create_context(*, require: int = 330, libegl: str | None = None) -> moderngl.Context:
+    """A standalone headless EGL context of at least GL ``require`` (e.g. 330 for 3.3).
+
+    ``libegl``: the EGL library to load instead of the system's ``libEGL.so.1``.
+    Raises :class:`GLError` saying what is missing and how to install it.
+    """
+    options = {} if libegl is None else {"libegl": libegl}
+    try:
+        return moderngl.create_context(standalone=True, backend="egl", require=require, **options)
+    except Exception as err:  # moderngl/glcontext raise bare Exception
+        library = libegl or "libEGL.so.1"
+        msg = (
+            f"EGL not available ({library} / Mesa llvmpipe: {err}); "
+            f"install it with: apt-get install {EGL_PACKAGES}"
+        )
+        raise GLError(msg) from err
+
+
+def shader_dir() -> Path:
+    """The folder holding the GLSL files; raises :class:`GLError` if it is missing."""
+    override = os.environ.get(SHADERS_ENV)
+    path = Path(override) if override else Path(__file__).resolve().parent.parent / "shaders"
+    if not path.is_dir():
+        origin = f"${SHADERS_ENV}" if override else "the source checkout"
+        msg = (
+            f"shader folder {path} (from {origin}) is missing: "
+            f"set {SHADERS_ENV} to the shaders/ folder of a lightest checkout"
+        )
+        raise GLError(msg)
+    return path
+
+
+def shader_sources(name: str) -> Mapping[str, str]:
+    """The stages of program ``name`` as ``Context.program`` keyword arguments.
+
+    Read before any context exists, so a missing folder or file fails at start-up.
+    """
+    folder = shader_dir()
+    sources = {
+        stage: (folder / f"{name}{suffix}").read_text(encoding="utf-8")
+        for suffix, stage in _STAGES.items()
+        if (folder / f"{name}{suffix}").is_file()
+    }
+    missing = [
+        f"{name}{suffix}"
+        for suffix, stage in _STAGES.items()
+        if stage != "geometry_shader" and stage not in sources
+    ]
+    if missing:
+        msg = f"shader folder {folder} lacks {', '.join(missing)}"
+        raise GLError(msg)
+    return sources
+
+
+def build_program(ctx: moderngl.Context, name: str, sources: Mapping[str, str]) -> moderngl.Program:
+    """Compile and link ``sources`` (from :func:`shader_sources`); errors name the program."""
+    try:
+        return ctx.program(**sources)
+    except moderngl.Error as err:
+        msg = f"shader program {name!r} in {shader_dir()} does not build: {err}"
+        raise GLError(msg) from err

@@ -1,0 +1,23 @@
+"""Candidate lights and their shadow maps on the main plane (Jiddi et al., sections 3.2-3.3)."""
+
+from __future__ import annotations
+
+from lightest.shadows.candidates import candidate_lights, plane_axes
+from lightest.shadows.maps import ShadowMaps, candidate_shadow_maps, default_cache_dir
+from lightest.shadows.mesh import Mesh, occluder_mesh, simplify_mesh
+from lightest.shadows.render import ShadowRenderer
+from lightest.shadows.samples import PlaneSamples, plane_samples
+
+__all__ = [
+    "Mesh",
+    "PlaneSamples",
+    "ShadowMaps",
+    "ShadowRenderer",
+    "candidate_lights",
+    "candidate_shadow_maps",
+    "default_cache_dir",
+    "occluder_mesh",
+    "plane_axes",
+    "plane_samples",
+    "simplify_mesh",
+]
