@@ -1,0 +1,54 @@
+"""Point lights, ambient and their colours from illumination ratio maps (Jiddi et al., 3.2-3.3).
+
+Inputs are arrays over the N working pixels of the main plane: the candidate lights' shadow
+maps (a :class:`ShadowBank`), one ratio map per frame, and optionally a render callable giving
+the visibility of arbitrary positions. :class:`LightSolver` carries the tracking state; the
+stages underneath are pure functions.
+"""
+
+from __future__ import annotations
+
+from lightest.solve.colour import light_colours, rgb_to_cct, rgb_to_xy, xy_to_cct
+from lightest.solve.correlate import Matching, ShadowBank, pearson
+from lightest.solve.intensities import (
+    IntensityConfig,
+    IntensityFit,
+    simplex_qp,
+    solve_channels,
+    solve_intensities,
+)
+from lightest.solve.refine import PartialCorrelation, RefineConfig, Refined, refine_position
+from lightest.solve.select import Pick, SelectConfig, select_lights, subgrid_position
+from lightest.solve.solver import LightSolver, SolverConfig
+from lightest.solve.track import Track, TrackConfig, Tracker
+from lightest.solve.types import Light, LightEstimate
+
+__all__ = [
+    "IntensityConfig",
+    "IntensityFit",
+    "Light",
+    "LightEstimate",
+    "LightSolver",
+    "Matching",
+    "PartialCorrelation",
+    "Pick",
+    "RefineConfig",
+    "Refined",
+    "SelectConfig",
+    "ShadowBank",
+    "SolverConfig",
+    "Track",
+    "TrackConfig",
+    "Tracker",
+    "light_colours",
+    "pearson",
+    "refine_position",
+    "rgb_to_cct",
+    "rgb_to_xy",
+    "select_lights",
+    "simplex_qp",
+    "solve_channels",
+    "solve_intensities",
+    "subgrid_position",
+    "xy_to_cct",
+]

@@ -1,0 +1,273 @@
+"""Pearson correlation of many shadow maps with one illumination ratio map, from shadow sums.
+
+Visibility maps are mostly 1 (lit), so they are stored as sparse *shadow* maps ``s = 1 - o``.
+Over a pixel set of ``n`` pixels with ratio sums ``D = Σd`` and ``Q = Σd²``, a map's Pearson
+coefficient needs only its shadow sums ``c = Σs``, ``e = Σs·d`` and ``q = Σs²``:
+
+    r = (c·D - n·e) / sqrt((n·q - c²) · (n·Q - D²))
+
+(``q = c`` for binary maps). One sparse product gives ``c`` and ``e`` of every candidate, and
+dropping pixels subtracts only those pixels' contributions (a pixel-major copy of the shadows
+makes that a row gather), so the greedy selection costs one pass over the shadow entries plus
+the entries of the pixels it explains.
+
+That pass runs on a coarse level: a well-spread subset of the candidates (a few hundred) on
+every other pixel. The candidates around each coarse winner are then rescored exactly on all
+pixels, so the cost per frame hardly grows with the size of the bank.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy import sparse
+from scipy.spatial import cKDTree
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+    Array = npt.NDArray[np.float64]
+
+#: Visibility below which a pixel counts as in a map's shadow (binary maps: 0).
+SHADOW_LEVEL = 0.5
+
+
+def _gather(matrix: sparse.csr_array, rows: npt.NDArray[np.intp]) -> tuple[np.ndarray, ...]:
+    """Entries of ``rows`` of a CSR matrix: (row position in ``rows``, column, value)."""
+    starts = matrix.indptr[rows]
+    counts = matrix.indptr[rows + 1] - starts
+    ends = np.cumsum(counts)
+    offsets = np.repeat(starts - ends + counts, counts) + np.arange(ends[-1] if len(ends) else 0)
+    owner = np.repeat(np.arange(len(rows)), counts)
+    return owner, matrix.indices[offsets], matrix.data[offsets]
+
+
+def _spread_subset(positions: Array, size: int) -> npt.NDArray[np.intp]:
+    """Indices of ``size`` positions spread by farthest-point sampling (all if fewer)."""
+    if len(positions) <= size:
+        return np.arange(len(positions))
+    chosen = [int(np.argmax(np.linalg.norm(positions - positions.mean(axis=0), axis=1)))]
+    distance = np.linalg.norm(positions - positions[chosen[0]], axis=1)
+    for _ in range(size - 1):
+        chosen.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(positions - positions[chosen[-1]], axis=1))
+    return np.sort(np.array(chosen))
+
+
+@dataclass(frozen=True)
+class ShadowBank:
+    """Candidate lights and their shadow maps on the N working pixels, built once per scene.
+
+    ``positions``: (M, 3) metres. ``by_light``: (M, N) float32 CSR of ``1 - visibility``.
+    The global search of every frame runs on a coarse level: ``coarse`` (Mc,) well-spread
+    candidates on ``coarse_pixels`` (Nc,) every few pixels, with their shadows
+    ``coarse_by_light`` (Mc, Nc) and pixel-major ``coarse_by_pixel`` (Nc, Mc).
+    ``binary``: all maps are 0/1. ``neighbours``: (M, K) indices of each candidate's nearest
+    candidates, itself first. ``spacing``: median nearest-neighbour distance (m).
+    """
+
+    positions: Array
+    by_light: sparse.csr_array
+    coarse: npt.NDArray[np.intp]
+    coarse_pixels: npt.NDArray[np.intp]
+    coarse_by_light: sparse.csr_array
+    coarse_by_pixel: sparse.csr_array
+    binary: bool
+    neighbours: npt.NDArray[np.intp]
+    spacing: float
+
+    @classmethod
+    def from_visibility(
+        cls,
+        positions: npt.ArrayLike,
+        visibility: npt.ArrayLike,
+        *,
+        neighbours: int = 24,
+        coarse_size: int = 256,
+        pixel_stride: int = 2,
+    ) -> ShadowBank:
+        """Bank of (M, 3) candidate ``positions`` with their (M, N) ``visibility`` (1 = lit).
+
+        ``visibility`` is uint8 (0/1) or float in [0, 1]. ``neighbours``: how many nearest
+        candidates (itself included) are rescored around a coarse winner. ``coarse_size``
+        candidates on every ``pixel_stride``-th pixel make the global search, whose cost per
+        frame therefore does not grow with M or N.
+        """
+        positions = np.array(positions, dtype=np.float64).reshape(-1, 3)
+        visibility = np.asarray(visibility)
+        if visibility.ndim != 2 or len(visibility) != len(positions):
+            msg = (
+                f"visibility of shape {visibility.shape} does not match "
+                f"{len(positions)} candidate positions"
+            )
+            raise ValueError(msg)
+        by_light = sparse.csr_array(1.0 - visibility.astype(np.float32))
+        by_light.sort_indices()
+        coarse = _spread_subset(positions, coarse_size)
+        coarse_pixels = np.arange(0, visibility.shape[1], pixel_stride)
+        coarse_by_light = by_light[coarse][:, coarse_pixels].tocsr()
+        k = min(neighbours, len(positions))
+        if len(positions) > 1:
+            distances, nearest = cKDTree(positions).query(positions, k=max(k, 2))
+            spacing = float(np.median(distances[:, 1]))
+            nearest = np.asarray(nearest[:, :k], dtype=np.intp)
+        else:
+            spacing, nearest = 0.0, np.zeros((len(positions), 1), dtype=np.intp)
+        positions.setflags(write=False)
+        return cls(
+            positions,
+            by_light,
+            coarse,
+            coarse_pixels,
+            coarse_by_light,
+            coarse_by_light.T.tocsr(),
+            bool(np.all(by_light.data == 1.0)),
+            nearest,
+            spacing,
+        )
+
+    @property
+    def n_candidates(self) -> int:
+        return self.by_light.shape[0]
+
+    @property
+    def n_pixels(self) -> int:
+        return self.by_light.shape[1]
+
+    def visibility(self, index: int) -> npt.NDArray[np.float32]:
+        """Dense (N,) visibility of candidate ``index``."""
+        return 1.0 - self.by_light[[index]].toarray()[0]
+
+
+def pearson(
+    c: npt.NDArray[np.floating],
+    e: npt.NDArray[np.floating],
+    q: npt.NDArray[np.floating],
+    n: float,
+    d_sum: float,
+    d_squares: float,
+) -> Array:
+    """Pearson coefficients (K,) of maps from their shadow sums (see the module docstring).
+
+    Maps without shadow or without lit pixels in the set, and a constant ratio map, give 0.
+    """
+    c = np.asarray(c, dtype=np.float64)
+    numerator = c * d_sum - n * np.asarray(e, dtype=np.float64)
+    spread = (n * np.asarray(q, dtype=np.float64) - c * c) * (n * d_squares - d_sum * d_sum)
+    ok = spread > 1e-9 * max(n, 1.0) ** 4
+    return np.where(ok, numerator / np.sqrt(np.where(ok, spread, 1.0)), 0.0)
+
+
+class _Sums:
+    """Ratio sums ``(n, Σd, Σd²)`` of a pixel set.
+
+    Products of single vectors here and below use einsum, not BLAS: a threaded BLAS call on
+    a short vector costs more in thread wake-ups than the arithmetic on a busy machine.
+    """
+
+    def __init__(self, delta: npt.NDArray[np.float32], active: npt.NDArray[np.bool_]) -> None:
+        d = delta[active].astype(np.float64)
+        self.n, self.d_sum, self.d_squares = (
+            float(len(d)),
+            float(d.sum()),
+            float(np.einsum("i,i", d, d)),
+        )
+
+    def remove(self, d: npt.NDArray[np.float64]) -> None:
+        self.n -= len(d)
+        self.d_sum -= float(d.sum())
+        self.d_squares -= float(np.einsum("i,i", d, d))
+
+    def pearson(self, c: Array, e: Array, q: Array) -> Array:
+        return pearson(c, e, q, self.n, self.d_sum, self.d_squares)
+
+
+class Matching:
+    """Shadow sums over a shrinking set of pixels of one ratio map: kept up to date for the
+    coarse level, computed exactly on demand for any candidates or maps.
+
+    ``delta``: (N,) illumination ratio, NaN where unknown; NaN pixels never count.
+    """
+
+    def __init__(self, bank: ShadowBank, delta: npt.ArrayLike) -> None:
+        delta = np.asarray(delta, dtype=np.float32)
+        if delta.shape != (bank.n_pixels,):
+            msg = f"ratio map of shape {delta.shape}, expected ({bank.n_pixels},)"
+            raise ValueError(msg)
+        self.bank = bank
+        self.active = np.isfinite(delta)
+        self.delta = np.where(self.active, delta, np.float32(0.0))
+        self.sums = _Sums(self.delta, self.active)
+        coarse_active = self.active[bank.coarse_pixels]
+        coarse_delta = self.delta[bank.coarse_pixels]
+        self.coarse_sums = _Sums(coarse_delta, coarse_active)
+        sums = bank.coarse_by_light @ np.stack([coarse_active, coarse_delta], axis=1)
+        self.c, self.e = sums[:, 0].astype(np.float64), sums[:, 1].astype(np.float64)
+        self.q = self.c
+        if not bank.binary:
+            squares = bank.coarse_by_light.multiply(bank.coarse_by_light)
+            self.q = squares @ coarse_active.astype(np.float64)
+        # Where each pixel sits on the coarse level (-1 off it).
+        self.slot = np.full(bank.n_pixels, -1)
+        self.slot[bank.coarse_pixels] = np.arange(len(bank.coarse_pixels))
+
+    @property
+    def n(self) -> float:
+        """Pixels left in the set."""
+        return self.sums.n
+
+    def coarse_correlations(self) -> tuple[Array, Array]:
+        """Coarse-level Pearson coefficients and shadowed fractions (Mc,) of the set."""
+        return self.coarse_sums.pearson(self.c, self.e, self.q), self.c / self.coarse_sums.n
+
+    def rescore(self, candidates: npt.NDArray[np.intp]) -> tuple[Array, Array]:
+        """Exact Pearson coefficients and shadowed fractions (K,) of bank ``candidates``."""
+        matrix = self.bank.by_light
+        starts, ends = matrix.indptr[candidates], matrix.indptr[candidates + 1]
+        spans = list(zip(starts, ends, strict=True))
+        pixels = np.concatenate([matrix.indices[a:b] for a, b in spans])
+        # Entries are contiguous per candidate: segment sums over their offsets.
+        offsets = np.concatenate([[0], np.cumsum(ends - starts)[:-1]])
+        nonempty = ends > starts
+        k = len(candidates)
+        c, e, q = np.zeros(k), np.zeros(k), np.zeros(k)
+        if len(pixels):
+            active = self.active[pixels].astype(np.float64)
+            weighted = self.delta[pixels].astype(np.float64)
+            if not self.bank.binary:
+                shadow = np.concatenate([matrix.data[a:b] for a, b in spans])
+                q[nonempty] = np.add.reduceat(active * shadow**2, offsets[nonempty])
+                active, weighted = active * shadow, weighted * shadow
+            c[nonempty] = np.add.reduceat(active, offsets[nonempty])
+            e[nonempty] = np.add.reduceat(weighted, offsets[nonempty])
+        return self.sums.pearson(c, e, c if self.bank.binary else q), c / self.sums.n
+
+    def correlate(self, visibility: npt.NDArray[np.floating]) -> tuple[Array, Array]:
+        """Exact Pearson coefficients and shadowed fractions (K,) of dense (K, N) maps."""
+        shadow = np.where(self.active, 1.0 - np.asarray(visibility, dtype=np.float32), 0.0)
+        c = shadow.sum(axis=1, dtype=np.float64)
+        e = np.einsum("kn,n->k", shadow, self.delta)
+        q = np.square(shadow).sum(axis=1, dtype=np.float64)
+        return self.sums.pearson(c, e, q), c / self.sums.n
+
+    def drop(self, pixels: npt.NDArray[np.bool_]) -> None:
+        """Remove (N,) bool ``pixels`` from the set, updating the coarse level's sums."""
+        rows = np.flatnonzero(pixels & self.active)
+        self.sums.remove(self.delta[rows].astype(np.float64))
+        slots = self.slot[rows]
+        slots = slots[slots >= 0]
+        d = self.delta[self.bank.coarse_pixels[slots]].astype(np.float64)
+        self.coarse_sums.remove(d)
+        owner, candidates, shadow = _gather(self.bank.coarse_by_pixel, slots)
+        m = len(self.c)
+        # Each candidate's sums lose the shadow entries of the dropped pixels.
+        self.c = self.c - np.bincount(candidates, weights=shadow, minlength=m)
+        self.e = self.e - np.bincount(candidates, weights=shadow * d[owner], minlength=m)
+        if self.bank.binary:
+            self.q = self.c
+        else:
+            self.q = self.q - np.bincount(candidates, weights=shadow**2, minlength=m)
+        self.active[rows] = False
+        self.delta[rows] = 0.0

@@ -1,0 +1,153 @@
+"""Light and ambient intensities from the ratio map (Jiddi et al., 3.3).
+
+Over the pixels with a ratio, ``A L = delta`` with ``A = [1, O_1 .. O_k]`` and ``L = [L_a,
+L_1 .. L_k]``, solved by iteratively reweighted least squares with Tukey's bisquare weights
+(robust scale from the median absolute residual) under ``0 <= L <= 1`` and ``sum L = 1``.
+Each weighted step is an exact small QP on the probability simplex (the upper bounds follow
+from the others), solved by a primal active-set method; pixels whose weight falls below a
+floor are dropped for the remaining iterations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    import numpy.typing as npt
+
+    Array = npt.NDArray[np.float64]
+
+#: Tukey bisquare tuning constant: 95 % efficiency under Gaussian noise.
+TUKEY_C = 4.685
+#: MAD to standard deviation under Gaussian noise.
+MAD_TO_SIGMA = 1.4826
+
+
+def simplex_qp(hessian: npt.ArrayLike, linear: npt.ArrayLike, *, tol: float = 1e-12) -> Array:
+    """Minimise ``x·H·x / 2 - g·x`` subject to ``x >= 0`` and ``sum x = 1`` (primal active set).
+
+    ``hessian``: (n, n) symmetric positive semi-definite; ``linear``: (n,). Exact up to
+    rounding; a singular ``H`` (collinear maps) gets the least-norm step on its free set.
+    """
+    h = np.asarray(hessian, dtype=np.float64)
+    g = np.asarray(linear, dtype=np.float64)
+    n = len(g)
+    x = np.full(n, 1.0 / n)
+    fixed = np.zeros(n, dtype=bool)
+    for _ in range(4 * n + 8):
+        free = np.flatnonzero(~fixed)
+        kkt = np.zeros((len(free) + 1, len(free) + 1))
+        kkt[:-1, :-1] = h[np.ix_(free, free)]
+        kkt[:-1, -1] = kkt[-1, :-1] = 1.0
+        solution = np.linalg.lstsq(kkt, np.append(g[free], 1.0), rcond=None)[0]
+        target = np.zeros(n)
+        target[free] = solution[:-1]
+        if np.all(target[free] >= -tol):
+            x = np.clip(target, 0.0, None)
+            multipliers = h @ x - g + solution[-1]
+            multipliers[~fixed] = np.inf
+            release = int(np.argmin(multipliers))
+            if multipliers[release] >= -tol * max(1.0, float(np.abs(g).max())):
+                break
+            fixed[release] = False
+        else:
+            # Walk toward the equality-constrained optimum until a bound blocks.
+            move = target - x
+            blocking = np.flatnonzero(~fixed & (move < 0))
+            ratios = x[blocking] / -move[blocking]
+            x = np.clip(x + ratios.min() * move, 0.0, None)
+            fixed[blocking[ratios <= ratios.min() + tol]] = True
+            x[fixed] = 0.0
+    return x / x.sum()
+
+
+@dataclass(frozen=True)
+class IntensityConfig:
+    """IRLS options: ``iterations`` at most; ``tukey_c`` in robust-sigma units; pixels whose
+    weight drops below ``drop_weight`` leave the fit; ``min_scale`` floors the robust sigma
+    (ratio units) so exact data does not divide by zero; ``tol`` ends on a smaller change."""
+
+    iterations: int = 8
+    tukey_c: float = TUKEY_C
+    drop_weight: float = 0.01
+    min_scale: float = 1e-3
+    tol: float = 1e-4
+
+
+class IntensityFit(NamedTuple):
+    """``values``: (k+1,) ``[L_a, L_1 .. L_k]``; ``weights``: (N,) final Tukey weights (0 for
+    dropped or unknown pixels); ``scale``: robust residual sigma (ratio units)."""
+
+    values: Array
+    weights: Array
+    scale: float
+
+
+def _design(visibility: Sequence[npt.ArrayLike], mask: npt.NDArray[np.bool_]) -> Array:
+    """Transposed design matrix (k+1, P): pixel-contiguous rows keep the products cheap."""
+    rows = [np.ones(int(mask.sum()))]
+    rows += [np.asarray(v, dtype=np.float64)[mask] for v in visibility]
+    return np.stack(rows)
+
+
+def _weighted_fit(at: Array, d: Array, w: Array) -> Array:
+    atw = at * w
+    return simplex_qp(atw @ at.T, atw @ d)
+
+
+def _median(values: Array) -> float:
+    """Median (the upper one for an even count), by a single partition."""
+    middle = len(values) // 2
+    return float(np.partition(values, middle)[middle])
+
+
+def solve_intensities(
+    visibility: Sequence[npt.ArrayLike],
+    delta: npt.ArrayLike,
+    *,
+    config: IntensityConfig | None = None,
+) -> IntensityFit:
+    """Robust intensities of lights with (N,) maps ``visibility`` from the (N,) ratio map."""
+    config = IntensityConfig() if config is None else config
+    delta = np.asarray(delta, dtype=np.float64)
+    valid = np.isfinite(delta)
+    weights = np.zeros(len(delta))
+    if not valid.any():
+        return IntensityFit(np.eye(len(visibility) + 1)[0], weights, 0.0)
+    at, d = _design(visibility, valid), delta[valid]
+    index, w = np.flatnonzero(valid), np.ones(len(d))
+    values = _weighted_fit(at, d, w)
+    scale = 0.0
+    for _ in range(config.iterations):
+        residual = d - values @ at
+        # MAD about zero: the ambient column already centres the residuals.
+        scale = max(MAD_TO_SIGMA * _median(np.abs(residual)), config.min_scale)
+        u = residual / (config.tukey_c * scale)
+        w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+        kept = w >= config.drop_weight
+        at, d, w, index = at[:, kept], d[kept], w[kept], index[kept]
+        previous, values = values, _weighted_fit(at, d, w)
+        if np.abs(values - previous).max() < config.tol:
+            break
+    weights[index] = w
+    return IntensityFit(values, weights, scale)
+
+
+def solve_channels(
+    visibility: Sequence[npt.ArrayLike],
+    delta_rgb: npt.ArrayLike,
+    weights: npt.ArrayLike,
+) -> Array:
+    """Per-channel ``[L_a, L_1 .. L_k]`` (3, k+1) from an (N, 3) ratio map, with fixed (N,)
+    robust ``weights`` (those of the grey fit), each channel's shares summing to 1."""
+    delta_rgb = np.asarray(delta_rgb, dtype=np.float64)
+    mask = np.all(np.isfinite(delta_rgb), axis=1) & (np.asarray(weights) > 0)
+    if not mask.any():
+        return np.tile(np.eye(len(visibility) + 1)[0], (3, 1))
+    at, w = _design(visibility, mask), np.asarray(weights, dtype=np.float64)[mask]
+    return np.stack([_weighted_fit(at, delta_rgb[mask, ch], w) for ch in range(3)])

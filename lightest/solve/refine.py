@@ -1,0 +1,169 @@
+"""Continuous light positions: a batched pattern search on the partial correlation.
+
+A grid candidate is only as close as the grid spacing (tens of cm), so each new or moved light
+is moved off the grid by maximising the partial correlation of its rendered shadow map with the
+ratio map, given the ambient and the maps of the lights already chosen: the Pearson coefficient
+after both are regressed on ``[1, O_others]``. With no other lights that is plain Pearson.
+Binary maps make the objective a fine staircase, so the search is derivative-free: each round
+renders, in one call, the 14 points of a cube stencil (faces and corners) and the maximiser of a
+quadratic fitted to the previous round, moves to the best, and halves the step on no gain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+    import numpy.typing as npt
+
+    Array = npt.NDArray[np.float64]
+
+    #: Visibility (K, N) in [0, 1] of the working pixels for (K, 3) light positions.
+    Render = Callable[[Array], npt.NDArray[np.floating]]
+
+_FACES = np.concatenate([np.eye(3), -np.eye(3)])
+_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) / np.sqrt(3)
+#: Unit probe directions of one round.
+STENCIL = np.concatenate([_FACES, _CORNERS])
+_OFFSETS = np.concatenate([np.zeros((1, 3)), STENCIL])
+
+
+@dataclass(frozen=True)
+class RefineConfig:
+    """Options of the pattern search: ``step`` (m) first probe distance, None for half the
+    candidate spacing; ``min_step`` (m) where it stops; ``max_rounds`` render calls at most;
+    ``max_stretch`` longest stencil axis over the shortest."""
+
+    step: float | None = None
+    min_step: float = 0.004
+    max_rounds: int = 24
+    max_stretch: float = 16.0
+
+
+class Refined(NamedTuple):
+    """A refined light: ``position`` (3,), its ``visibility`` (N,) and ``correlation``."""
+
+    position: Array
+    visibility: npt.NDArray[np.float32]
+    correlation: float
+    renders: int
+
+
+class PartialCorrelation:
+    """Partial correlation of shadow maps with a ratio map given ambient and other lights.
+
+    ``delta``: (N,) ratio, NaN where unknown; ``others``: (N,) visibility of lights already
+    chosen. Pixels without a ratio are left out.
+    """
+
+    def __init__(
+        self, delta: npt.ArrayLike, others: Sequence[npt.NDArray[np.floating]] = ()
+    ) -> None:
+        delta = np.asarray(delta, dtype=np.float64)
+        self.valid = np.isfinite(delta)
+        d = delta[self.valid]
+        basis = np.column_stack([np.ones(len(d))] + [np.asarray(o)[self.valid] for o in others])
+        q, r = np.linalg.qr(basis)
+        # Drop directions of (near) collinear maps so the projection stays well defined.
+        self.basis = q[:, np.abs(np.diag(r)) > 1e-9 * max(1.0, abs(r[0, 0]))]
+        self.residual = d - self.basis @ (self.basis.T @ d)
+        self.residual_norm = float(np.linalg.norm(self.residual))
+
+    def __call__(self, visibility: npt.NDArray[np.floating]) -> Array:
+        """Partial coefficients (K,) of (K, N) maps; 0 where a map is explained by the basis."""
+        maps = np.asarray(visibility, dtype=np.float64)[:, self.valid]
+        projected = maps @ self.basis
+        spread = np.einsum("kn,kn->k", maps, maps) - np.einsum("kb,kb->k", projected, projected)
+        ok = spread > 1e-9 * maps.shape[1]
+        scale = np.sqrt(np.where(ok, spread, 1.0)) * max(self.residual_norm, 1e-300)
+        return np.where(ok, maps @ self.residual / scale, 0.0)
+
+
+def _quadratic_terms(s: Array) -> Array:
+    """(P, 10) monomials of a full quadratic in (P, 3) offsets."""
+    x, y, z = s.T
+    return np.column_stack([np.ones(len(s)), x, y, z, x * x, y * y, z * z, x * y, x * z, y * z])
+
+
+def _fit_model(offsets: Array, scores: Array) -> tuple[Array, Array]:
+    """Gradient (3,) and Hessian (3, 3) of a quadratic fitted to scores at (P, 3) offsets."""
+    c = np.linalg.lstsq(_quadratic_terms(offsets), scores, rcond=None)[0]
+    hessian = np.array([[2 * c[4], c[7], c[8]], [c[7], 2 * c[5], c[9]], [c[8], c[9], 2 * c[6]]])
+    return c[1:4], hessian
+
+
+def _trust_step(gradient: Array, hessian: Array, radius: float) -> Array:
+    """Maximiser (3,) of ``g.s + s.H.s / 2`` within ``radius``, solved in H's eigenbasis."""
+    curvature, basis = np.linalg.eigh(-hessian)
+    g = basis.T @ gradient
+    if curvature.min() > 0 and np.linalg.norm(g / curvature) <= radius:
+        return basis @ (g / curvature)
+    lo = max(0.0, -float(curvature.min())) + 1e-12
+    hi = lo + np.linalg.norm(g) / radius + 1.0
+    for _ in range(60):
+        lam = (lo + hi) / 2
+        if np.linalg.norm(g / (curvature + lam)) > radius:
+            lo = lam
+        else:
+            hi = lam
+    return basis @ (g / (curvature + hi))
+
+
+def _reshape(metric: Array, hessian: Array, max_ratio: float) -> Array:
+    """Stencil axes (3, 3) stretched along the flat directions of the fitted Hessian.
+
+    The stiffest direction keeps unit length; a direction with curvature ``k`` gets
+    ``sqrt(k_max / k)`` (at most ``max_ratio``), so every probe changes the score alike.
+    """
+    curvature, basis = np.linalg.eigh(-hessian)
+    stiff = float(curvature.max())
+    if stiff <= 0:
+        return metric
+    stretch = np.sqrt(stiff / np.clip(curvature, stiff / max_ratio**2, None))
+    return metric @ basis @ np.diag(stretch)
+
+
+def refine_position(
+    render: Render,
+    objective: PartialCorrelation,
+    starts: npt.ArrayLike,
+    *,
+    step: float,
+    config: RefineConfig | None = None,
+) -> Refined:
+    """Best position near the (S, 3) ``starts``, searching from the best with ``step`` metres.
+
+    Each round renders the stencil around the current best plus the maximiser of a quadratic
+    fitted to the previous round (within twice the step), and halves the step on no gain.
+    The stencil's axes follow the fitted curvature: light distance is far more weakly
+    constrained than direction, and axis-aligned probes would stall on that ridge.
+    """
+    config = RefineConfig() if config is None else config
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
+    maps = np.asarray(render(starts), dtype=np.float32)
+    scores = objective(maps)
+    best = int(np.argmax(scores))
+    position, visibility, score = starts[best], maps[best], float(scores[best])
+    renders, proposal, metric = 1, np.zeros((0, 3)), np.eye(3)
+    while renders < config.max_rounds and step >= config.min_step:
+        probes = np.concatenate([position + step * STENCIL @ metric.T, proposal])
+        maps = np.asarray(render(probes), dtype=np.float32)
+        scores = objective(maps)
+        renders += 1
+        # The model of this round, in stencil units, proposes a point for the next one.
+        gradient, hessian = _fit_model(_OFFSETS, np.concatenate([[score], scores[:14]]))
+        proposal = position + step * (metric @ _trust_step(gradient, hessian, 2.0))[None]
+        metric = _reshape(metric, hessian, config.max_stretch)
+        metric /= np.linalg.svd(metric, compute_uv=False).min()
+        metric /= max(1.0, np.linalg.svd(metric, compute_uv=False).max() / config.max_stretch)
+        best = int(np.argmax(scores))
+        if scores[best] > score + 1e-9:
+            position, visibility, score = probes[best], maps[best], float(scores[best])
+        else:
+            step /= 2.0
+    return Refined(position, visibility, score, renders)

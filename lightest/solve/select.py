@@ -1,0 +1,147 @@
+"""Greedy choice of the lights whose shadow maps explain a ratio map (Jiddi et al., 3.2).
+
+Each round takes the best-correlated map, then drops it and the pixels in its shadow, until
+the best coefficient falls below a threshold or enough lights are chosen. Besides the grid
+candidates, the pool holds the maps of lights tracked from earlier frames (at their refined
+positions); those win ties within a margin and stay while above a lower threshold, which is
+the hysteresis that keeps a static light from flickering or being re-estimated every frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from lightest.solve.correlate import SHADOW_LEVEL, Matching
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    import numpy.typing as npt
+
+    from lightest.solve.correlate import ShadowBank
+
+    Array = npt.NDArray[np.float64]
+
+    #: Called on a grid pick with (sub-grid position, candidate index, maps chosen so far);
+    #: returns the refined position and its (N,) visibility.
+    Refiner = Callable[[Array, int, list[np.ndarray]], tuple[Array, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class SelectConfig:
+    """Options of the greedy selection.
+
+    ``max_lights``: most lights per frame. ``threshold``: least coefficient of a new light;
+    ``keep_threshold``: least coefficient of a tracked light. ``track_margin``: a tracked map
+    is preferred unless a grid candidate beats it by this much. ``min_shadow_fraction``: least
+    share of the remaining pixels a map must shadow to count. ``merge_distance`` (m): a
+    tracked light this close to a chosen grid candidate is taken to be that light, moved.
+    ``coarse_winners``: coarse candidates whose neighbourhoods are rescored exactly;
+    ``subgrid_neighbours``: candidates the sub-grid centroid spans.
+    """
+
+    max_lights: int = 3
+    threshold: float = 0.3
+    keep_threshold: float = 0.15
+    track_margin: float = 0.02
+    min_shadow_fraction: float = 0.002
+    merge_distance: float = 0.5
+    coarse_winners: int = 3
+    subgrid_neighbours: int = 12
+
+
+class Pick(NamedTuple):
+    """One chosen light: ``track`` is its pool index (None for a grid candidate),
+    ``candidate`` its grid index (None for a tracked map); ``position`` (3,) and
+    ``visibility`` (N,) are where the light is taken to be and its map there."""
+
+    track: int | None
+    candidate: int | None
+    correlation: float
+    position: Array
+    visibility: npt.NDArray[np.float32]
+
+
+def subgrid_position(positions: Array, correlations: Array) -> Array:
+    """Correlation-weighted centroid (3,) of a candidate and its (K, 3) neighbours.
+
+    Weights are the squared coefficients above the neighbourhood's lowest, so the estimate
+    leans toward the side where correlation is higher instead of snapping to the grid.
+    """
+    weights = np.clip(correlations - correlations.min(), 0.0, None) ** 2
+    if weights.sum() <= 0.0:
+        return np.array(positions[0], dtype=np.float64)
+    return weights @ positions / weights.sum()
+
+
+def _best_candidate(
+    bank: ShadowBank, matching: Matching, taken: npt.NDArray[np.bool_], config: SelectConfig
+) -> tuple[int, float]:
+    """The best bank candidate: coarse winners first, then exact rescoring around them."""
+    least = config.min_shadow_fraction
+    coarse_r, coarse_share = matching.coarse_correlations()
+    coarse_r[coarse_share < least] = -np.inf
+    top = bank.coarse[np.argsort(coarse_r)[-config.coarse_winners :]]
+    local = np.unique(bank.neighbours[top])
+    local_r, local_share = matching.rescore(local)
+    local_r[taken[local] | (local_share < least)] = -np.inf
+    best = int(np.argmax(local_r))
+    return int(local[best]), float(local_r[best])
+
+
+def select_lights(
+    bank: ShadowBank,
+    delta: npt.ArrayLike,
+    *,
+    pool: Array | None = None,
+    pool_maps: npt.NDArray[np.floating] | None = None,
+    config: SelectConfig | None = None,
+    refine: Refiner | None = None,
+) -> list[Pick]:
+    """Lights explaining the (N,) ratio map ``delta`` (NaN = unknown), best first.
+
+    ``pool``: (K, 3) positions of tracked lights and ``pool_maps`` their (K, N) visibility.
+    ``refine`` moves a grid pick off the grid before its shadow pixels are dropped.
+    """
+    config = SelectConfig() if config is None else config
+    matching = Matching(bank, delta)
+    pool = np.zeros((0, 3)) if pool is None else np.asarray(pool, dtype=np.float64)
+    pool_maps = np.asarray(
+        np.ones(0) if pool_maps is None else pool_maps, dtype=np.float32
+    ).reshape(len(pool), bank.n_pixels)
+    open_pool = np.ones(len(pool), dtype=bool)
+    taken = np.zeros(bank.n_candidates, dtype=bool)
+    picks: list[Pick] = []
+    while len(picks) < config.max_lights:
+        if picks:
+            matching.drop(picks[-1].visibility < SHADOW_LEVEL)
+        if matching.n <= 0:
+            break
+        best, grid_r = _best_candidate(bank, matching, taken, config)
+        pool_r, pool_c = matching.correlate(pool_maps)
+        pool_r[~open_pool | (pool_c < config.min_shadow_fraction)] = -np.inf
+        tracked = int(np.argmax(pool_r)) if len(pool) else -1
+        if (
+            tracked >= 0
+            and pool_r[tracked] >= config.keep_threshold
+            and (pool_r[tracked] + config.track_margin >= grid_r or grid_r < config.threshold)
+        ):
+            open_pool[tracked] = False
+            pick = Pick(tracked, None, float(pool_r[tracked]), pool[tracked], pool_maps[tracked])
+        elif grid_r >= config.threshold:
+            taken[best] = True
+            near = bank.neighbours[best, : config.subgrid_neighbours]
+            position = subgrid_position(bank.positions[near], matching.rescore(near)[0])
+            visibility, correlation = bank.visibility(best), grid_r
+            if refine is not None:
+                position, visibility = refine(position, best, [p.visibility for p in picks])
+                correlation = float(matching.correlate(visibility[None])[0][0])
+            open_pool &= np.linalg.norm(pool - position, axis=1) >= config.merge_distance
+            pick = Pick(None, best, correlation, position, visibility)
+        else:
+            break
+        picks.append(pick)
+    return picks

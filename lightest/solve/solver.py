@@ -1,0 +1,148 @@
+"""Per-frame light estimation with state carried across frames.
+
+``LightSolver.step`` runs, on one ratio map: the greedy selection over grid candidates and
+tracked maps (new or moved lights are refined off the grid with the render callable), the
+robust constrained intensities, per-channel colours when an RGB ratio map is given, and the
+tracker that assigns ids. Refinement is the costly stage, and it runs only when a grid
+candidate beats every tracked map, i.e. when a light appears or moves; a static light is
+re-chosen through its cached map at the cost of one dot product.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lightest.solve.colour import light_colours, rgb_to_cct
+from lightest.solve.intensities import IntensityConfig, solve_channels, solve_intensities
+from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
+from lightest.solve.select import SelectConfig, select_lights
+from lightest.solve.track import TrackConfig, Tracker
+from lightest.solve.types import Light, LightEstimate
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+    from lightest.solve.correlate import ShadowBank
+    from lightest.solve.refine import Render
+
+    Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """Options of every stage."""
+
+    select: SelectConfig = field(default_factory=SelectConfig)
+    refine: RefineConfig = field(default_factory=RefineConfig)
+    intensity: IntensityConfig = field(default_factory=IntensityConfig)
+    track: TrackConfig = field(default_factory=TrackConfig)
+
+
+class LightSolver:
+    """Lights of successive frames of one static scene.
+
+    ``bank``: the candidate lights and their shadow maps on the N working pixels. ``render``:
+    visibility (K, N) of (K, 3) positions, for refinement; without it positions stay at the
+    sub-grid estimate.
+    """
+
+    def __init__(
+        self,
+        bank: ShadowBank,
+        render: Render | None = None,
+        *,
+        config: SolverConfig | None = None,
+    ) -> None:
+        self.bank = bank
+        self.render = render
+        self.config = SolverConfig() if config is None else config
+        self.tracker = Tracker(self.config.track)
+
+    def reset(self) -> None:
+        """Forget the tracks (a cut in the recording)."""
+        self.tracker = Tracker(self.config.track)
+
+    def step(
+        self,
+        delta: npt.ArrayLike,
+        delta_rgb: npt.ArrayLike | None = None,
+        *,
+        frame: int,
+        timestamp: float,
+        lit_rgb: npt.ArrayLike | None = None,
+    ) -> LightEstimate:
+        """Lights of one frame.
+
+        ``delta``: (N,) illumination ratio (1 = fully lit, NaN = unknown); ``delta_rgb``:
+        optional (N, 3) per linear RGB channel; ``lit_rgb``: (3,) linear irradiance colour of
+        fully lit pixels, up to scale (default white).
+        """
+        timing: dict[str, float] = {"refine": 0.0}
+        start = time.perf_counter()
+        delta = np.asarray(delta, dtype=np.float32)
+        refine = None
+        if self.render is not None:
+            render = self.render
+            step = self.config.refine.step or self.bank.spacing / 2
+
+            def refine(
+                position: Array, candidate: int, others: list[np.ndarray]
+            ) -> tuple[Array, np.ndarray]:
+                begin = time.perf_counter()
+                starts = np.stack([position, self.bank.positions[candidate]])
+                result = refine_position(
+                    render,
+                    PartialCorrelation(delta, others),
+                    starts,
+                    step=step,
+                    config=self.config.refine,
+                )
+                timing["refine"] += 1e3 * (time.perf_counter() - begin)
+                return result.position, result.visibility
+
+        pool, pool_maps = self.tracker.pool()
+        picks = select_lights(
+            self.bank,
+            delta,
+            pool=pool,
+            pool_maps=pool_maps,
+            config=self.config.select,
+            refine=refine,
+        )
+        mark = time.perf_counter()
+        timing["select"] = 1e3 * (mark - start) - timing["refine"]
+
+        maps = [p.visibility for p in picks]
+        fit = solve_intensities(maps, delta, config=self.config.intensity)
+        timing["intensities"] = 1e3 * (time.perf_counter() - mark)
+
+        mark = time.perf_counter()
+        if delta_rgb is None:
+            colours = np.ones((len(picks) + 1, 3))
+            kelvin = np.full(len(picks) + 1, np.nan)
+        else:
+            colours = light_colours(solve_channels(maps, delta_rgb, fit.weights), lit_rgb)
+            kelvin = rgb_to_cct(colours)
+        timing["colour"] = 1e3 * (time.perf_counter() - mark)
+
+        mark = time.perf_counter()
+        tracks = self.tracker.update(picks)
+        lights = tuple(
+            Light(
+                track.id,
+                track.position,
+                fit.values[i + 1],
+                colours[i + 1],
+                kelvin[i + 1],
+                pick.correlation,
+            )
+            for i, (track, pick) in enumerate(zip(tracks, picks, strict=True))
+        )
+        end = time.perf_counter()
+        timing["track"] = 1e3 * (end - mark)
+        timing["total"] = 1e3 * (end - start)
+        return LightEstimate(frame, timestamp, lights, fit.values[0], colours[0], timing)

@@ -1,0 +1,131 @@
+"""Pearson correlation from shadow sums, and the greedy selection on the candidate grid."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lightest.solve import PartialCorrelation, SelectConfig, ShadowBank, select_lights
+from lightest.solve.correlate import Matching
+
+
+def _corrcoef(maps: np.ndarray, delta: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.array([np.corrcoef(m[mask], delta[mask])[0, 1] for m in maps])
+    return np.nan_to_num(r)  # a map constant over the set has no correlation: 0
+
+
+@pytest.mark.parametrize("soft", [False, True])
+def test_pearson_from_sums_matches_corrcoef(soft: bool) -> None:
+    rng = np.random.default_rng(0)
+    m, n = 300, 2000
+    visibility = (rng.random((m, n)) > rng.uniform(0.05, 0.4, (m, 1))).astype(np.float32)
+    if soft:
+        visibility = np.clip(visibility + rng.uniform(0, 0.3, (m, n)), 0, 1).astype(np.float32)
+    bank = ShadowBank.from_visibility(rng.random((m, 3)), visibility, coarse_size=64)
+    delta = rng.random(n).astype(np.float32)
+    delta[rng.random(n) < 0.1] = np.nan
+    matching = Matching(bank, delta)
+    mask = np.isfinite(delta)
+    np.testing.assert_allclose(
+        matching.rescore(np.arange(m))[0], _corrcoef(visibility, delta, mask), atol=1e-6
+    )
+    # The coarse level is the same statistic over every other pixel of the coarse candidates.
+    coarse_mask = np.zeros(n, bool)
+    coarse_mask[bank.coarse_pixels] = True
+    np.testing.assert_allclose(
+        matching.coarse_correlations()[0],
+        _corrcoef(visibility[bank.coarse], delta, mask & coarse_mask),
+        atol=1e-5,
+    )
+    # Dropping pixels updates both levels to the correlations over what is left.
+    dropped = visibility[7] < 0.5
+    matching.drop(dropped)
+    mask &= ~dropped
+    np.testing.assert_allclose(
+        matching.rescore(np.arange(m))[0], _corrcoef(visibility, delta, mask), atol=1e-6
+    )
+    np.testing.assert_allclose(
+        matching.coarse_correlations()[0],
+        _corrcoef(visibility[bank.coarse], delta, mask & coarse_mask),
+        atol=1e-5,
+    )
+    np.testing.assert_allclose(
+        matching.correlate(visibility[:5])[0], _corrcoef(visibility[:5], delta, mask), atol=1e-6
+    )
+
+
+def test_partial_correlation_without_others_is_pearson() -> None:
+    rng = np.random.default_rng(1)
+    maps = (rng.random((4, 500)) > 0.2).astype(np.float32)
+    delta = 0.5 + 0.5 * maps[0] + rng.normal(0, 0.05, 500)
+    delta[::7] = np.nan
+    mask = np.isfinite(delta)
+    np.testing.assert_allclose(
+        PartialCorrelation(delta)(maps), _corrcoef(maps, delta, mask), atol=1e-12
+    )
+    # Given map 0, map 0 itself is fully explained, and map 1 only by its own share.
+    partial = PartialCorrelation(delta, [maps[0]])(maps[:2])
+    assert partial[0] == 0.0 and abs(partial[1]) < 0.1
+
+
+def test_each_light_found_at_its_nearest_candidate(scene, truth) -> None:
+    rng = np.random.default_rng(2)
+    lights = np.stack([truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)])
+    # Put the lights exactly on candidates: the selection must return those candidates.
+    on_grid = [int(np.argmin(np.linalg.norm(scene.bank.positions - p, axis=1))) for p in lights]
+    maps = scene.maps(scene.bank.positions[on_grid])
+    delta = truth.ratio_map(maps, [0.4, 0.25], rng)
+    picks = select_lights(scene.bank, delta)
+    assert [p.candidate for p in picks] == on_grid
+    assert picks[0].correlation > picks[1].correlation > 0.5
+    # Sub-grid positions stay within one grid spacing of the candidate.
+    for pick, index in zip(picks, on_grid, strict=True):
+        assert np.linalg.norm(pick.position - scene.bank.positions[index]) < scene.bank.spacing
+
+
+def test_zero_lights_is_a_valid_answer(scene, truth) -> None:
+    rng = np.random.default_rng(3)
+    n = scene.bank.n_pixels
+    # Fully lit (noise and outliers only), nothing known, constant.
+    lit = truth.ratio_map(np.ones((1, n)), [0.0], rng)
+    assert select_lights(scene.bank, lit) == []
+    assert select_lights(scene.bank, np.full(n, np.nan, np.float32)) == []
+    assert select_lights(scene.bank, np.ones(n, np.float32)) == []
+
+
+def test_max_lights_and_threshold(scene, truth) -> None:
+    rng = np.random.default_rng(4)
+    lights = np.stack(
+        [truth.light_at(d, e, a) for d, e, a in [(2, 60, 30), (2.4, 50, 150), (1.8, 45, 270)]]
+    )
+    delta = truth.ratio_map(scene.maps(lights), [0.3, 0.25, 0.2], rng)
+    assert len(select_lights(scene.bank, delta)) == 3
+    assert len(select_lights(scene.bank, delta, config=SelectConfig(max_lights=2))) == 2
+    assert select_lights(scene.bank, delta, config=SelectConfig(threshold=0.99)) == []
+
+
+def test_tracked_map_wins_within_margin_and_is_kept_by_hysteresis(scene, truth) -> None:
+    rng = np.random.default_rng(5)
+    light = truth.light_at(2.2, 55, 80)
+    visibility = scene.maps(light[None])
+    delta = truth.ratio_map(visibility, [0.4], rng)
+    picks = select_lights(scene.bank, delta, pool=light[None], pool_maps=visibility)
+    assert len(picks) == 1 and picks[0].track == 0
+    # A faint shadow (low correlation): too weak for a new light, kept for a tracked one.
+    faint = truth.ratio_map(visibility, [0.05], rng)
+    config = SelectConfig(threshold=0.3, keep_threshold=0.1)
+    picks = select_lights(scene.bank, faint, config=config)
+    correlation = Matching(scene.bank, faint).correlate(visibility)[0][0]
+    assert 0.1 < correlation < 0.3
+    assert picks == []
+    picks = select_lights(scene.bank, faint, pool=light[None], pool_maps=visibility, config=config)
+    assert [p.track for p in picks] == [0]
+
+
+def test_bad_shapes_raise() -> None:
+    with pytest.raises(ValueError, match="does not match"):
+        ShadowBank.from_visibility(np.zeros((3, 3)), np.ones((4, 10)))
+    bank = ShadowBank.from_visibility(np.eye(3), np.ones((3, 10)))
+    with pytest.raises(ValueError, match="expected"):
+        Matching(bank, np.ones(11))

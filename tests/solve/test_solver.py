@@ -1,0 +1,166 @@
+"""End to end on synthetic ratio maps: accuracy, refinement, colour, tracking, timing."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+from lightest.solve import LightSolver, PartialCorrelation, refine_position
+from lightest.synth.colorimetry import cct_to_rgb
+
+
+def _random_lights(rng: np.random.Generator, truth, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """k lights 1.2-3 m from the centre, 35-75 degrees up, spread in azimuth."""
+    azimuth = rng.uniform(0, 360) + np.arange(k) * 360 / k + rng.uniform(-30, 30, k)
+    lights = np.stack(
+        [truth.light_at(rng.uniform(1.2, 3.0), rng.uniform(35, 75), a) for a in azimuth]
+    )
+    intensities = rng.uniform(0.15, 0.5, k)
+    return lights, intensities * min(1.0, 0.85 / intensities.sum())
+
+
+def _match(estimate, lights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hungarian matching with a 0.5 m gate: (estimate index, truth index) pairs."""
+    found = np.array([light.position for light in estimate.lights]).reshape(-1, 3)
+    cost = np.linalg.norm(found[:, None] - lights[None], axis=2)
+    rows, cols = linear_sum_assignment(cost)
+    ok = cost[rows, cols] <= 0.5
+    return rows[ok], cols[ok]
+
+
+def test_refinement_beats_the_grid(scene, truth) -> None:
+    rng = np.random.default_rng(0)
+    light = truth.light_at(2.5, 50, 200)
+    delta = truth.ratio_map(scene.maps(light[None]), [0.3], rng)
+    start = light + np.array([0.25, -0.2, 0.2])  # about one grid spacing off
+    refined = refine_position(scene.render, PartialCorrelation(delta), start[None], step=0.2)
+    assert np.linalg.norm(refined.position - light) < 0.05
+    assert refined.correlation > PartialCorrelation(delta)(scene.maps(start[None]))[0]
+    assert refined.renders <= 24
+
+
+def test_accuracy_on_random_scenes(scene, truth) -> None:
+    rng = np.random.default_rng(1)
+    errors, intensity_errors, ambient_errors = [], [], []
+    found = expected = correct = 0
+    for _ in range(10):
+        lights, intensities = _random_lights(rng, truth, int(rng.integers(1, 4)))
+        delta = truth.ratio_map(scene.maps(lights), intensities, rng)
+        estimate = LightSolver(scene.bank, scene.render).step(delta, frame=0, timestamp=0.0)
+        rows, cols = _match(estimate, lights)
+        found, expected, correct = (
+            found + len(estimate.lights),
+            expected + len(lights),
+            correct + len(rows),
+        )
+        for r, c in zip(rows, cols, strict=True):
+            errors.append(np.linalg.norm(estimate.lights[r].position - lights[c]))
+            intensity_errors.append(abs(estimate.lights[r].intensity - intensities[c]))
+        ambient_errors.append(abs(estimate.ambient - (1 - intensities.sum())))
+    assert correct / found >= 0.95 and correct / expected >= 0.95
+    assert np.median(errors) <= 0.05
+    assert np.mean(intensity_errors) <= 0.05 and np.mean(ambient_errors) <= 0.05
+
+
+def test_tinted_light_colours(scene, truth) -> None:
+    rng = np.random.default_rng(2)
+    errors = []
+    for warm, cool in [(2700, 6500), (3000, 5000), (4000, 6500), (3500, 2700)]:
+        lights = np.stack([truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)])
+        intensities = np.array([0.35, 0.3])
+        colours = np.stack([cct_to_rgb(warm), cct_to_rgb(cool)])
+        maps = scene.maps(lights)
+        delta_rgb, lit = truth.ratio_map_rgb(maps, intensities, colours, cct_to_rgb(6500), rng)
+        solver = LightSolver(scene.bank, scene.render)
+        estimate = solver.step(
+            delta_rgb.mean(axis=1), delta_rgb, frame=0, timestamp=0.0, lit_rgb=lit
+        )
+        rows, cols = _match(estimate, lights)
+        assert len(rows) == 2
+        for r, c in zip(rows, cols, strict=True):
+            errors.append(abs(estimate.lights[r].cct_k - (warm, cool)[c]))
+        assert estimate.ambient_color == pytest.approx(cct_to_rgb(6500), abs=0.05)
+    assert np.median(errors) <= 300
+
+
+def test_tracking_sequence(scene, truth) -> None:
+    """Static, a move, a switch off and on, a dimming: ids, jitter and response."""
+    rng = np.random.default_rng(3)
+    a, b = truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)
+    moved = truth.light_at(2.0, 55, 45)  # ~30 cm away
+    timeline = []
+    for frame in range(70):
+        position_a = moved if frame >= 20 else a
+        intensity_a = 0.2 if frame >= 55 else 0.4
+        on_b = not 35 <= frame < 45
+        lights = [position_a] + ([b] if on_b else [])
+        intensities = [intensity_a] + ([0.25] if on_b else [])
+        timeline.append((np.stack(lights), np.array(intensities)))
+
+    solver = LightSolver(scene.bank, scene.render)
+    estimates = []
+    for frame, (lights, intensities) in enumerate(timeline):
+        delta = truth.ratio_map(scene.maps(lights), intensities, rng)
+        estimates.append(solver.step(delta, frame=frame, timestamp=frame / 30))
+
+    def light_near(estimate, position):
+        near = [x for x in estimate.lights if np.linalg.norm(x.position - position) < 0.15]
+        return near[0] if near else None
+
+    # Static: two lights every frame, same ids, sub-centimetre jitter.
+    static = estimates[:20]
+    assert all(len(e.lights) == 2 for e in static)
+    id_a, id_b = light_near(static[0], a).id, light_near(static[0], b).id
+    assert all({x.id for x in e.lights} == {id_a, id_b} for e in static)
+    for position in (a, b):
+        track = np.array([light_near(e, position).position for e in static[3:]])
+        assert np.linalg.norm(track.std(axis=0)) <= 0.01
+    # Static frames do not refine: the tracked maps are re-chosen.
+    assert np.median([e.timing_ms["refine"] for e in static[1:]]) == 0.0
+
+    # The move is followed within 3 frames, keeping the id.
+    for e in estimates[23:35]:
+        light = light_near(e, moved)
+        assert light is not None and light.id == id_a
+        assert np.linalg.norm(light.position - moved) < 0.05
+    # Off within 3 frames, and back on with its old id.
+    assert all(len(e.lights) == 1 for e in estimates[38:45])
+    assert all(
+        light_near(e, b) is not None and light_near(e, b).id == id_b for e in estimates[48:55]
+    )
+    # The dimming shows within 3 frames.
+    for e in estimates[58:]:
+        assert light_near(e, moved).intensity == pytest.approx(0.2, abs=0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("bank", ["scene", "big_scene"])
+def test_per_frame_timing(bank, request, truth) -> None:
+    """Median per-stage milliseconds on a tracked 3-light scene (N ~ 19k, M = 512 / 4096)."""
+    scene = request.getfixturevalue(bank)
+    rng = np.random.default_rng(4)
+    lights = np.stack(
+        [truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200), truth.light_at(1.8, 45, 110)]
+    )
+    maps = scene.maps(lights)
+    solver = LightSolver(scene.bank, scene.render)
+    timings, cpu_ms = [], []
+    for frame in range(30):
+        delta = truth.ratio_map(maps, [0.3, 0.25, 0.2], rng)
+        start = time.process_time()
+        estimate = solver.step(delta, frame=frame, timestamp=frame / 30)
+        cpu_ms.append(1e3 * (time.process_time() - start))
+        timings.append(estimate.timing_ms)
+        assert len(estimate.lights) == 3
+    median = {k: float(np.median([t[k] for t in timings[1:]])) for k in timings[0]}
+    print(
+        f"M={scene.bank.n_candidates} N={scene.bank.n_pixels}: wall",
+        {k: round(v, 2) for k, v in median.items()},
+        f"cpu {np.median(cpu_ms[1:]):.2f}",
+    )
+    # About 6-9 ms on 2 shared cores. CPU time, unlike wall time, does not grow when other
+    # processes share the cores; the bound leaves room for the ratio map in 16 ms.
+    assert np.median(cpu_ms[1:]) < 12.0
