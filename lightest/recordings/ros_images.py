@@ -48,7 +48,12 @@ def check_size(width: int, height: int) -> None:
 
 
 def decode_raw(
-    encoding: str, width: int, height: int, step: int, data: npt.NDArray[np.uint8], *,
+    encoding: str,
+    width: int,
+    height: int,
+    step: int,
+    data: npt.NDArray[np.uint8],
+    *,
     big_endian: bool = False,
 ) -> npt.NDArray[Any]:
     """A sensor_msgs/Image payload as color (H, W, 3) RGB uint8 or depth (H, W)."""
@@ -69,7 +74,9 @@ def decode_raw(
         rows = np.stack([buf[i * step : i * step + row] for i in range(height)])
     pixels = np.ascontiguousarray(rows).view(dtype.newbyteorder(">" if big_endian else "<"))
     pixels = pixels.astype(dtype, copy=False)
-    image = pixels.reshape(height, width, channels) if channels > 1 else pixels.reshape(height, width)
+    image = (
+        pixels.reshape(height, width, channels) if channels > 1 else pixels.reshape(height, width)
+    )
     return to_rgb(image, key)
 
 
@@ -98,15 +105,11 @@ def decode_compressed(fmt: str, data: npt.NDArray[np.uint8]) -> npt.NDArray[Any]
             msg = f"compressedDepth image has {image.shape[2]} channels, expected 1"
             raise ImageDecodeError(msg)
         return image
-    flags = cv2.IMREAD_UNCHANGED
-    image = _imdecode(buf, flags)
-    if image.ndim == 2:
-        if image.dtype == np.uint8:
-            image = np.repeat(image[..., None], 3, axis=2)
-        return image
-    # OpenCV decodes to BGR(A) whatever the stream; "rgb8; png compressed bgr8" names the
-    # original encoding first and the packed one last.
-    return to_rgb(image, "bgr8")
+    if any(name in lowered for name in ("16uc1", "mono16", "32fc1")):
+        return _imdecode(buf, cv2.IMREAD_UNCHANGED)
+    # OpenCV decodes straight to RGB (one copy fewer than BGR then a swap); the format names
+    # the original encoding first and the packed one last ("rgb8; png compressed bgr8").
+    return _imdecode(buf, cv2.IMREAD_COLOR_RGB)
 
 
 def _imdecode(buf: npt.NDArray[np.uint8], flags: int) -> npt.NDArray[Any]:
@@ -153,6 +156,12 @@ def intrinsics_from_camera_info(
     coeffs = [float(c) for c in np.asarray(d, dtype=np.float64).ravel()[:5]]
     coeffs += [0.0] * (5 - len(coeffs))
     return Intrinsics(
-        width=int(width), height=int(height), fx=float(k[0]), fy=float(k[4]),
-        cx=float(k[2]), cy=float(k[5]), model=model, coeffs=tuple(coeffs),  # type: ignore[arg-type]
+        width=int(width),
+        height=int(height),
+        fx=float(k[0]),
+        fy=float(k[4]),
+        cx=float(k[2]),
+        cy=float(k[5]),
+        model=model,
+        coeffs=tuple(coeffs),  # type: ignore[arg-type]
     )
