@@ -85,7 +85,13 @@ def connect_read_only(path: Path) -> sqlite3.Connection:
     """
     uri = path.resolve().as_uri()
     wal = path.with_name(path.name + "-wal").exists()
-    return sqlite3.connect(f"{uri}?mode=ro" if wal else f"{uri}?mode=ro&immutable=1", uri=True)
+    # Color and depth are read on their own threads (Recording prefetches each stream);
+    # SQLite serializes the shared connection.
+    return sqlite3.connect(
+        f"{uri}?mode=ro" if wal else f"{uri}?mode=ro&immutable=1",
+        uri=True,
+        check_same_thread=False,
+    )
 
 
 class LibrealsenseRos2Source:

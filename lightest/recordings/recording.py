@@ -3,19 +3,24 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+import queue
+import threading
+from typing import TYPE_CHECKING, Any, Generic, NamedTuple, TypeVar
 
 import numpy as np
 
 from lightest.interfaces import RGBDFrame
 from lightest.recordings.registration import DepthRegistration
+from lightest.recordings.source import StampedImage
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
     from pathlib import Path
 
     from lightest.interfaces import Extrinsics, Intrinsics
-    from lightest.recordings.source import Source, SourceInfo, StampedImage
+    from lightest.recordings.source import Source, SourceInfo
+
+T = TypeVar("T")
 
 #: Used when a recording states no frame rate and has too few frames to measure one.
 DEFAULT_FPS = 30.0
@@ -94,25 +99,39 @@ class Recording:
     def frames(self, start: int = 0, stop: int | None = None) -> Iterator[RGBDFrame]:
         """Color frames ``start..stop-1``, each with the depth nearest in time.
 
-        A color frame with no depth within half a frame period gets an all-NaN depth.
+        A color frame with no depth within half a frame period gets an all-NaN depth. Each
+        stream is decoded (and depth registered) on its own thread a few frames ahead, so
+        the two cores work in parallel; memory stays bounded by the prefetch depth.
         """
         tolerance = 0.5 / self.fps
-        depths = _Nearest(self.source.depth_images(), tolerance)
-        invalid = None
-        for index, color in enumerate(self.source.color_images()):
-            if stop is not None and index >= stop:
-                break
-            match = depths.nearest(color.timestamp)
-            if index < start:
-                continue
-            if match is None:
-                if invalid is None:
-                    h, w = color.image.shape[:2]
-                    invalid = np.full((h, w), np.nan, dtype=np.float32)
-                depth = invalid
-            else:
-                depth = self._registration(match.image)
-            yield RGBDFrame(index=index, timestamp=color.timestamp, color=color.image, depth=depth)
+        colors = _Prefetch(self.source.color_images())
+        depths = _Prefetch(self._registered_depths())
+        try:
+            nearest = _Nearest(iter(depths), tolerance)
+            invalid = None
+            for index, color in enumerate(colors):
+                if stop is not None and index >= stop:
+                    break
+                match = nearest.nearest(color.timestamp)
+                if index < start:
+                    continue
+                if match is None:
+                    if invalid is None:
+                        h, w = color.image.shape[:2]
+                        invalid = np.full((h, w), np.nan, dtype=np.float32)
+                    depth = invalid
+                else:
+                    depth = match.image
+                yield RGBDFrame(
+                    index=index, timestamp=color.timestamp, color=color.image, depth=depth
+                )
+        finally:
+            colors.close()
+            depths.close()
+
+    def _registered_depths(self) -> Iterator[StampedImage]:
+        for depth in self.source.depth_images():
+            yield StampedImage(depth.timestamp, self._registration(depth.image))
 
     def close(self) -> None:
         self.source.close()
@@ -122,6 +141,63 @@ class Recording:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class _Failure(NamedTuple):
+    error: BaseException
+
+
+_END = object()
+
+
+class _Prefetch(Generic[T]):
+    """Runs an iterator on a worker thread, up to ``size`` items ahead.
+
+    Decoding (OpenCV) and registration (numpy) release the GIL, so color and depth advance
+    in parallel. A failure in the worker is raised in the consumer; :meth:`close` stops the
+    worker, which closes its iterator on its own thread.
+    """
+
+    def __init__(self, items: Iterator[T], size: int = 3) -> None:
+        self._queue: queue.Queue[object] = queue.Queue(maxsize=size)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(items,), daemon=True)
+        self._thread.start()
+
+    def _run(self, items: Iterator[T]) -> None:
+        try:
+            for item in items:
+                if not self._put(item):
+                    return
+            self._put(_END)
+        except BaseException as err:  # handed to the consumer, which re-raises it
+            self._put(_Failure(err))
+        finally:
+            close = getattr(items, "close", None)
+            if close is not None:
+                close()
+
+    def _put(self, item: object) -> bool:
+        while not self._stop.is_set():
+            try:
+                self._queue.put(item, timeout=0.05)
+            except queue.Full:
+                continue
+            return True
+        return False
+
+    def __iter__(self) -> Iterator[T]:
+        while True:
+            item = self._queue.get()
+            if item is _END:
+                return
+            if isinstance(item, _Failure):
+                raise item.error
+            yield item  # type: ignore[misc]
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
 
 
 class _Nearest:

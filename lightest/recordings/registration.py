@@ -98,60 +98,78 @@ class DepthRegistration:
         self.depth_to_color = depth_to_color
         self.depth_units = float(depth_units)
         self.identity = depth_to_color.is_identity and depth == color
-        # Points are z * ray in the depth camera, so in the color camera z * (R ray) + t.
+        # A raw value r is z = r * units along the ray, so in the color camera the point is
+        # r * (units R ray) + t; pixel coordinates fold in the focal lengths when undistorted.
         rotated = pixel_rays(depth).reshape(-1, 3) @ depth_to_color.rotation.T
-        self._directions = [np.ascontiguousarray(rotated[:, i], dtype=np.float32) for i in range(3)]
-        self._offset = depth_to_color.translation.astype(np.float32)
+        scale = np.array([color.fx, color.fy, 1.0]) if not color.distorted else np.ones(3)
+        self._directions = [
+            np.ascontiguousarray(rotated[:, i] * self.depth_units * scale[i], dtype=np.float32)
+            for i in range(3)
+        ]
+        self._offset = (depth_to_color.translation * scale).astype(np.float32)
         # Gap between splats of neighbouring depth pixels, in color pixels.
         spacing = max(color.fx / depth.fx, color.fy / depth.fy)
         radius = max(1, int(np.ceil(spacing / 2)))
         self._fill_kernel = np.ones((2 * radius + 1, 2 * radius + 1), dtype=np.uint8)
         self._trash = color.width * color.height
+        self._nan = np.full((color.height, color.width), np.nan, dtype=np.float32)
 
     def __call__(self, raw: npt.NDArray[np.generic]) -> npt.NDArray[np.float32]:
         if raw.shape != (self.depth.height, self.depth.width):
             msg = f"depth image {raw.shape} does not match intrinsics"
             raise ValueError(msg)
-        metres = raw.astype(np.float32, copy=False) * np.float32(self.depth_units)
+        values = raw.astype(np.float32, copy=False)
         if self.identity:
-            out = np.array(metres, dtype=np.float32, copy=True)
+            out = values * np.float32(self.depth_units)
             out[~(out > 0)] = np.nan
             return out
-        return self._reproject(metres.ravel())
+        return self._reproject(values.ravel())
 
-    def _reproject(self, z: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+    def _reproject(self, raw: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
         color = self.color
         (ax, ay, az), (tx, ty, tz) = self._directions, self._offset
-        zc = z * az + tz
-        valid = (z > 0) & (zc > 1e-6)
+        zc = raw * az + tz
         with np.errstate(divide="ignore", invalid="ignore"):
-            x = (z * ax + tx) / zc
-            y = (z * ay + ty) / zc
+            inverse = np.float32(1.0) / zc
+            x = (raw * ax + tx) * inverse
+            y = (raw * ay + ty) * inverse
         if color.distorted:
             xd, yd = _distort(x.astype(np.float64), y.astype(np.float64), color)
-            x, y = xd.astype(np.float32), yd.astype(np.float32)
-        u = np.rint(x * np.float32(color.fx) + np.float32(color.cx))
-        v = np.rint(y * np.float32(color.fy) + np.float32(color.cy))
-        valid &= (u >= 0) & (u < color.width) & (v >= 0) & (v < color.height)
-        idx = np.where(valid, v * np.float32(color.width) + u, self._trash).astype(np.intp)
+            x = (xd * color.fx).astype(np.float32)
+            y = (yd * color.fy).astype(np.float32)
+        with np.errstate(invalid="ignore"):  # rays parallel to the image plane: inf
+            u = np.rint(x + np.float32(color.cx)).astype(np.int32)
+            v = np.rint(y + np.float32(color.cy)).astype(np.int32)
+        # Negative coordinates wrap to huge unsigned ones, so one comparison bounds each axis.
+        valid = (raw > 0) & (zc > 1e-6)
+        valid &= (u.view(np.uint32) < color.width) & (v.view(np.uint32) < color.height)
+        idx = np.where(valid, v * color.width + u, self._trash).astype(np.intp)
         out = np.full(self._trash + 1, np.inf, dtype=np.float32)
-        scatter_min(out, idx, np.where(valid, zc, np.inf).astype(np.float32, copy=False))
+        scatter_min(out, idx, zc, trash=self._trash)
         image = out[:-1].reshape(color.height, color.width)
         nearest_around = cv2.erode(image, self._fill_kernel, borderType=cv2.BORDER_REPLICATE)
-        np.copyto(image, nearest_around, where=image == np.inf)
-        image[image == np.inf] = np.nan
+        # OpenCV's masked copies are several times faster than numpy's where= forms.
+        cv2.copyTo(nearest_around, cv2.compare(image, np.inf, cv2.CMP_EQ), image)
+        cv2.copyTo(self._nan, cv2.compare(image, np.inf, cv2.CMP_EQ), image)
         return image
 
 
 def scatter_min(
-    out: npt.NDArray[np.float32], idx: npt.NDArray[np.int64], values: npt.NDArray[np.float32]
+    out: npt.NDArray[np.float32],
+    idx: npt.NDArray[np.intp],
+    values: npt.NDArray[np.float32],
+    *,
+    trash: int | None = None,
 ) -> None:
-    """``out[idx] = min(out[idx], values)`` with repeated indices, in place; ``out`` starts at +inf.
+    """``out[idx] = min(out[idx], values)`` with repeated indices, in place; ``out`` starts
+    at +inf. ``trash``: an index of ``out`` that collects discarded values, left undefined.
 
     A plain fancy assignment keeps one writer per pixel; only the writers nearer than the
     one kept need the slower unbuffered ``np.minimum.at``.
     """
     out[idx] = values
+    if trash is not None:
+        out[trash] = -np.inf
     nearer = values < out[idx]
     if nearer.any():
         np.minimum.at(out, idx[nearer], values[nearer])
