@@ -28,6 +28,9 @@ if TYPE_CHECKING:
 #: Frames per second each format must sustain at 640x480 (the camera runs at 30).
 TARGETS = {"bag": 300.0, "db3": 120.0}
 
+#: Full reads per format; the median is reported (the machine is shared, timings wander).
+PASSES = 3
+
 COLOR = Intrinsics(640, 480, 615.0, 615.0, 319.5, 239.5)
 DEPTH = Intrinsics(480, 360, 430.0, 430.0, 239.5, 179.5)
 EXTRINSICS = Extrinsics(np.eye(3), np.array([0.058, 0.0, 0.0]))
@@ -83,7 +86,7 @@ def _peak_rss_mb(path: Path) -> float:
 
 
 def run(
-    *, frames: int = 60, formats: tuple[str, ...] = ("bag", "db3", "ros1", "ros2", "folder")
+    *, frames: int = 90, formats: tuple[str, ...] = ("bag", "db3", "ros1", "ros2", "folder")
 ) -> list[BenchRow]:
     """Read speed for every format; peak memory at 1x and 10x length for the targeted ones."""
     rows = []
@@ -92,7 +95,8 @@ def run(
             path = Path(tmp) / RECORDING_NAMES[fmt]
             write_recording(path, bench_content(frames), fmt=fmt)
             read_all(path)  # warm the page cache and imports
-            count, seconds = read_all(path)
+            passes = [read_all(path) for _ in range(PASSES)]
+            count, seconds = sorted(passes, key=lambda p: p[1])[PASSES // 2]
             rows.append(
                 BenchRow(
                     "recordings",
