@@ -1,0 +1,50 @@
+"""Illumination-ratio maps: texture-free shadow maps of the main plane, one per frame.
+
+A :class:`RatioEstimator` holds what is static (plane samples, reference colors, partner
+tables) and turns each frame into a :class:`RatioMap` in a few milliseconds; the optional
+dense fill propagates ratios to unvoted pixels with the matting Laplacian.
+"""
+
+from __future__ import annotations
+
+from lightest.ratio.color import (
+    lightness,
+    luminance,
+    luminance_image,
+    luminance_of_lightness,
+    srgb_to_lab,
+    srgb_to_linear,
+)
+from lightest.ratio.dense import dense_fill, matting_laplacian
+from lightest.ratio.drawing import ratio_image, save_npy, save_png
+from lightest.ratio.estimator import VARIANTS, RatioConfig, RatioEstimator, RatioMap
+from lightest.ratio.pairs import PairTable, albedo_pairs, random_partners
+from lightest.ratio.reference import find_reference_frames, load_reference_image, mean_color
+from lightest.ratio.voting import brighter_partner_votes, exposure_gain, ratio_of_ratios_votes
+
+__all__ = [
+    "VARIANTS",
+    "PairTable",
+    "RatioConfig",
+    "RatioEstimator",
+    "RatioMap",
+    "albedo_pairs",
+    "brighter_partner_votes",
+    "dense_fill",
+    "exposure_gain",
+    "find_reference_frames",
+    "lightness",
+    "load_reference_image",
+    "luminance",
+    "luminance_image",
+    "luminance_of_lightness",
+    "matting_laplacian",
+    "mean_color",
+    "random_partners",
+    "ratio_image",
+    "ratio_of_ratios_votes",
+    "save_npy",
+    "save_png",
+    "srgb_to_lab",
+    "srgb_to_linear",
+]
