@@ -40,7 +40,9 @@ $(RS254_STAMP):
 
 demo: setup
 	$(VENV)/bin/lightest info recordings/default
-	@echo "demo: later stages (estimate, render) land with their issues"
+	$(VENV)/bin/lightest ratio recordings/default --out $(DEMO_OUT)/ratio --frames 6:32
+	$(VENV)/bin/lightest estimate recordings/default --out $(DEMO_OUT)/lights.jsonl --viz $(DEMO_OUT)/viz
+	@echo "demo: ratio maps in $(DEMO_OUT)/ratio, lights in $(DEMO_OUT)/lights.jsonl, pictures in $(DEMO_OUT)/viz"
 
 test: setup
 	$(PY) -m pytest -q

@@ -7,10 +7,12 @@ import importlib
 import logging
 import sys
 
+from lightest.geometry.errors import GeometryError
+from lightest.pipeline.setup import SetupError
 from lightest.recordings.errors import RecordingError
 
 #: Subcommand modules; each has ``add_parser(subparsers)`` and ``run(args) -> int``.
-COMMANDS = ("info", "bench", "synth", "ratio")
+COMMANDS = ("info", "synth", "ratio", "estimate", "bench")
 
 
 class UsageError(Exception):
@@ -39,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
         return int(args.run(args) or 0)
-    except (RecordingError, UsageError) as err:
+    except (RecordingError, UsageError, SetupError, GeometryError) as err:
         print(f"lightest {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -9,24 +9,13 @@ from typing import TYPE_CHECKING
 from tqdm import tqdm
 
 from lightest.cli import UsageError
-from lightest.geometry import GeometryError, average_depth, scene_geometry
-from lightest.ratio import (
-    VARIANTS,
-    RatioConfig,
-    RatioEstimator,
-    find_reference_frames,
-    load_reference_image,
-    mean_color,
-    ratio_image,
-    save_npy,
-    save_png,
-)
-from lightest.ratio.reference import IMAGE_SUFFIXES
+from lightest.geometry import GeometryError
+from lightest.pipeline.setup import clamp_span, prepare_scene
+from lightest.ratio import VARIANTS, RatioConfig, RatioEstimator, ratio_image, save_npy, save_png
 from lightest.recordings import open_recording
 
 if TYPE_CHECKING:
-    import numpy as np
-    import numpy.typing as npt
+    pass
 
 
 #: Depth frames whose median gives the geometry (the first ones of the chosen range).
@@ -99,36 +88,15 @@ def run(args: argparse.Namespace) -> int:
     with open_recording(
         args.recording, color_topic=args.color_topic, depth_topic=args.depth_topic
     ) as recording:
-        total = len(recording)
-        start, stop = _clamp(args.frames or (0, None), total, "--frames")
-        reference_range = args.reference_frames
-        if args.reference is None and reference_range is None:
-            reference_range = find_reference_frames(recording.path)
-            if reference_range is None:
-                msg = (
-                    f"{recording.path}: no reference image: give --reference-frames A:B or "
-                    "--reference PATH (no truth.json with reference_frames next to it)"
-                )
-                raise UsageError(msg)
-        if reference_range is not None:
-            reference_range = _clamp(reference_range, total, "reference frames")
-            reference = mean_color(recording.frames(*reference_range))[0]
-        else:
-            reference = _external_reference(Path(args.reference))
-        intr = recording.color_intrinsics
-        if reference.shape[:2] != (intr.height, intr.width):
-            msg = (
-                f"reference is {reference.shape[1]}x{reference.shape[0]}, the recording's "
-                f"color is {intr.width}x{intr.height}"
-            )
-            raise UsageError(msg)
-        geometry_range = args.geometry_frames or reference_range or (0, GEOMETRY_FRAMES)
-        g_start, g_stop = _clamp(geometry_range, total, "geometry frames")
-        g_stop = min(g_stop, g_start + GEOMETRY_FRAMES)
+        start, stop = clamp_span(args.frames or (0, None), len(recording), "--frames")
+        scene = prepare_scene(
+            recording,
+            reference_frames=args.reference_frames,
+            reference=args.reference,
+            geometry_frames=args.geometry_frames,
+        )
         try:
-            depth = average_depth(frame.depth for frame in recording.frames(g_start, g_stop))
-            geometry = scene_geometry(depth, intr)
-            estimator = RatioEstimator(geometry, reference, config=config)
+            estimator = RatioEstimator(scene.geometry, scene.reference, config=config)
         except GeometryError as err:
             raise UsageError(f"{recording.path}: {err}") from err
         args.out.mkdir(parents=True, exist_ok=True)
@@ -147,24 +115,3 @@ def run(args: argparse.Namespace) -> int:
             written += 1
     print(f"wrote {written} ratio maps to {args.out}")
     return 0
-
-
-def _clamp(span: tuple[int, int | None], total: int, what: str) -> tuple[int, int]:
-    """``span`` cut to the recording's ``total`` frames; empty is an error."""
-    start, stop = span[0], total if span[1] is None else min(span[1], total)
-    if start >= stop:
-        shown = f"{span[0]}:{'' if span[1] is None else span[1]}"
-        msg = f"{what} {shown} select no frame (the recording has {total})"
-        raise UsageError(msg)
-    return start, stop
-
-
-def _external_reference(path: Path) -> npt.NDArray[np.float32]:
-    """The reference image of ``--reference``: an image file, or the mean of a recording."""
-    if path.is_file() and path.suffix.lower() in IMAGE_SUFFIXES:
-        return load_reference_image(path)
-    with open_recording(path) as other:
-        if len(other) == 0:
-            msg = f"{path}: the reference recording has no frames"
-            raise UsageError(msg)
-        return mean_color(other.frames())[0]

@@ -16,11 +16,13 @@ from scipy import ndimage
 
 from lightest.geometry import GeometryError
 from lightest.ratio.color import (
+    SRGB_TABLE,
     lightness,
     luminance,
     luminance_image,
     luminance_of_lightness,
     srgb_to_lab,
+    srgb_to_linear,
 )
 from lightest.ratio.dense import fill_samples
 from lightest.ratio.pairs import albedo_pairs, random_partners
@@ -127,6 +129,7 @@ class RatioEstimator:
             np.asarray(reference, dtype=np.float32), self.work_size, interpolation=cv2.INTER_AREA
         ).reshape(-1, 3)[self.samples]
         self.reference_luminance = luminance(small_ref)
+        self.reference_linear = srgb_to_linear(small_ref)
         if config.variant == "ratio":
             self.table = random_partners(len(self.samples), k=config.partners, rng=rng)
         else:
@@ -153,11 +156,18 @@ class RatioEstimator:
 
     def sample_luminance(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
         """(N,) float32 relative luminance of the plane samples in a frame."""
+        return luminance_image(self._small(color)).ravel()[self.samples]
+
+    def sample_linear(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+        """(N, 3) float32 linear RGB of the plane samples in a frame (per-channel ratios)."""
+        linear = cv2.LUT(self._small(color), SRGB_TABLE.reshape(1, 256, 1))
+        return linear.reshape(-1, 3)[self.samples]
+
+    def _small(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
         if color.shape != (*self.shape, 3):
             msg = f"frame {color.shape} does not match the geometry {(*self.shape, 3)}"
             raise ValueError(msg)
-        small = cv2.resize(color, self.work_size, interpolation=cv2.INTER_AREA)
-        return luminance_image(small).ravel()[self.samples]
+        return cv2.resize(color, self.work_size, interpolation=cv2.INTER_AREA)
 
     def sample_ratios(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
         """(N,) float32 illumination ratios of the plane samples (NaN: no estimate)."""

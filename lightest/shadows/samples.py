@@ -48,10 +48,13 @@ def plane_samples(
     offset: float,
     *,
     factor: int = 2,
+    mask: npt.NDArray[np.bool_] | None = None,
 ) -> PlaneSamples:
     """Samples of the plane ``normal . x + offset = 0`` at 1/``factor`` of the color resolution.
 
     ``inliers``: (H, W) bool plane pixels of the color image described by ``intrinsics``.
+    ``mask``: the (H // factor, W // factor) working pixels to sample, when another stage
+    (the ratio maps) has chosen them; default the blocks entirely on the plane.
     """
     if inliers.shape != (intrinsics.height, intrinsics.width):
         camera = (intrinsics.height, intrinsics.width)
@@ -61,8 +64,12 @@ def plane_samples(
         msg = f"factor must be a positive integer, got {factor}"
         raise ValueError(msg)
     h, w = intrinsics.height // factor, intrinsics.width // factor
-    blocks = inliers[: h * factor, : w * factor].reshape(h, factor, w, factor)
-    mask = blocks.all(axis=(1, 3))
+    if mask is None:
+        blocks = inliers[: h * factor, : w * factor].reshape(h, factor, w, factor)
+        mask = blocks.all(axis=(1, 3))
+    elif mask.shape != (h, w):
+        msg = f"mask {mask.shape} does not match the working resolution {(h, w)}"
+        raise ValueError(msg)
     working = dataclasses.replace(intrinsics.scaled(1.0 / factor), width=w, height=h)
     rays = pixel_rays(working)[mask].astype(np.float64)
     n = np.asarray(normal, dtype=np.float64).reshape(3)

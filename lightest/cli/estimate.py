@@ -1,0 +1,166 @@
+"""``lightest estimate RECORDING``: point lights and ambient of every frame, as JSON lines."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO
+
+import numpy as np
+from tqdm import tqdm
+
+from lightest.cli.ratio import frame_range
+from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
+from lightest.pipeline.setup import clamp_span, prepare_scene
+from lightest.ratio import save_png
+from lightest.recordings import open_recording
+from lightest.viz import draw_shadow_contours, plot_series
+from lightest.viz.contours import light_color
+
+if TYPE_CHECKING:
+    import argparse
+    from collections.abc import Iterator
+
+    from lightest.solve import LightEstimate
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = sub.add_parser(
+        "estimate",
+        help="estimate point lights (position, intensity, colour) and ambient per frame",
+        description=(
+            "Set up once (reference image, main plane, occluder mesh, candidate lights and "
+            "their shadow maps, cached), then for each frame write one JSON object to --out: "
+            '{"frame", "timestamp", "lights": [{"id", "position" [x, y, z] m in the color '
+            'camera optical frame, "intensity", "color", "cct_k", "correlation"}], "ambient", '
+            '"timing_ms"}. Reference frames produce no line. Lines are flushed as they come; '
+            "the file takes its final name when the run ends."
+        ),
+    )
+    parser.add_argument("recording", help="recording file or folder")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument(
+        "--reference-frames",
+        metavar="A:B",
+        type=frame_range,
+        help="near-ambient frames A..B-1 averaged into the reference (default: truth.json)",
+    )
+    source.add_argument(
+        "--reference", metavar="PATH", help="reference image file, or a recording to average"
+    )
+    parser.add_argument("--out", metavar="FILE", required=True, type=Path, help="lights.jsonl")
+    parser.add_argument("--frames", metavar="A:B", type=frame_range, help="frames to process")
+    parser.add_argument(
+        "--viz",
+        metavar="DIR",
+        type=Path,
+        help="write lights_NNNNN.png (shadow contours per light) and intensities.png",
+    )
+    parser.add_argument(
+        "--max-lights", type=int, default=3, metavar="N", help="most lights per frame (3)"
+    )
+    parser.add_argument(
+        "--candidates",
+        type=int,
+        default=EstimatorConfig.candidates,
+        metavar="N",
+        help="candidate lights above the plane (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--no-refine", action="store_true", help="keep positions on the candidate grid"
+    )
+    parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--color-topic", help="color image topic (generic ROS bags)")
+    parser.add_argument("--depth-topic", help="depth image topic (generic ROS bags)")
+    parser.set_defaults(run=run)
+
+
+def estimate_line(estimate: LightEstimate) -> dict[str, Any]:
+    """The JSON object of one frame (the line format other tools read)."""
+    line = estimate.to_dict()
+    line["timing_ms"] = {k: round(v, 3) for k, v in estimate.timing_ms.items()}
+    return line
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.max_lights < 0 or args.candidates < 1:
+        from lightest.cli import UsageError
+
+        msg = "--max-lights must be >= 0 and --candidates >= 1"
+        raise UsageError(msg)
+    config = EstimatorConfig(
+        candidates=args.candidates, refine=not args.no_refine, cache_dir=args.cache
+    ).with_max_lights(args.max_lights)
+    with open_recording(
+        args.recording, color_topic=args.color_topic, depth_topic=args.depth_topic
+    ) as recording:
+        start, stop = clamp_span(args.frames or (0, None), len(recording), "--frames")
+        scene = prepare_scene(
+            recording, reference_frames=args.reference_frames, reference=args.reference
+        )
+        skip = range(*scene.reference_frames) if scene.reference_frames else range(0)
+        if args.viz:
+            args.viz.mkdir(parents=True, exist_ok=True)
+        history: list[LightEstimate] = []
+        with (
+            LightEstimator(scene, recording.color_intrinsics, config=config) as estimator,
+            _atomic_lines(args.out) as out,
+        ):
+            frames = tqdm(
+                recording.frames(start, stop),
+                total=stop - start,
+                desc="lightest estimate",
+                unit="frame",
+                disable=args.quiet,
+            )
+            for frame in frames:
+                if frame.index in skip:
+                    continue
+                estimate = estimator.estimate(frame)
+                out.write(json.dumps(estimate_line(estimate)) + "\n")
+                out.flush()
+                history.append(estimate)
+                if args.viz:
+                    picture = draw_shadow_contours(
+                        frame.color,
+                        estimator.shadow_masks(estimate),
+                        [light.id for light in estimate.lights],
+                    )
+                    save_png(args.viz / f"lights_{frame.index:05d}.png", picture)
+        if args.viz and history:
+            save_png(args.viz / "intensities.png", intensity_plot(history))
+    totals = [e.timing_ms["total"] for e in history]
+    median = f", median {np.median(totals):.1f} ms per frame" if totals else ""
+    print(f"wrote {len(history)} estimates to {args.out}{median}")
+    return 0
+
+
+def intensity_plot(history: list[LightEstimate]) -> np.ndarray:
+    """Intensities of each light id and the ambient over the frames (the paper's Fig. 4)."""
+    frames = [e.frame for e in history]
+    ids = sorted({light.id for e in history for light in e.lights})
+    series: dict[str, tuple[list[float], tuple[int, int, int]]] = {
+        "ambient": ([e.ambient for e in history], (90, 90, 90))
+    }
+    for light_id in ids:
+        values = []
+        for e in history:
+            match = [light.intensity for light in e.lights if light.id == light_id]
+            values.append(match[0] if match else float("nan"))
+        series[f"light {light_id}"] = (values, light_color(light_id))
+    return plot_series(frames, series, title="estimated intensities (share of full light)")
+
+
+@contextmanager
+def _atomic_lines(path: Path) -> Iterator[TextIO]:
+    """A text file written line by line into a temporary sibling, renamed onto ``path`` at
+    the end; an interrupted run keeps what it wrote in the sibling, never a torn target."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    with os.fdopen(fd, "w", encoding="utf-8") as stream:
+        yield stream
+    os.replace(tmp, path)

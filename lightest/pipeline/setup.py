@@ -1,0 +1,113 @@
+"""One-time scene set-up shared by every command: reference image and main-plane geometry."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from lightest.geometry import GeometryError, average_depth, scene_geometry
+from lightest.ratio import find_reference_frames, load_reference_image, mean_color
+from lightest.ratio.reference import IMAGE_SUFFIXES
+from lightest.recordings import open_recording
+
+if TYPE_CHECKING:
+    import numpy as np
+    import numpy.typing as npt
+
+    from lightest.geometry import SceneGeometry
+    from lightest.recordings import Recording
+
+#: Depth frames whose median gives the geometry (the first ones of the chosen range).
+GEOMETRY_FRAMES = 15
+
+Span = tuple[int, int | None]
+
+
+class SetupError(ValueError):
+    """A scene that cannot be set up (no reference, no plane, sizes that disagree)."""
+
+
+@dataclass(frozen=True)
+class SceneSetup:
+    """What the per-frame work needs, computed once.
+
+    ``reference``: (H, W, 3) float32 sRGB in [0, 255], the near-ambient image.
+    ``reference_frames``: the recording's frames it averages, or None for an external one.
+    ``depth``: (H, W) float32 metres, median of the geometry frames (NaN invalid).
+    """
+
+    reference: npt.NDArray[np.float32]
+    reference_frames: tuple[int, int] | None
+    depth: npt.NDArray[np.float32]
+    geometry: SceneGeometry
+
+
+def clamp_span(span: Span, total: int, what: str) -> tuple[int, int]:
+    """``span`` cut to the recording's ``total`` frames; selecting nothing is an error."""
+    start, stop = span[0], total if span[1] is None else min(span[1], total)
+    if start >= stop:
+        shown = f"{span[0]}:{'' if span[1] is None else span[1]}"
+        msg = f"{what} {shown} select no frame (the recording has {total})"
+        raise SetupError(msg)
+    return start, stop
+
+
+def prepare_scene(
+    recording: Recording,
+    *,
+    reference_frames: Span | None = None,
+    reference: str | Path | None = None,
+    geometry_frames: Span | None = None,
+) -> SceneSetup:
+    """Reference image and geometry of ``recording``.
+
+    The reference is ``reference_frames`` averaged, or the image file / recording at
+    ``reference``, or the reference segment a ``truth.json`` beside the recording names.
+    The geometry is the median depth of ``geometry_frames`` (default: the reference frames,
+    else the first frames). Raises :class:`SetupError`.
+    """
+    total = len(recording)
+    span = reference_frames
+    if reference is None and span is None:
+        span = find_reference_frames(recording.path)
+        if span is None:
+            msg = (
+                f"{recording.path}: no reference image: give --reference-frames A:B or "
+                "--reference PATH (no truth.json with reference_frames next to it)"
+            )
+            raise SetupError(msg)
+    used: tuple[int, int] | None = None
+    if span is not None:
+        used = clamp_span(span, total, "reference frames")
+        image = mean_color(recording.frames(*used))[0]
+    else:
+        image = _external_reference(Path(reference))  # type: ignore[arg-type]
+    intr = recording.color_intrinsics
+    if image.shape[:2] != (intr.height, intr.width):
+        msg = (
+            f"reference is {image.shape[1]}x{image.shape[0]}, the recording's color is "
+            f"{intr.width}x{intr.height}"
+        )
+        raise SetupError(msg)
+    g_start, g_stop = clamp_span(
+        geometry_frames or used or (0, GEOMETRY_FRAMES), total, "geometry frames"
+    )
+    g_stop = min(g_stop, g_start + GEOMETRY_FRAMES)
+    depth = average_depth(frame.depth for frame in recording.frames(g_start, g_stop))
+    try:
+        geometry = scene_geometry(depth, intr)
+    except GeometryError as err:
+        raise SetupError(f"{recording.path}: {err}") from err
+    return SceneSetup(reference=image, reference_frames=used, depth=depth, geometry=geometry)
+
+
+def _external_reference(path: Path) -> npt.NDArray[np.float32]:
+    """The reference of ``--reference``: an image file, or the mean of a recording."""
+    if path.is_file() and path.suffix.lower() in IMAGE_SUFFIXES:
+        return load_reference_image(path)
+    with open_recording(path) as other:
+        if len(other) == 0:
+            msg = f"{path}: the reference recording has no frames"
+            raise SetupError(msg)
+        return mean_color(other.frames())[0]

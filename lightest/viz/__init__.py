@@ -1,0 +1,9 @@
+"""Pictures of estimates: shadow-map contours over frames (Jiddi et al. Fig. 2, column 1) and
+intensities over time (Fig. 4). Drawn with OpenCV, so no plotting library is needed."""
+
+from __future__ import annotations
+
+from lightest.viz.contours import LIGHT_COLORS, draw_shadow_contours
+from lightest.viz.plot import plot_series
+
+__all__ = ["LIGHT_COLORS", "draw_shadow_contours", "plot_series"]
