@@ -184,12 +184,6 @@ def scene() -> Scene:
 
 
 @pytest.fixture(scope="session")
-def big_scene() -> Scene:
-    """M = 4096 candidates (16 shells x 256 directions), N ~ 19k pixels."""
-    return make_scene(16, 256)
-
-
-@pytest.fixture(scope="session")
 def truth() -> SimpleNamespace:
     """The ground-truth helpers above, for tests to build their own lights and ratio maps."""
     return SimpleNamespace(

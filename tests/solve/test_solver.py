@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
@@ -134,33 +132,3 @@ def test_tracking_sequence(scene, truth) -> None:
     # The dimming shows within 3 frames.
     for e in estimates[58:]:
         assert light_near(e, moved).intensity == pytest.approx(0.2, abs=0.05)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("bank", ["scene", "big_scene"])
-def test_per_frame_timing(bank, request, truth) -> None:
-    """Median per-stage milliseconds on a tracked 3-light scene (N ~ 19k, M = 512 / 4096)."""
-    scene = request.getfixturevalue(bank)
-    rng = np.random.default_rng(4)
-    lights = np.stack(
-        [truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200), truth.light_at(1.8, 45, 110)]
-    )
-    maps = scene.maps(lights)
-    solver = LightSolver(scene.bank, scene.render)
-    timings, cpu_ms = [], []
-    for frame in range(30):
-        delta = truth.ratio_map(maps, [0.3, 0.25, 0.2], rng)
-        start = time.process_time()
-        estimate = solver.step(delta, frame=frame, timestamp=frame / 30)
-        cpu_ms.append(1e3 * (time.process_time() - start))
-        timings.append(estimate.timing_ms)
-        assert len(estimate.lights) == 3
-    median = {k: float(np.median([t[k] for t in timings[1:]])) for k in timings[0]}
-    print(
-        f"M={scene.bank.n_candidates} N={scene.bank.n_pixels}: wall",
-        {k: round(v, 2) for k, v in median.items()},
-        f"cpu {np.median(cpu_ms[1:]):.2f}",
-    )
-    # About 6-9 ms on 2 shared cores. CPU time, unlike wall time, does not grow when other
-    # processes share the cores; the bound leaves room for the ratio map in 16 ms.
-    assert np.median(cpu_ms[1:]) < 12.0

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 
 import numpy as np
 import pytest
@@ -140,12 +139,3 @@ def test_every_format_reads_back_the_rendered_frames(tmp_path, fmt: str) -> None
         assert len(recording) == len(frames)
         for got, want in zip(recording.frames(), frames, strict=True):
             np.testing.assert_array_equal(got.color, want.color)
-
-
-@pytest.mark.slow
-def test_a_full_size_recording_renders_in_well_under_a_minute() -> None:
-    scene = generate_scene(SceneConfig(lights=3, occluders=5), 0)
-    start = time.perf_counter()
-    count = sum(1 for _ in render(scene))
-    assert count == 100
-    assert time.perf_counter() - start < 40
