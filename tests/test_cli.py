@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 
@@ -48,3 +50,33 @@ def test_bad_recording_is_one_line_exit_2(tmp_path: Path, make, problem: str) ->
 def _write(path: Path, data: bytes) -> Path:
     path.write_bytes(data)
     return path
+
+
+def test_info_json_reads_a_librealsense_recording() -> None:
+    fixture = Path(__file__).parent / "fixtures" / "librealsense"
+    result = _lightest("info", "--json", str(fixture / "rs259.db3"))
+    assert result.returncode == 0, result.stderr
+    info = json.loads(result.stdout)
+    # What pyrealsense2 2.59 recorded (tools/realsense/record.py wrote it to the .npz).
+    expected = np.load(fixture / "rs259.npz")
+    assert info["format"] == "librealsense-ros2"
+    assert info["frames"] == len(expected["color"])
+    assert info["fps"] == pytest.approx(float(expected["played_color_fps"]))
+    assert info["duration_s"] == pytest.approx(info["frames"] / info["fps"])
+    assert info["depth_units"] == pytest.approx(float(expected["depth_units"]))
+    for name in ("color", "depth"):
+        camera = info[name]
+        assert [camera["width"], camera["height"]] == expected[f"played_{name}_size"].tolist()
+        fx, fy, cx, cy = expected[f"played_{name}_k"]
+        assert (camera["fx"], camera["fy"], camera["cx"], camera["cy"]) == pytest.approx(
+            (fx, fy, cx, cy)
+        )
+        assert camera["distortion"]["coeffs"] == pytest.approx(
+            expected[f"played_{name}_coeffs"].tolist()
+        )
+    np.testing.assert_allclose(
+        info["depth_to_color"]["rotation"], expected["played_rotation"], atol=1e-6
+    )
+    np.testing.assert_allclose(
+        info["depth_to_color"]["translation"], expected["played_translation"], atol=1e-6
+    )

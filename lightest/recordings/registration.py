@@ -19,35 +19,47 @@ if TYPE_CHECKING:
     from lightest.interfaces import Extrinsics, Intrinsics
 
 
+#: Fixed-point iterations inverting the lens model (converges to < 1e-6 px for the
+#: distortion of depth and color cameras).
+UNDISTORT_ITERATIONS = 20
+
+
 def pixel_rays(intrinsics: Intrinsics, *, offset: float = 0.0) -> npt.NDArray[np.float32]:
     """Unit-depth rays (H, W, 3) through every pixel centre (shifted by ``offset`` pixels
-    along both axes, e.g. -0.5 for the top-left corners), lens distortion removed."""
+    along both axes, e.g. -0.5 for the top-left corners), lens distortion removed as
+    librealsense's ``rs2_deproject_pixel_to_point`` does."""
     v, u = np.mgrid[0 : intrinsics.height, 0 : intrinsics.width].astype(np.float64) + offset
-    if not intrinsics.distorted:
-        x = (u - intrinsics.cx) / intrinsics.fx
-        y = (v - intrinsics.cy) / intrinsics.fy
-    else:
-        pixels = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
-        k = intrinsics.matrix
-        coeffs = np.asarray(intrinsics.coeffs, dtype=np.float64)
-        if intrinsics.model == "kannala_brandt4":
-            normalized = cv2.fisheye.undistortPoints(pixels, k, coeffs[:4])
-        else:
-            normalized = cv2.undistortPoints(pixels, k, coeffs)
-        x = normalized[:, 0, 0].reshape(u.shape)
-        y = normalized[:, 0, 1].reshape(u.shape)
+    x = (u - intrinsics.cx) / intrinsics.fx
+    y = (v - intrinsics.cy) / intrinsics.fy
+    if intrinsics.distorted:
+        x, y = _undistort(x, y, intrinsics)
     return np.stack([x, y, np.ones_like(x)], axis=-1).astype(np.float32)
 
 
 def project(
     points: npt.NDArray[np.floating], intrinsics: Intrinsics
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """Pixel coordinates (u, v) of (N, 3) points in front of the camera."""
+    """Pixel coordinates (u, v) of (N, 3) points in front of the camera, as librealsense's
+    ``rs2_project_point_to_pixel``."""
     x = points[:, 0] / points[:, 2]
     y = points[:, 1] / points[:, 2]
     if intrinsics.distorted:
         x, y = _distort(x, y, intrinsics)
     return intrinsics.fx * x + intrinsics.cx, intrinsics.fy * y + intrinsics.cy
+
+
+def _undistort(
+    xd: npt.NDArray[np.float64], yd: npt.NDArray[np.float64], intrinsics: Intrinsics
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    if intrinsics.model == "inverse_brown_conrady":
+        # The coefficients of this model describe the undistortion itself (closed form).
+        return _brown_conrady(xd, yd, intrinsics.coeffs)
+    x, y = xd.copy(), yd.copy()
+    for _ in range(UNDISTORT_ITERATIONS):
+        px, py = _distort(x, y, intrinsics)
+        x -= px - xd
+        y -= py - yd
+    return x, y
 
 
 def _distort(
@@ -61,16 +73,30 @@ def _distort(
         theta_d = theta * (1 + t2 * (k1 + t2 * (k2 + t2 * (p1 + t2 * p2))))
         scale = np.where(r > 1e-12, theta_d / np.maximum(r, 1e-12), 1.0)
         return x * scale, y * scale
+    if intrinsics.model == "brown_conrady":
+        return _brown_conrady(x, y, intrinsics.coeffs)
+    # modified and inverse Brown-Conrady: librealsense applies the tangential terms to the
+    # radially distorted point, with the undistorted radius.
     r2 = x * x + y * y
     radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    if intrinsics.model == "modified_brown_conrady":
-        # librealsense applies the tangential terms to the radially distorted point.
-        x, y = x * radial, y * radial
-        r2 = x * x + y * y
-        radial = np.ones_like(r2)
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * radial + 2 * p2 * x * y + p1 * (r2 + 2 * y * y)
-    return xd, yd
+    x, y = x * radial, y * radial
+    return (
+        x + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
+        y + 2 * p2 * x * y + p1 * (r2 + 2 * y * y),
+    )
+
+
+def _brown_conrady(
+    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], coeffs: tuple[float, ...]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """OpenCV's plumb-bob polynomial (k1, k2, p1, p2, k3)."""
+    k1, k2, p1, p2, k3 = coeffs
+    r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    return (
+        x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
+        y * radial + 2 * p2 * x * y + p1 * (r2 + 2 * y * y),
+    )
 
 
 class DepthRegistration:

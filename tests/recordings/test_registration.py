@@ -92,9 +92,24 @@ def test_distortion_round_trip(model: str, coeffs: tuple[float, ...]) -> None:
     rays = pixel_rays(camera).reshape(-1, 3).astype(np.float64)
     u, v = project(rays, camera)
     grid_v, grid_u = np.mgrid[0:48, 0:64]
-    tolerance = 0.05 if model == "modified_brown_conrady" else 1e-3
-    np.testing.assert_allclose(u, grid_u.ravel(), atol=tolerance)
-    np.testing.assert_allclose(v, grid_v.ravel(), atol=tolerance)
+    np.testing.assert_allclose(u, grid_u.ravel(), atol=1e-3)
+    np.testing.assert_allclose(v, grid_v.ravel(), atol=1e-3)
+
+
+def test_known_values_of_librealsense_lens_models() -> None:
+    # Worked by hand from rs2_project_point_to_pixel / rs2_deproject_pixel_to_point:
+    # x = y = 0.2, r2 = 0.08, k1 = 0.1 -> radial 1.008, x' = 0.2016, then tangential with
+    # p1 = 0.01 and the undistorted r2: x'' = 0.2016 + 2 * 0.01 * 0.2016**2 = 0.20241...
+    coeffs = (0.1, 0.0, 0.01, 0.0, 0.0)
+    modified = Intrinsics(10, 10, 100.0, 100.0, 0.0, 0.0, "modified_brown_conrady", coeffs)
+    u, v = project(np.array([[0.2, 0.2, 1.0]]), modified)
+    assert u[0] == pytest.approx(100 * (0.2016 + 2 * 0.01 * 0.2016**2))
+    assert v[0] == pytest.approx(100 * (0.2016 + 0.01 * (0.08 + 2 * 0.2016**2)))
+    # inverse_brown_conrady deprojects in closed form: the polynomial maps distorted to ideal.
+    inverse = Intrinsics(3, 3, 10.0, 10.0, 0.0, 0.0, "inverse_brown_conrady", coeffs)
+    ray = pixel_rays(inverse)[2, 2]  # pixel (2, 2): x = y = 0.2, r2 = 0.08
+    assert ray[0] == pytest.approx(0.2 * 1.008 + 2 * 0.01 * 0.2 * 0.2)
+    assert ray[1] == pytest.approx(0.2 * 1.008 + 0.01 * (0.08 + 2 * 0.2 * 0.2))
 
 
 def test_scatter_min_matches_unbuffered_minimum() -> None:
