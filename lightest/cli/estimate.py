@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 from tqdm import tqdm
 
-from lightest.cli.ratio import frame_range
+from lightest.cli.options import add_recording_arguments
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.pipeline.setup import clamp_span, prepare_scene
 from lightest.ratio import save_png
@@ -40,19 +40,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "the file takes its final name when the run ends."
         ),
     )
-    parser.add_argument("recording", help="recording file or folder")
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument(
-        "--reference-frames",
-        metavar="A:B",
-        type=frame_range,
-        help="near-ambient frames A..B-1 averaged into the reference (default: truth.json)",
-    )
-    source.add_argument(
-        "--reference", metavar="PATH", help="reference image file, or a recording to average"
-    )
+    add_recording_arguments(parser)
     parser.add_argument("--out", metavar="FILE", required=True, type=Path, help="lights.jsonl")
-    parser.add_argument("--frames", metavar="A:B", type=frame_range, help="frames to process")
     parser.add_argument(
         "--viz",
         metavar="DIR",
@@ -74,8 +63,6 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--color-topic", help="color image topic (generic ROS bags)")
-    parser.add_argument("--depth-topic", help="depth image topic (generic ROS bags)")
     parser.set_defaults(run=run)
 
 

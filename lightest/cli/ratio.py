@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 from tqdm import tqdm
 
 from lightest.cli import UsageError
+from lightest.cli.options import add_recording_arguments, frame_range
 from lightest.geometry import GeometryError
 from lightest.pipeline.setup import clamp_span, prepare_scene
 from lightest.ratio import VARIANTS, RatioConfig, RatioEstimator, ratio_image, save_npy, save_png
@@ -33,19 +34,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "occluders blue, ratio grey, unmatched green); NNNNN is the 0-based frame index."
         ),
     )
-    parser.add_argument("recording", help="recording file or folder")
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument(
-        "--reference-frames",
-        metavar="A:B",
-        type=frame_range,
-        help="near-ambient frames A..B-1 averaged into the reference (default: truth.json)",
-    )
-    source.add_argument(
-        "--reference", metavar="PATH", help="reference image file, or a recording to average"
-    )
+    add_recording_arguments(parser)
     parser.add_argument("--out", metavar="DIR", required=True, type=Path, help="output folder")
-    parser.add_argument("--frames", metavar="A:B", type=frame_range, help="frames to process")
     parser.add_argument(
         "--geometry-frames",
         metavar="A:B",
@@ -64,23 +54,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     parser.add_argument("--eps-r", type=float, default=RatioConfig.eps_r, help="CIELAB match")
     parser.add_argument("--eps-l", type=float, default=RatioConfig.eps_l, help="L* vote margin")
-    parser.add_argument("--color-topic", help="color image topic (generic ROS bags)")
-    parser.add_argument("--depth-topic", help="depth image topic (generic ROS bags)")
     parser.set_defaults(run=run)
-
-
-def frame_range(text: str) -> tuple[int, int | None]:
-    """``A:B`` (either side may be empty) as ``(start, stop)``; argparse reports errors."""
-    head, sep, tail = text.partition(":")
-    try:
-        start = int(head) if head else 0
-        stop = int(tail) if tail else None
-    except ValueError:
-        start, stop = -1, None
-    if not sep or start < 0 or (stop is not None and stop <= start):
-        msg = f"expected A:B with 0 <= A < B, got {text!r}"
-        raise argparse.ArgumentTypeError(msg)
-    return start, stop
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,0 +1,38 @@
+"""Command-line options shared by the commands that read a recording and its reference."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def frame_range(text: str) -> tuple[int, int | None]:
+    """``A:B`` (either side may be empty) as ``(start, stop)``; argparse reports errors."""
+    head, sep, tail = text.partition(":")
+    try:
+        start = int(head) if head else 0
+        stop = int(tail) if tail else None
+    except ValueError:
+        start, stop = -1, None
+    if not sep or start < 0 or (stop is not None and stop <= start):
+        msg = f"expected A:B with 0 <= A < B, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return start, stop
+
+
+def add_recording_arguments(parser: argparse.ArgumentParser) -> None:
+    """RECORDING, its near-ambient reference (frames or a path), ``--frames`` and the topics
+    of generic ROS bags."""
+    parser.add_argument("recording", help="recording file or folder")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument(
+        "--reference-frames",
+        metavar="A:B",
+        type=frame_range,
+        help="near-ambient frames A..B-1 averaged into the reference (default: truth.json)",
+    )
+    source.add_argument(
+        "--reference", metavar="PATH", help="reference image file, or a recording to average"
+    )
+    parser.add_argument("--frames", metavar="A:B", type=frame_range, help="frames to process")
+    parser.add_argument("--color-topic", help="color image topic (generic ROS bags)")
+    parser.add_argument("--depth-topic", help="depth image topic (generic ROS bags)")
