@@ -1,0 +1,142 @@
+"""Light-estimation accuracy and speed on synthetic recordings with exact truth (issue 4).
+
+Renders a fixed suite of short 640x480 recordings (seed, light count, occluders, tint and
+exposure wander varied), estimates every frame with the default :class:`LightEstimator`,
+and scores the pooled estimates with :func:`lightest.evaluate.evaluate`. Shadow maps are
+rendered into a fresh cache, so the set-up time includes them. Then set-up and per-frame
+cost against the number of candidate lights on the first recording.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lightest.bench.table import BenchRow
+from lightest.evaluate import evaluate, merge
+from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
+from lightest.pipeline.setup import prepare_scene
+from lightest.recordings import open_recording
+from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
+
+if TYPE_CHECKING:
+    from lightest.evaluate import Evaluation
+
+
+@dataclass(frozen=True)
+class Case:
+    """One recording of the suite: a seed and the changes to the ``default`` preset."""
+
+    seed: int
+    changes: dict[str, Any]
+
+    @property
+    def name(self) -> str:
+        options = ", ".join(f"{k}={v}" for k, v in self.changes.items())
+        return f"seed {self.seed}" + (f" ({options})" if options else "")
+
+
+#: Short recordings (every segment present), ~20 s each to render and estimate.
+CASES = (
+    Case(11, {"lights": 1, "occluders": 1, "tint": False, "exposure_jitter": 0.0}),
+    Case(12, {"lights": 2, "occluders": 3}),
+    Case(13, {"lights": 3, "occluders": 4}),
+    Case(14, {"lights": 2, "occluders": 2, "exposure_jitter": 0.4, "tint": False}),
+    Case(15, {"lights": 1, "occluders": 5}),
+    Case(16, {"lights": 3, "occluders": 3, "tint": False, "exposure_jitter": 0.1}),
+)
+
+#: Candidate counts of the cost sweep.
+CANDIDATES = (256, 512, 1024, 2048, 4096)
+
+#: Issue 4 targets: (row name, Evaluation property or timing, unit, target, higher is better).
+ACCURACY = (
+    ("median position error, lights 1.2-3 m", "median_position_error_m", "m", 0.05, False),
+    ("detection precision (0.5 m gate)", "precision", "", 0.95, True),
+    ("detection recall (0.5 m gate)", "recall", "", 0.95, True),
+    ("intensity MAE (matched lights)", "intensity_mae", "share", 0.05, False),
+    ("ambient MAE", "ambient_mae", "share", 0.05, False),
+    ("jitter over static segments (max)", "max_jitter_m", "m", 0.01, False),
+    ("frames to follow a move/switch (max)", "max_response_frames", "frames", 3, False),
+    ("CCT error, tinted lights (median)", "median_cct_error_k", "K", 300.0, False),
+)
+
+
+def estimate_case(
+    recording: Path, *, config: EstimatorConfig
+) -> tuple[list[Any], float, list[float]]:
+    """Estimates of every non-reference frame, set-up seconds and per-frame ms."""
+    with open_recording(recording) as source:
+        scene = prepare_scene(source)
+        start = time.perf_counter()
+        with LightEstimator(scene, source.color_intrinsics, config=config) as estimator:
+            setup_s = time.perf_counter() - start
+            skip = range(*scene.reference_frames)
+            estimates = [estimator.estimate(f) for f in source.frames() if f.index not in skip]
+    return estimates, setup_s, [e.timing_ms["total"] for e in estimates]
+
+
+def _timing_rows(case: str, setup_s: list[float], frame_ms: list[float]) -> list[BenchRow]:
+    median, p99 = np.median(frame_ms), np.percentile(frame_ms, 99)
+    return [
+        BenchRow("lights", f"{case} per-frame median", median, "ms", 16.0, False),
+        BenchRow("lights", f"{case} per-frame p99", p99, "ms", 33.0, False),
+        BenchRow("lights", f"{case} set-up (median)", np.median(setup_s), "s", 3.0, False),
+    ]
+
+
+def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
+    """Accuracy rows over the pooled suite, its timings, per-recording rows, candidate sweep."""
+    rows: list[BenchRow] = []
+    evaluations: list[Evaluation] = []
+    setups: list[float] = []
+    frame_ms: list[float] = []
+    with tempfile.TemporaryDirectory(prefix="lightest-bench-lights-") as tmp:
+        paths = []
+        for case in cases:
+            scene = generate_scene(PRESETS["default"].replace(**case.changes), case.seed)
+            out = Path(tmp) / f"seed{case.seed}"
+            paths.append(write_synth(out, scene, fmt="folder", progress=False))
+            config = EstimatorConfig(cache_dir=Path(tmp) / f"cache{case.seed}")
+            estimates, setup_s, ms = estimate_case(paths[-1], config=config)
+            evaluation = evaluate(estimates, load_truth(out))
+            evaluations.append(evaluation)
+            setups.append(setup_s)
+            frame_ms.extend(ms)
+            rows.append(
+                BenchRow(
+                    "lights",
+                    f"{case.name}: recall / precision",
+                    evaluation.recall,
+                    f"/ {evaluation.precision:.2f}",
+                )
+            )
+        pooled = merge(evaluations)
+        summary = pooled.summary()
+        accuracy = [
+            BenchRow("lights", name, summary[key], unit, target, higher)
+            for name, key, unit, target, higher in ACCURACY
+        ]
+        rows[:0] = [*accuracy, *_timing_rows(f"{len(cases)} recordings", setups, frame_ms)]
+        for count in CANDIDATES:
+            config = EstimatorConfig(candidates=count, cache_dir=Path(tmp) / f"sweep{count}")
+            _, setup_s, ms = estimate_case(paths[0], config=config)
+            rows.append(
+                BenchRow("lights", f"{count} candidates: set-up", setup_s, "s", None, False)
+            )
+            rows.append(
+                BenchRow(
+                    "lights",
+                    f"{count} candidates: per-frame median",
+                    np.median(ms),
+                    "ms",
+                    None,
+                    False,
+                )
+            )
+    return rows

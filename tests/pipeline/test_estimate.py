@@ -1,0 +1,108 @@
+"""End to end: synthetic recordings through ``lightest estimate``, scored against their truth."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lightest.cli import main
+from lightest.evaluate import evaluate
+from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
+from lightest.pipeline.setup import prepare_scene
+from lightest.recordings import open_recording
+from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
+
+#: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
+DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
+#: Bounds the default estimator meets on it (measured 0.047 m, 0.86, 0.50, 0.035, 0.20):
+#: the strong light is found within 5 cm; the weak one's shadow (ratio ~0.74) is not yet
+#: (issue 4), so its share lands in the ambient.
+POSITION_BOUND_M = 0.06
+PRECISION_BOUND = 0.8
+RECALL_BOUND = 0.45
+INTENSITY_BOUND = 0.05
+AMBIENT_BOUND = 0.25
+#: One white light over one box, for the no-occluder case.
+EASY = PRESETS["easy"].replace(
+    scale=0.5,
+    occluders=0,
+    reference_frames=3,
+    static_frames=3,
+    move_frames=0,
+    switch_frames=0,
+    dim_frames=0,
+)
+
+
+@pytest.fixture(scope="module")
+def estimated(tmp_path_factory: pytest.TempPathFactory) -> list[dict]:
+    """The JSON lines ``lightest estimate`` writes for the committed recording."""
+    root = tmp_path_factory.mktemp("estimate")
+    out = root / "lights.jsonl"
+    recording = DEFAULT / "recording.db3"
+    code = main(
+        ["estimate", str(recording), "--out", str(out), "--cache", str(root / "cache"), "--quiet"]
+    )
+    assert code == 0
+    return [json.loads(text) for text in out.read_text(encoding="utf-8").splitlines()]
+
+
+def test_lines_follow_the_contract(estimated) -> None:
+    lines = estimated
+    truth = load_truth(DEFAULT)
+    stop = truth.reference_frames[1]
+    assert [line["frame"] for line in lines] == list(range(stop, len(truth.frames)))
+    for line in lines:
+        assert {"frame", "timestamp", "lights", "ambient", "timing_ms"} <= line.keys()
+        assert line["timestamp"] == pytest.approx(truth.frames[line["frame"]].timestamp, abs=1e-3)
+        assert line["timing_ms"]["total"] > 0
+        assert 0.0 <= line["ambient"] <= 1.0
+        for light in line["lights"]:
+            assert {"id", "position", "intensity", "color", "cct_k", "correlation"} <= light.keys()
+            assert len(light["position"]) == 3
+            assert len(light["color"]) == 3
+            assert 0.0 <= light["intensity"] <= 1.0
+        shares = line["ambient"] + sum(light["intensity"] for light in line["lights"])
+        assert shares == pytest.approx(1.0, abs=1e-6)
+
+
+def test_estimates_meet_measured_bounds(estimated) -> None:
+    truth = load_truth(DEFAULT)
+    result = evaluate(estimated, truth)
+    assert result.median_position_error_m <= POSITION_BOUND_M
+    assert result.precision >= PRECISION_BOUND
+    assert result.recall >= RECALL_BOUND
+    assert result.intensity_mae <= INTENSITY_BOUND
+    assert result.ambient_mae <= AMBIENT_BOUND
+    assert result.max_jitter_m <= 0.01
+    # The strong light is found in every static frame.
+    static = next(s for s in truth.segments if s.name == "static")
+    strong = max(
+        range(len(truth.lights)), key=lambda i: truth.frames[static.start].lights[i].intensity
+    )
+    by_frame = {line["frame"]: line for line in estimated}
+    for index in range(static.start, static.stop):
+        position = truth.frames[index].lights[strong].position
+        errors = [
+            np.linalg.norm(np.subtract(light["position"], position))
+            for light in by_frame[index]["lights"]
+        ]
+        assert min(errors) <= POSITION_BOUND_M
+
+
+def test_plane_without_occluders_has_no_lights(tmp_path: Path) -> None:
+    recording = write_synth(tmp_path, generate_scene(EASY, 1), fmt="folder", progress=False)
+    with open_recording(recording) as source:
+        scene = prepare_scene(source)
+        stop = scene.reference_frames[1]
+        with LightEstimator(
+            scene, source.color_intrinsics, config=EstimatorConfig(cache_dir=tmp_path / "cache")
+        ) as estimator:
+            estimates = [estimator.estimate(f) for f in source.frames(stop)]
+    assert len(estimates) == EASY.static_frames
+    for estimate in estimates:
+        assert estimate.lights == ()
+        assert estimate.ambient == pytest.approx(1.0)
