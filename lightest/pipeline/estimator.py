@@ -17,6 +17,7 @@ import numpy as np
 
 from lightest.geometry import organized_points
 from lightest.ratio import RatioConfig, RatioEstimator
+from lightest.ratio.color import LUMINANCE_WEIGHTS
 from lightest.shadows import (
     ShadowRenderer,
     candidate_lights,
@@ -39,6 +40,11 @@ if TYPE_CHECKING:
 
 #: Ratio at or above which a sample counts as fully lit when measuring the lit colour.
 LIT_RATIO = 0.97
+#: Fewest fully lit samples for a lit level (else the frame has no usable ratios).
+MIN_LIT_SAMPLES = 64
+#: Refits of the lit level, and how far below it (log shading) a sample leaves the fit.
+LEVEL_ITERATIONS = 3
+LEVEL_SHADOW_LOG = 0.06
 #: Lowest height above the plane (m) at which refinement may probe a light.
 MIN_LIGHT_HEIGHT = 0.05
 
@@ -50,6 +56,8 @@ class EstimatorConfig:
     ``candidates``: candidate lights on the shells above the plane. ``max_faces``: the
     occluder mesh is simplified to this many triangles (set-up time is linear in it).
     ``refine``: continuous position refinement beyond the candidate grid.
+    ``soft_ratio``: ratios from the shading over a smooth lit level (see
+    :meth:`LightEstimator.sample_ratios`) rather than the votes' ratio.
     ``cache_dir``: where candidate shadow maps are cached (default ``$XDG_CACHE_HOME/lightest``).
     """
 
@@ -58,6 +66,7 @@ class EstimatorConfig:
     candidates: int = 512
     max_faces: int = 4000
     refine: bool = True
+    soft_ratio: bool = True
     cache_dir: Path | None = None
 
     def with_max_lights(self, count: int) -> EstimatorConfig:
@@ -82,6 +91,7 @@ class LightEstimator:
         plane = scene.geometry.plane
         self.ratio = RatioEstimator(scene.geometry, scene.reference, config=config.ratio)
         clock = _lap(timing, "pair_table", clock)
+        self._basis = _quadratic_basis(self.ratio.samples, self.ratio.work_plane.shape)
         factor = round(1 / config.ratio.scale)
         self.samples: PlaneSamples = plane_samples(
             plane.inliers,
@@ -138,19 +148,47 @@ class LightEstimator:
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]:
         """Ratio (N,), per-channel ratios (N, 3) and the lit colour (3,) of a frame's samples.
 
-        Per channel, a sample's shading is its linear value over the near-ambient reference
-        (the albedo cancels); shading over that of the fully lit samples is its ratio.
+        A sample's shading is its linear value over the near-ambient reference (the albedo
+        cancels). The votes decide which samples have a ratio and which are fully lit; the
+        lit shading varies smoothly over the table (point-light falloff), so a quadratic
+        fitted to it robustly is the lit level, and shading over that level is the ratio:
+        soft, free of the falloff, and it keeps the shadows of weak lights that are shallower
+        than the vote's eps_L step. ``soft_ratio=False`` keeps the votes' own ratio.
         """
         delta = self.ratio.sample_ratios(color)
         with np.errstate(divide="ignore", invalid="ignore"):
-            shading = self.ratio.sample_linear(color) / self.ratio.reference_linear
-        lit = (delta >= LIT_RATIO) & np.isfinite(shading).all(axis=1)
-        if lit.sum() < 16:
-            return delta, np.full_like(shading, np.nan), np.ones(3, dtype=np.float32)
-        lit_rgb = np.median(shading[lit], axis=0).astype(np.float32)
-        delta_rgb = (shading / np.maximum(lit_rgb, 1e-6)).astype(np.float32)
-        delta_rgb[np.isnan(delta)] = np.nan
+            shading_rgb = self.ratio.sample_linear(color) / self.ratio.reference_linear
+        shading = shading_rgb @ LUMINANCE_WEIGHTS.astype(np.float32)
+        known = np.isfinite(delta) & np.isfinite(shading) & (shading > 0)
+        lit = known & (delta >= LIT_RATIO)
+        if lit.sum() < MIN_LIT_SAMPLES:
+            return delta, np.full_like(shading_rgb, np.nan), np.ones(3, dtype=np.float32)
+        level = self._lit_level(np.log(np.where(known, shading, 1.0)), lit, known, delta)
+        if self.config.soft_ratio:
+            delta = np.where(known, np.minimum(shading / level, 1.0), np.nan).astype(np.float32)
+        relative = shading_rgb / level[:, None]
+        lit_rgb = np.median(relative[lit], axis=0).astype(np.float32)
+        delta_rgb = (relative / np.maximum(lit_rgb, 1e-6)).astype(np.float32)
+        delta_rgb[~known] = np.nan
         return delta, delta_rgb, lit_rgb
+
+    def _lit_level(
+        self,
+        log_shading: npt.NDArray[np.floating],
+        lit: npt.NDArray[np.bool_],
+        known: npt.NDArray[np.bool_],
+        delta: npt.NDArray[np.float32],
+    ) -> npt.NDArray[np.float64]:
+        """Lit shading level per sample: a quadratic in image coordinates fitted to log
+        shading, refitted without the samples well below it (shadows the votes missed)."""
+        basis = self._basis
+        keep = lit
+        for _ in range(LEVEL_ITERATIONS):
+            a, b = basis[keep], log_shading[keep]
+            coef = np.linalg.solve(a.T @ a + 1e-9 * np.eye(basis.shape[1]), a.T @ b)
+            residual = log_shading - basis @ coef
+            keep = known & (residual > -LEVEL_SHADOW_LOG) & (delta >= 0.5)
+        return np.exp(basis @ coef)
 
     def estimate(self, frame: RGBDFrame) -> LightEstimate:
         start = time.perf_counter()
@@ -183,6 +221,14 @@ class LightEstimator:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _quadratic_basis(samples: npt.NDArray[np.intp], shape: tuple[int, int]) -> np.ndarray:
+    """(N, 6) terms 1, u, v, u², uv, v² of the samples' image coordinates scaled to [-1, 1]."""
+    rows, cols = np.divmod(samples, shape[1])
+    u = 2 * cols / shape[1] - 1
+    v = 2 * rows / shape[0] - 1
+    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1).astype(np.float64)
 
 
 def _lap(timing: dict[str, float], name: str, since: float) -> float:

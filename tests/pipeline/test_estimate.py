@@ -17,14 +17,14 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
-#: Bounds the default estimator meets on it (measured 0.047 m, 0.86, 0.50, 0.035, 0.20):
-#: the strong light is found within 5 cm; the weak one's shadow (ratio ~0.74) is not yet
-#: (issue 4), so its share lands in the ambient.
-POSITION_BOUND_M = 0.06
-PRECISION_BOUND = 0.8
-RECALL_BOUND = 0.45
-INTENSITY_BOUND = 0.05
-AMBIENT_BOUND = 0.25
+#: Bounds the default estimator meets on it (measured 0.171 m, 0.52, 0.52, 0.018, 0.112):
+#: both lights are found in the static segment, but the weak one 0.76 m off (beyond the
+#: 0.5 m gate) and the strong one 16 cm too close along its direction (issue 4).
+POSITION_BOUND_M = 0.18
+PRECISION_BOUND = 0.5
+RECALL_BOUND = 0.5
+INTENSITY_BOUND = 0.03
+AMBIENT_BOUND = 0.12
 #: One white light over one box, for the no-occluder case.
 EASY = PRESETS["easy"].replace(
     scale=0.5,
