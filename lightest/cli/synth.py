@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from lightest.cli import UsageError
@@ -77,6 +78,12 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "--scale", type=float, metavar="F", help="shrink both cameras by F (e.g. 0.5 for tests)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--outdoor",
+        action="store_true",
+        help="a day's timelapse under the real sun path instead (lightest.synth.outdoor; "
+        "takes --seed, --scale, --format; writes outdoor.json too)",
+    )
     parser.set_defaults(run=run)
 
 
@@ -116,6 +123,8 @@ def config_from_args(args: argparse.Namespace) -> SceneConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.outdoor:
+        return _run_outdoor(args)
     config = config_from_args(args)
     try:
         scene = generate_scene(config, args.seed)
@@ -138,4 +147,15 @@ def run(args: argparse.Namespace) -> int:
         f"frames      {len(scene.frames)} (reference {start}-{stop - 1}), "
         f"{len(scene.lights)} lights, {len(scene.occluders)} occluders, seed {args.seed}"
     )
+    return 0
+
+
+def _run_outdoor(args: argparse.Namespace) -> int:
+    from lightest.synth.outdoor import OUTDOOR_PRESET, generate_outdoor, write_outdoor
+
+    config = OUTDOOR_PRESET if args.scale is None else replace(OUTDOOR_PRESET, scale=args.scale)
+    outdoor = generate_outdoor(config, args.seed)
+    path = write_outdoor(args.out, outdoor, fmt=args.format, progress=not args.quiet)
+    print(f"recording   {path}")
+    print(f"truth       {path.parent / 'truth.json'}, masks.npz and outdoor.json")
     return 0

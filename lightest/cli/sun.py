@@ -1,0 +1,131 @@
+"""``lightest sun RECORDING --out sun.jsonl``: shadow labels and sun direction per frame."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from datetime import UTC, date, datetime
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lightest.cli import UsageError
+from lightest.geometry import scene_geometry
+from lightest.ratio.drawing import save_png
+from lightest.recordings import open_recording
+from lightest.recordings.atomic import atomic_path
+from lightest.sun import SHADOW, SUNLIT, SunEstimator, SunPath, stack_pass
+
+if TYPE_CHECKING:
+    from lightest.interfaces import RGBDFrame
+    from lightest.sun import FrameSun, ScenePoints
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = sub.add_parser(
+        "sun",
+        help="outdoor mode: shadow labels and sun direction of a static camera's day",
+        description=(
+            "Label every scene point sunlit or shadowed in each frame by ratio-of-ratios votes "
+            "(robust to auto-exposure), find attached-shadow boundaries and estimate the "
+            "direction towards the sun (color camera optical frame) by RANSAC, or along the "
+            "day's sun path with --lat/--lon/--date/--north, which also gives the time of day."
+        ),
+    )
+    parser.add_argument("recording", help="recording file or folder")
+    parser.add_argument("--out", required=True, metavar="FILE", help="JSON lines output")
+    parser.add_argument("--lat", type=float, metavar="D", help="latitude (degrees north)")
+    parser.add_argument("--lon", type=float, metavar="D", help="longitude (degrees east)")
+    parser.add_argument("--date", type=date.fromisoformat, metavar="YYYY-MM-DD", help="date")
+    parser.add_argument(
+        "--north",
+        type=_vector,
+        metavar="X,Y,Z",
+        help="north, camera frame (write --north=-1,0,0 when it starts with a minus)",
+    )
+    parser.add_argument(
+        "--up", type=_vector, metavar="X,Y,Z", help="up, camera frame (default: ground normal)"
+    )
+    parser.add_argument("--viz", metavar="DIR", help="boundary, inlier and relit PNGs")
+    parser.set_defaults(run=run)
+
+
+def _vector(text: str) -> np.ndarray:
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        values = np.zeros(0)
+    if values.shape != (3,) or not np.linalg.norm(values) > 0:
+        msg = f"expected X,Y,Z (non-zero), got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return values
+
+
+def _sun_path(args: argparse.Namespace, depth: np.ndarray, recording: object) -> SunPath | None:
+    given = [args.lat, args.lon, args.date, args.north]
+    if all(v is None for v in given):
+        return None
+    if any(v is None for v in given):
+        msg = "the sun path needs all of --lat, --lon, --date and --north"
+        raise UsageError(msg)
+    up = args.up
+    if up is None:
+        up = scene_geometry(depth, recording.color_intrinsics).plane.normal
+    try:
+        return SunPath.from_vectors(args.lat, args.lon, args.date, args.north, up)
+    except ValueError as err:
+        raise UsageError(str(err)) from err
+
+
+def run(args: argparse.Namespace) -> int:
+    with open_recording(args.recording) as recording:
+        stack = stack_pass(recording.frames(), recording.color_intrinsics)
+        path = _sun_path(args, stack.depth, recording)
+        estimator = SunEstimator(stack.points, stack.luminances, path=path)
+        results = [estimator.estimate(row) for row in stack.luminances]
+        out = Path(args.out)
+        with atomic_path(out) as tmp, tmp.open("w", encoding="utf-8") as stream:
+            for index, stamp, result in zip(stack.indices, stack.timestamps, results, strict=True):
+                stream.write(json.dumps(_record(index, stamp, result)) + "\n")
+                stream.flush()
+        if args.viz:
+            viz = Path(args.viz)
+            viz.mkdir(parents=True, exist_ok=True)
+            for frame in recording.frames():
+                _draw(viz, frame, stack.points, results[frame.index])
+    print(f"sun         {out} ({len(results)} frames, {'sun path' if path else 'ransac'})")
+    return 0
+
+
+def _record(index: int, stamp: float, result: FrameSun) -> dict[str, object]:
+    best = result.best
+    record: dict[str, object] = {
+        "frame": index,
+        "timestamp": stamp,
+        "sun_direction": None if best.direction is None else [float(v) for v in best.direction],
+        "inliers": best.inliers,
+        "method": "sun_path" if best is result.path else "ransac",
+    }
+    if result.time is not None:
+        record["estimated_time_utc"] = datetime.fromtimestamp(result.time, UTC).isoformat()
+    return record
+
+
+def _draw(viz: Path, frame: RGBDFrame, points: ScenePoints, result: FrameSun) -> None:
+    """Labels (red sun, blue shadow), boundary points (white), inliers (green), and the
+    point cloud shaded by the estimated sun (Lambertian plus a little ambient)."""
+    overlay = (frame.color // 2).copy()
+    x, y = points.pixels[:, 0], points.pixels[:, 1]
+    overlay[y[result.labels == SUNLIT], x[result.labels == SUNLIT]] = (255, 60, 60)
+    overlay[y[result.labels == SHADOW], x[result.labels == SHADOW]] = (60, 60, 255)
+    boundary = result.boundary.index
+    overlay[y[boundary], x[boundary]] = (255, 255, 255)
+    inliers = boundary[result.best.inlier_mask]
+    overlay[y[inliers], x[inliers]] = (0, 255, 0)
+    save_png(viz / f"boundary_{frame.index:05d}.png", overlay)
+    relit = np.zeros_like(frame.color)
+    if result.best.direction is not None:
+        shade = 0.15 + 0.85 * np.clip(points.normals @ result.best.direction, 0.0, 1.0)
+        relit[y, x] = (255 * shade[:, None]).astype(np.uint8)
+    save_png(viz / f"relit_{frame.index:05d}.png", relit)

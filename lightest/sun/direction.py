@@ -1,0 +1,124 @@
+"""Sun direction from attached shadow boundaries (Wehrwein et al., section 5.3).
+
+An attached shadow boundary has normals orthogonal to the sun; the cross product of two
+boundary normals is a hypothesis, and inliers are boundary points within ``tolerance_deg``
+of orthogonal whose boundary vector points the hypothesis's way. Normals are quantized and
+each bin counts once, so a flat cast-shadow edge (thousands of equal normals) cannot outvote
+a curved attached edge. With a geo-registered camera, candidates along the day's sun path
+replace the random hypotheses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+    from lightest.sun.boundary import Boundary
+
+    Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, kw_only=True)
+class DirectionConfig:
+    """RANSAC options: ``hypotheses`` pairs drawn, ``tolerance_deg`` from orthogonal,
+    ``bin_deg`` the normal quantization step."""
+
+    hypotheses: int = 400
+    tolerance_deg: float = 10.0
+    bin_deg: float = 6.0
+    seed: int = 0
+
+
+class SunEstimate(NamedTuple):
+    """``direction``: (3,) unit vector towards the sun (camera frame) or None; ``inliers``:
+    distinct normal bins agreeing; ``inlier_mask``: (M,) over the boundary points; ``choice``:
+    index of the chosen sun-path candidate (-1 for RANSAC)."""
+
+    direction: Array | None
+    inliers: int
+    inlier_mask: npt.NDArray[np.bool_]
+    choice: int = -1
+
+
+def normal_bins(normals: Array, bin_deg: float) -> npt.NDArray[np.intp]:
+    """(M,) bin ids of unit normals on a cube grid of about ``bin_deg`` cells."""
+    if len(normals) == 0:
+        return np.zeros(0, dtype=np.intp)
+    cells = np.floor(normals / math.radians(bin_deg)).astype(np.int64)
+    _, inverse = np.unique(cells, axis=0, return_inverse=True)
+    return inverse.reshape(-1)
+
+
+def inlier_counts(
+    candidates: Array, boundary: Boundary, bins: npt.NDArray[np.intp], tolerance_deg: float
+) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.bool_]]:
+    """Distinct-bin inlier counts (C,) and inlier masks (C, M) of (C, 3) sun directions."""
+    near = np.abs(candidates @ boundary.normals.T) < math.sin(math.radians(tolerance_deg))
+    inlier = near & (candidates @ boundary.vectors.T > 0)
+    hit = np.zeros((len(candidates), int(bins.max(initial=-1)) + 1), dtype=bool)
+    rows, cols = np.nonzero(inlier)
+    hit[rows, bins[cols]] = True
+    return hit.sum(axis=1), inlier
+
+
+def _refine(direction: Array, normals: Array) -> Array:
+    """The direction most orthogonal to the inlier normals (least squares), same side."""
+    _, _, vt = np.linalg.svd(normals, full_matrices=False)
+    refined = vt[-1]
+    return refined if refined @ direction > 0 else -refined
+
+
+def ransac_direction(boundary: Boundary, *, config: DirectionConfig | None = None) -> SunEstimate:
+    """Sun direction by RANSAC over pairs of boundary normals."""
+    config = config or DirectionConfig()
+    m = len(boundary.index)
+    none = SunEstimate(None, 0, np.zeros(m, dtype=bool))
+    if m < 2:
+        return none
+    rng = np.random.default_rng(config.seed)
+    pairs = rng.integers(0, m, size=(config.hypotheses, 2))
+    cross = np.cross(boundary.normals[pairs[:, 0]], boundary.normals[pairs[:, 1]])
+    norm = np.linalg.norm(cross, axis=1)
+    keep = norm > math.sin(math.radians(config.tolerance_deg))
+    if not keep.any():
+        return none
+    hypotheses = cross[keep] / norm[keep, None]
+    hypotheses = np.concatenate([hypotheses, -hypotheses])
+    bins = normal_bins(boundary.normals, config.bin_deg)
+    counts, inliers = inlier_counts(hypotheses, boundary, bins, config.tolerance_deg)
+    best = int(np.argmax(counts))
+    direction, count, mask = hypotheses[best], int(counts[best]), inliers[best]
+    if mask.sum() >= 3:
+        refined = _refine(direction, boundary.normals[mask])
+        new_counts, new_inliers = inlier_counts(refined[None], boundary, bins, config.tolerance_deg)
+        if new_counts[0] >= count:
+            direction, count, mask = refined, int(new_counts[0]), new_inliers[0]
+    return SunEstimate(direction, count, mask)
+
+
+def sun_path_direction(
+    boundary: Boundary, candidates: Array, *, config: DirectionConfig | None = None
+) -> SunEstimate:
+    """The best of (C, 3) sun-path directions (camera frame, sun above the horizon).
+
+    Ties in the count (the 10 degree band is wide) go to the candidate whose inlier normals
+    are on average most orthogonal to it.
+    """
+    config = config or DirectionConfig()
+    m = len(boundary.index)
+    if m == 0 or len(candidates) == 0:
+        return SunEstimate(None, 0, np.zeros(m, dtype=bool))
+    bins = normal_bins(boundary.normals, config.bin_deg)
+    counts, inliers = inlier_counts(candidates, boundary, bins, config.tolerance_deg)
+    top = np.flatnonzero(counts == counts.max())
+    residual = np.abs(candidates[top] @ boundary.normals.T)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = (residual * inliers[top]).sum(axis=1) / inliers[top].sum(axis=1)
+    choice = int(top[np.argmin(np.nan_to_num(mean, nan=np.inf))])
+    return SunEstimate(candidates[choice], int(counts[choice]), inliers[choice], choice)

@@ -1,0 +1,160 @@
+"""Shadow labels of the static scene points in each frame (Wehrwein et al., section 4).
+
+The camera is static, so the "3D points" are the pixels of a regular sample grid with valid
+depth and normals; a one-time pass over the stack gives each point's mean linear luminance,
+the albedo proxy of eq. 2. Per frame, the ratio-of-ratios votes of
+:func:`lightest.ratio.voting.ratio_of_ratios_votes` against K random partners give the
+shadow score S = l / (l + s); exposure cancels in the ratio of ratios.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+
+from lightest.geometry.points import block_mean, organized_normals, organized_points
+from lightest.ratio.color import luminance_image
+from lightest.ratio.dense import dense_fill
+from lightest.ratio.pairs import random_partners
+from lightest.ratio.voting import ratio_of_ratios_votes
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable
+
+    import numpy.typing as npt
+
+    from lightest.interfaces import Intrinsics
+    from lightest.ratio.pairs import PairTable
+
+#: Labels: sunlit, shadowed, unknown.
+SUNLIT, SHADOW, UNLABELED = 1, -1, 0
+
+
+@dataclass(frozen=True, kw_only=True)
+class LabelConfig:
+    """``partners`` K, ``threshold`` T and ``confidence`` c0 of the paper; ``max_samples``
+    bounds the points (the grid stride follows), which bounds the O(N K) vote per frame."""
+
+    partners: int = 1000
+    threshold: float = 3.0
+    confidence: float = 0.15
+    max_samples: int = 5000
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class ScenePoints:
+    """The static sample points: ``stride`` px grid cells of an (H, W) color image.
+
+    ``index``: (N,) flat indices into the (H // stride, W // stride) grid; ``pixels``: (N, 2)
+    int (x, y) of each cell centre in the color image; ``points``/``normals``: (N, 3) float64
+    in the color camera frame (metres, unit normals facing the camera).
+    """
+
+    stride: int
+    grid: tuple[int, int]
+    index: npt.NDArray[np.intp]
+    pixels: npt.NDArray[np.intp]
+    points: npt.NDArray[np.float64]
+    normals: npt.NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+
+def grid_stride(width: int, height: int, max_samples: int) -> int:
+    """Grid cell size (px) giving at most about ``max_samples`` cells."""
+    return max(1, math.ceil(math.sqrt(width * height / max_samples)))
+
+
+def cell_luminance(color: npt.NDArray[np.uint8], stride: int) -> npt.NDArray[np.float32]:
+    """(H // stride * W // stride,) mean linear luminance of each cell of a uint8 frame."""
+    gh, gw = color.shape[0] // stride, color.shape[1] // stride
+    y = luminance_image(np.ascontiguousarray(color[: gh * stride, : gw * stride]))
+    return cv2.resize(y, (gw, gh), interpolation=cv2.INTER_AREA).ravel()
+
+
+def scene_points(
+    depth: npt.NDArray[np.floating], intrinsics: Intrinsics, *, max_samples: int = 5000
+) -> ScenePoints:
+    """Grid points of an (H, W) depth (metres, registered to color) with valid normals."""
+    stride = grid_stride(intrinsics.width, intrinsics.height, max_samples)
+    points = organized_points(depth, intrinsics)
+    normals = organized_normals(points)
+    cell_points = block_mean(points, stride)
+    cell_normals = block_mean(normals, stride)
+    gh, gw = cell_points.shape[:2]
+    flat_p = cell_points.reshape(-1, 3).astype(np.float64)
+    flat_n = cell_normals.reshape(-1, 3).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        flat_n /= np.linalg.norm(flat_n, axis=1, keepdims=True)
+    ok = np.isfinite(flat_p).all(axis=1) & np.isfinite(flat_n).all(axis=1)
+    index = np.flatnonzero(ok)
+    gy, gx = np.divmod(index, gw)
+    pixels = np.stack([gx * stride + stride // 2, gy * stride + stride // 2], axis=1)
+    return ScenePoints(stride, (gh, gw), index, pixels, flat_p[index], flat_n[index])
+
+
+class ShadowLabeler:
+    """Labels per frame from the stack's mean luminance (the one-time pass).
+
+    ``luminances``: (F, N) linear luminance of the points in every frame of the stack.
+    """
+
+    def __init__(
+        self,
+        luminances: Iterable[npt.NDArray[np.float32]],
+        *,
+        config: LabelConfig | None = None,
+    ) -> None:
+        self.config = config or LabelConfig()
+        stack = np.asarray(list(luminances), dtype=np.float32)
+        #: (N,) the albedo proxy E[I(x)].
+        self.mean = stack.mean(axis=0)
+        self.table: PairTable = random_partners(
+            stack.shape[1], k=self.config.partners, rng=self.config.seed
+        )
+
+    def scores(self, luminance: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        """(N,) shadow scores S in [0, 1] of one frame (NaN where no vote was cast)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            shading = (luminance / self.mean).astype(np.float32)
+        shading[~(self.mean > 0)] = np.nan
+        _, score = ratio_of_ratios_votes(
+            shading,
+            self.table,
+            threshold=self.config.threshold,
+            confidence=self.config.confidence,
+        )
+        return score
+
+    def labels(self, score: npt.NDArray[np.float32]) -> npt.NDArray[np.int8]:
+        """(N,) int8 SUNLIT / SHADOW / UNLABELED: S beyond 0.5 +- c0 (NaN unlabeled)."""
+        c0 = self.config.confidence
+        out = np.zeros(score.shape, dtype=np.int8)
+        out[score > 0.5 + c0] = SUNLIT
+        out[score < 0.5 - c0] = SHADOW
+        return out
+
+
+def dense_shadow_map(
+    points: ScenePoints,
+    labels: npt.NDArray[np.int8],
+    color: npt.NDArray[np.uint8],
+) -> npt.NDArray[np.float32]:
+    """(H // s, W // s) soft sun map (1 sunlit, 0 shadow) at the point grid (section 4.1).
+
+    The sparse labels constrain the matting-Laplacian fill of :func:`lightest.ratio.dense_fill`
+    guided by the frame's colors; cells without depth are filled too.
+    """
+    gh, gw = points.grid
+    s = points.stride
+    alpha = np.full(gh * gw, np.nan, dtype=np.float32)
+    known = labels != UNLABELED
+    alpha[points.index[known]] = (labels[known] == SUNLIT).astype(np.float32)
+    image = cv2.resize(color[: gh * s, : gw * s], (gw, gh), interpolation=cv2.INTER_AREA)
+    return dense_fill(alpha.reshape(gh, gw), image / 255.0)
