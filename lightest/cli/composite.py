@@ -1,0 +1,54 @@
+"""``lightest composite --stream NAME --objects scene.json --out DIR``: the live compositor."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from lightest.composite import load_scene
+
+if TYPE_CHECKING:
+    import argparse
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = sub.add_parser(
+        "composite",
+        help="render virtual objects into a live lightest serve stream (zenoh)",
+        description=(
+            "Subscribe to lightest/<stream>/{camera,plane,lights,frame} (camera and plane also "
+            "by query, for a late join), render the objects of --objects lit by each frame's "
+            "lights with their shadows on the real plane, write DIR/composite_NNNNN.png and "
+            "publish lightest/<stream>/composite (JPEG). Malformed or oversized messages are "
+            "skipped with a warning. Runs until SIGINT/SIGTERM."
+        ),
+    )
+    parser.add_argument("--stream", default="default", help="stream name (default: default)")
+    parser.add_argument("--objects", metavar="JSON", required=True, type=Path, help="scene.json")
+    parser.add_argument("--out", metavar="DIR", required=True, type=Path, help="output folder")
+    parser.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        action="append",
+        default=[],
+        help="zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)",
+    )
+    parser.add_argument(
+        "--exposure",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="linear value of a white virtual surface under the full light (default: 1)",
+    )
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from app.compositor import run_compositor
+
+    objects = load_scene(args.objects)
+    written = run_compositor(
+        args.stream, objects, args.out, connect=args.connect, exposure=args.exposure
+    )
+    print(f"wrote {written} composites to {args.out}")
+    return 0

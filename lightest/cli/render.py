@@ -1,0 +1,90 @@
+"""``lightest render RECORDING --objects scene.json --out DIR``: virtual objects composited
+into every processed frame with the shadows the estimated lights give them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from tqdm import tqdm
+
+from lightest.cli.ratio import frame_range
+from lightest.composite import Compositor, Lighting, load_scene
+from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
+from lightest.pipeline.setup import clamp_span, prepare_scene
+from lightest.ratio import save_png
+from lightest.recordings import open_recording
+
+if TYPE_CHECKING:
+    import argparse
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = sub.add_parser(
+        "render",
+        help="composite virtual objects with estimated shadows into the frames, as PNGs",
+        description=(
+            "Estimate the lights of every frame (as lightest estimate) and render the objects "
+            "of --objects (scene.json: shapes standing on the main plane) lit by them, with "
+            "their shadows on the real plane by differential rendering, into "
+            "DIR/composite_NNNNN.png (NNNNN the 0-based color frame index). Reference frames "
+            "are skipped."
+        ),
+    )
+    parser.add_argument("recording", help="recording file or folder")
+    parser.add_argument(
+        "--reference-frames",
+        metavar="A:B",
+        type=frame_range,
+        help="near-ambient frames A..B-1 averaged into the reference (default: truth.json)",
+    )
+    parser.add_argument("--objects", metavar="JSON", required=True, type=Path, help="scene.json")
+    parser.add_argument("--out", metavar="DIR", required=True, type=Path, help="output folder")
+    parser.add_argument("--frames", metavar="A:B", type=frame_range, help="frames to process")
+    parser.add_argument(
+        "--exposure",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="linear value of a white virtual surface under the full light (default: 1)",
+    )
+    parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    objects = load_scene(args.objects)
+    with open_recording(args.recording) as recording:
+        start, stop = clamp_span(args.frames or (0, None), len(recording), "--frames")
+        scene = prepare_scene(recording, reference_frames=args.reference_frames)
+        skip = range(*scene.reference_frames) if scene.reference_frames else range(0)
+        args.out.mkdir(parents=True, exist_ok=True)
+        written = 0
+        with (
+            LightEstimator(
+                scene, recording.color_intrinsics, config=EstimatorConfig(cache_dir=args.cache)
+            ) as estimator,
+            Compositor(
+                recording.color_intrinsics,
+                scene.geometry.plane.frame,
+                objects,
+                exposure=args.exposure,
+            ) as compositor,
+        ):
+            frames = tqdm(
+                recording.frames(start, stop),
+                total=stop - start,
+                desc="lightest render",
+                unit="frame",
+                disable=args.quiet,
+            )
+            for frame in frames:
+                if frame.index in skip:
+                    continue
+                lighting = Lighting.from_estimate(estimator.estimate(frame))
+                composite = compositor.render(frame.color, lighting)
+                save_png(args.out / f"composite_{frame.index:05d}.png", composite.image)
+                written += 1
+    print(f"wrote {written} composites to {args.out}")
+    return 0

@@ -1,0 +1,18 @@
+"""The headless compositor: virtual objects on the real plane, shadowed by estimated lights."""
+
+from lightest.composite.meshes import Mesh, scene_mesh
+from lightest.composite.renderer import Composite, Compositor, Lighting, PointLight
+from lightest.composite.scene import SHAPES, VirtualObject, load_scene, parse_scene
+
+__all__ = [
+    "SHAPES",
+    "Composite",
+    "Compositor",
+    "Lighting",
+    "Mesh",
+    "PointLight",
+    "VirtualObject",
+    "load_scene",
+    "parse_scene",
+    "scene_mesh",
+]
