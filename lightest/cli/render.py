@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
-from lightest.cli.ratio import frame_range
+from lightest.cli.options import add_recording_arguments
 from lightest.composite import Compositor, Lighting, load_scene
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.pipeline.setup import clamp_span, prepare_scene
@@ -31,16 +31,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "are skipped."
         ),
     )
-    parser.add_argument("recording", help="recording file or folder")
-    parser.add_argument(
-        "--reference-frames",
-        metavar="A:B",
-        type=frame_range,
-        help="near-ambient frames A..B-1 averaged into the reference (default: truth.json)",
-    )
+    add_recording_arguments(parser)
     parser.add_argument("--objects", metavar="JSON", required=True, type=Path, help="scene.json")
     parser.add_argument("--out", metavar="DIR", required=True, type=Path, help="output folder")
-    parser.add_argument("--frames", metavar="A:B", type=frame_range, help="frames to process")
     parser.add_argument(
         "--exposure",
         type=float,
@@ -55,9 +48,13 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def run(args: argparse.Namespace) -> int:
     objects = load_scene(args.objects)
-    with open_recording(args.recording) as recording:
+    with open_recording(
+        args.recording, color_topic=args.color_topic, depth_topic=args.depth_topic
+    ) as recording:
         start, stop = clamp_span(args.frames or (0, None), len(recording), "--frames")
-        scene = prepare_scene(recording, reference_frames=args.reference_frames)
+        scene = prepare_scene(
+            recording, reference_frames=args.reference_frames, reference=args.reference
+        )
         skip = range(*scene.reference_frames) if scene.reference_frames else range(0)
         args.out.mkdir(parents=True, exist_ok=True)
         written = 0
