@@ -12,7 +12,7 @@ from lightest.pipeline.setup import SetupError
 from lightest.recordings.errors import RecordingError
 
 #: Subcommand modules; each has ``add_parser(subparsers)`` and ``run(args) -> int``.
-COMMANDS = ("info", "synth", "ratio", "estimate", "bench")
+COMMANDS = ("info", "synth", "ratio", "estimate", "serve", "render", "composite", "bench", "sun")
 
 
 class UsageError(Exception):

@@ -1,0 +1,247 @@
+"""The live estimator service: replays a recording, estimates its lights, publishes over zenoh.
+
+Per frame it puts ``lightest/<stream>/lights`` (JSON) and, if asked, ``.../frame`` (JPEG);
+``.../camera`` and ``.../plane`` are put once at start. Queryables on camera, plane and lights
+answer late joiners with the current value. Per-frame data uses ``CongestionControl.DROP``
+so a slow or stuck client loses samples instead of slowing the loop. SIGINT and SIGTERM end
+the loop between frames; the session is closed and :func:`main` returns 0.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import threading
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import cv2
+import zenoh
+
+from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
+from lightest.pipeline.setup import clamp_span, prepare_scene
+from lightest.recordings import open_recording
+from lightest.service import camera_message, lights_message, plane_message, stream_keys
+
+if TYPE_CHECKING:
+    from collections.abc import Iterator, Sequence
+
+    from lightest.geometry import Plane
+    from lightest.interfaces import RGBDFrame
+    from lightest.recordings import Recording
+    from lightest.service import StreamKeys
+    from lightest.solve import LightEstimate
+
+log = logging.getLogger(__name__)
+
+#: The default zenoh configuration: peer, listening on loopback, no multicast scouting.
+DEFAULT_CONFIG = Path(__file__).with_name("zenoh-peer.json5")
+
+JSON = zenoh.Encoding.APPLICATION_JSON
+JPEG_QUALITY = 90
+
+
+@dataclass(frozen=True)
+class ServeOptions:
+    """How the recording is replayed.
+
+    ``reference_frames``/``reference``: as for ``lightest estimate`` (default: truth.json).
+    ``frames``: the span replayed (reference frames inside it are skipped, as in estimate).
+    ``realtime``: pace frames by their timestamps; else as fast as the estimator goes.
+    ``loop``: replay forever, forgetting the tracks at each wrap. ``publish_frames``: also put
+    JPEG color frames. ``wait_subscriber``: seconds to wait for a lights subscriber before the
+    first frame (0: start at once). ``cache``: shadow-map cache folder.
+    """
+
+    reference_frames: tuple[int, int | None] | None = None
+    reference: Path | None = None
+    frames: tuple[int, int | None] | None = None
+    realtime: bool = True
+    loop: bool = False
+    publish_frames: bool = False
+    wait_subscriber: float = 0.0
+    cache: Path | None = None
+
+
+def load_config(
+    path: Path | None = None, *, listen: Sequence[str] = (), connect: Sequence[str] = ()
+) -> zenoh.Config:
+    """The zenoh config of ``path`` (default :data:`DEFAULT_CONFIG`), endpoints replaced by
+    ``listen``/``connect`` when given. Raises ``zenoh.ZError`` on a bad file or endpoint."""
+    config = zenoh.Config.from_file(str(path or DEFAULT_CONFIG))
+    if listen:
+        config.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if connect:
+        config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    return config
+
+
+def main(
+    conf: zenoh.Config,
+    stream: str,
+    recording: str | Path,
+    *,
+    options: ServeOptions | None = None,
+) -> int:
+    """Serve ``recording`` as ``stream`` until its end (or a signal, or forever with loop)."""
+    options = options or ServeOptions()
+    keys = stream_keys(stream)
+    config = EstimatorConfig(cache_dir=options.cache)
+    with open_recording(recording) as source:
+        span = clamp_span(options.frames or (0, None), len(source), "--frames")
+        scene = prepare_scene(
+            source, reference_frames=options.reference_frames, reference=options.reference
+        )
+        skip = range(*scene.reference_frames) if scene.reference_frames else range(0)
+        plane = scene.geometry.plane
+        with (
+            LightEstimator(scene, source.color_intrinsics, config=config) as estimator,
+            _stop_on_signals() as stop,
+            zenoh.open(conf) as session,
+        ):
+            channel = _Channel(
+                session,
+                keys,
+                plane,
+                camera=camera_message(stream, source.color_intrinsics),
+                plane_message=plane_message(stream, plane),
+            )
+            if options.wait_subscriber > 0:
+                channel.wait_subscriber(options.wait_subscriber, stop)
+            channel.announce()
+            count = 0
+            for frame in _replay(source, span, skip, options, estimator, stop):
+                estimate = estimator.estimate(frame)
+                channel.publish(estimate, frame if options.publish_frames else None)
+                count += 1
+            channel.close()
+    log.info("served %d frames on %s", count, keys.lights)
+    return 0
+
+
+class _Channel:
+    """The zenoh side of one stream: publishers, the values queryables answer with."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: StreamKeys,
+        plane: Plane,
+        *,
+        camera: dict[str, Any],
+        plane_message: dict[str, Any],
+    ) -> None:
+        self.session, self.keys, self.plane = session, keys, plane
+        self.stream = camera["stream"]
+        drop = zenoh.CongestionControl.DROP
+        self.lights = session.declare_publisher(
+            keys.lights, encoding=JSON, congestion_control=drop, express=True
+        )
+        self.frames = session.declare_publisher(
+            keys.frame, encoding=zenoh.Encoding.IMAGE_JPEG, congestion_control=drop
+        )
+        #: Current payload per key, replaced whole (so zenoh's threads may read it any time).
+        self.latest = {
+            keys.camera: json.dumps(camera).encode(),
+            keys.plane: json.dumps(plane_message).encode(),
+        }
+        self.queryables = [
+            session.declare_queryable(key, self._answer(key), complete=True)
+            for key in (keys.camera, keys.plane, keys.lights)
+        ]
+
+    def _answer(self, key: str) -> Any:
+        def reply(query: zenoh.Query) -> None:
+            payload = self.latest.get(key)
+            if payload is not None:
+                query.reply(key, payload, encoding=JSON)
+
+        return reply
+
+    def wait_subscriber(self, seconds: float, stop: threading.Event) -> None:
+        """Until a lights subscriber matches, ``seconds`` pass, or ``stop`` is set."""
+        deadline = time.monotonic() + seconds
+        while not self.lights.matching_status.matching:
+            if stop.wait(0.005) or time.monotonic() > deadline:
+                log.warning("no subscriber on %s after %.1f s: starting", self.keys.lights, seconds)
+                return
+
+    def announce(self) -> None:
+        """Put camera and plane (they hold for the whole run)."""
+        for key in (self.keys.camera, self.keys.plane):
+            self.session.put(
+                key,
+                self.latest[key],
+                encoding=JSON,
+                congestion_control=zenoh.CongestionControl.DROP,
+            )
+
+    def publish(self, estimate: LightEstimate, frame: RGBDFrame | None) -> None:
+        """Put the lights of ``estimate`` (then the JPEG of ``frame``, if given)."""
+        message = lights_message(self.stream, estimate, self.plane, published_at=time.time())
+        payload = json.dumps(message).encode()
+        self.latest[self.keys.lights] = payload
+        self.lights.put(payload)
+        if frame is None:
+            return
+        ok, jpeg = cv2.imencode(
+            ".jpg", frame.color[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
+        )
+        if ok:
+            stamp = json.dumps({"frame": frame.index, "timestamp": frame.timestamp})
+            self.frames.put(jpeg.tobytes(), attachment=stamp)
+
+    def close(self) -> None:
+        for queryable in self.queryables:
+            queryable.undeclare()
+        self.lights.undeclare()
+        self.frames.undeclare()
+
+
+def _replay(
+    source: Recording,
+    span: tuple[int, int],
+    skip: range,
+    options: ServeOptions,
+    estimator: LightEstimator,
+    stop: threading.Event,
+) -> Iterator[RGBDFrame]:
+    """The frames to estimate, paced by their timestamps if realtime, until ``stop``."""
+    while True:
+        started: tuple[float, float] | None = None
+        for frame in source.frames(*span):
+            if stop.is_set():
+                return
+            if frame.index in skip:
+                continue
+            if options.realtime:
+                if started is None:
+                    started = (time.monotonic(), frame.timestamp)
+                due = started[0] + frame.timestamp - started[1]
+                if stop.wait(max(0.0, due - time.monotonic())):
+                    return
+            yield frame
+        if not options.loop or stop.is_set():
+            return
+        estimator.solver.reset()
+
+
+@contextmanager
+def _stop_on_signals() -> Iterator[threading.Event]:
+    """An event SIGINT and SIGTERM set (instead of raising), old handlers restored after."""
+    stop = threading.Event()
+
+    def handler(signum: int, _frame: Any) -> None:
+        log.info("%s: stopping", signal.Signals(signum).name)
+        stop.set()
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)

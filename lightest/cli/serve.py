@@ -1,0 +1,123 @@
+"""``lightest serve RECORDING``: the live light service over zenoh (see docs/topics.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from lightest.cli.options import frame_range
+
+if TYPE_CHECKING:
+    import argparse
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = sub.add_parser(
+        "serve",
+        help="replay a recording and publish its lights live over zenoh",
+        description=(
+            "Replay RECORDING, estimate each frame's lights and publish them on zenoh as JSON "
+            "under lightest/<stream>/: lights (per frame), camera and plane (at start, and "
+            "answered by queryables like the latest lights), frame (JPEG, with "
+            "--publish-frames). Default: a zenoh peer listening on tcp/127.0.0.1:7447 only, no "
+            "multicast scouting. Without --loop it exits 0 after the last frame; SIGINT and "
+            "SIGTERM stop it cleanly, exit 0."
+        ),
+    )
+    parser.add_argument("recording", help="recording file or folder")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument(
+        "--reference-frames",
+        metavar="A:B",
+        type=frame_range,
+        help="near-ambient frames A..B-1 averaged into the reference (default: truth.json)",
+    )
+    source.add_argument(
+        "--reference", metavar="PATH", type=Path, help="reference image, or a recording"
+    )
+    parser.add_argument("--frames", metavar="A:B", type=frame_range, help="frames to replay")
+    parser.add_argument(
+        "--stream", default="default", help="stream name in the keys (default: %(default)s)"
+    )
+    pace = parser.add_mutually_exclusive_group()
+    pace.add_argument(
+        "--realtime",
+        dest="realtime",
+        action="store_true",
+        default=True,
+        help="at the recording's own frame rate (default)",
+    )
+    pace.add_argument(
+        "--as-fast-as-possible",
+        dest="realtime",
+        action="store_false",
+        help="as fast as the estimator goes",
+    )
+    parser.add_argument(
+        "--loop", action="store_true", help="replay forever (tracks reset at each wrap)"
+    )
+    parser.add_argument(
+        "--listen",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="ENDPOINT",
+        help="zenoh listen endpoints",
+    )
+    parser.add_argument(
+        "--connect",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="ENDPOINT",
+        help="zenoh peers or routers",
+    )
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        type=Path,
+        help="zenoh JSON5 config (default: app/zenoh-peer.json5)",
+    )
+    parser.add_argument(
+        "--publish-frames", action="store_true", help="also publish JPEG color frames"
+    )
+    parser.add_argument(
+        "--wait-subscriber",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="wait up to S seconds for a lights subscriber before the first frame",
+    )
+    parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from app.estimator import ServeOptions, load_config, main
+    from lightest.cli import UsageError
+    from lightest.service import stream_keys
+
+    try:
+        stream_keys(args.stream)
+    except ValueError as err:
+        raise UsageError(f"--stream: {err}") from err
+    if args.wait_subscriber < 0:
+        msg = "--wait-subscriber must be >= 0"
+        raise UsageError(msg)
+    options = ServeOptions(
+        reference_frames=args.reference_frames,
+        reference=args.reference,
+        frames=args.frames,
+        realtime=args.realtime,
+        loop=args.loop,
+        publish_frames=args.publish_frames,
+        wait_subscriber=args.wait_subscriber,
+        cache=args.cache,
+    )
+    try:
+        conf = load_config(args.config, listen=args.listen, connect=args.connect)
+        return main(conf, args.stream, args.recording, options=options)
+    except zenoh.ZError as err:
+        raise UsageError(f"zenoh: {err}") from err
