@@ -42,7 +42,8 @@ demo: setup
 	$(VENV)/bin/lightest info recordings/default
 	$(VENV)/bin/lightest ratio recordings/default --out $(DEMO_OUT)/ratio --frames 6:32
 	$(VENV)/bin/lightest estimate recordings/default --out $(DEMO_OUT)/lights.jsonl --viz $(DEMO_OUT)/viz
-	@echo "demo: ratio maps in $(DEMO_OUT)/ratio, lights in $(DEMO_OUT)/lights.jsonl, pictures in $(DEMO_OUT)/viz"
+	$(VENV)/bin/lightest render recordings/default --objects recordings/default/scene.json --out $(DEMO_OUT)/composite
+	@echo "demo: ratio maps in $(DEMO_OUT)/ratio, lights in $(DEMO_OUT)/lights.jsonl, pictures in $(DEMO_OUT)/viz, virtual objects in $(DEMO_OUT)/composite"
 
 test: setup
 	$(PY) -m pytest -q
