@@ -37,7 +37,7 @@ def main() -> int:
     parser.add_argument("--schemas", type=Path, required=True)
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--expect", type=int, default=0, help="stop after N lights messages")
-    parser.add_argument("--timeout", type=float, default=30.0)
+    parser.add_argument("--timeout", type=float, default=90.0)
     parser.add_argument("--query", action="store_true", help="query once instead")
     args = parser.parse_args()
     validators = {

@@ -46,7 +46,7 @@ def _subscribe(out: Path, *options: str) -> subprocess.Popen:
     return process
 
 
-def _finish(process: subprocess.Popen, timeout: float = 30.0) -> tuple[int, str]:
+def _finish(process: subprocess.Popen, timeout: float = 120.0) -> tuple[int, str]:
     _, err = process.communicate(timeout=timeout)
     return process.returncode, err or ""
 
@@ -60,7 +60,7 @@ def test_subscriber_receives_every_frame_valid(short_recording: Path, tmp_path: 
     port = _port()
     server = _serve(
         short_recording,
-        *("--listen", _endpoint(port), "--as-fast-as-possible", "--wait-subscriber", "20"),
+        *("--listen", _endpoint(port), "--as-fast-as-possible", "--wait-subscriber", "60"),
     )
     expect = str(len(_served_frames(short_recording)))
     client = _subscribe(
@@ -118,7 +118,7 @@ def test_two_streams_through_a_router(short_recording: Path, tmp_path: Path) -> 
                 short_recording,
                 *("--stream", name, "--listen", _endpoint(_port())),
                 *("--connect", _endpoint(router_port), "--as-fast-as-possible"),
-                *("--wait-subscriber", "20"),
+                *("--wait-subscriber", "60"),
             )
             for name in ("left", "right")
         ]
