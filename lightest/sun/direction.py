@@ -2,7 +2,9 @@
 
 An attached shadow boundary has normals orthogonal to the sun; the cross product of two
 boundary normals is a hypothesis, and inliers are boundary points within ``tolerance_deg``
-of orthogonal whose boundary vector points the hypothesis's way. Normals are quantized and
+of orthogonal whose boundary vector points the hypothesis's way and whose normal turns
+towards it across the boundary (an attached boundary's does; it also rejects the flipped
+hypothesis). Normals are quantized and
 each bin counts once, so a flat cast-shadow edge (thousands of equal normals) cannot outvote
 a curved attached edge. With a geo-registered camera, candidates along the day's sun path
 replace the random hypotheses.
@@ -60,7 +62,7 @@ def inlier_counts(
 ) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.bool_]]:
     """Distinct-bin inlier counts (C,) and inlier masks (C, M) of (C, 3) sun directions."""
     near = np.abs(candidates @ boundary.normals.T) < math.sin(math.radians(tolerance_deg))
-    inlier = near & (candidates @ boundary.vectors.T > 0)
+    inlier = near & (candidates @ boundary.vectors.T > 0) & (candidates @ boundary.turns.T > 0)
     hit = np.zeros((len(candidates), int(bins.max(initial=-1)) + 1), dtype=bool)
     rows, cols = np.nonzero(inlier)
     hit[rows, bins[cols]] = True

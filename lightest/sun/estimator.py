@@ -149,7 +149,9 @@ class SunEstimator:
         """Labels and sun direction of one frame from its (N,) point luminances."""
         score = self.labeler.scores(luminance)
         labels = self.labeler.labels(score)
-        boundary = self.boundaries.find(labels)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            shading = luminance / self.labeler.mean
+        boundary = self.boundaries.find(labels, shading)
         ransac = ransac_direction(boundary, config=self.config.direction)
         path, time = None, None
         if self._candidates is not None:

@@ -1,10 +1,16 @@
 """Shadow labels of the static scene points in each frame (Wehrwein et al., section 4).
 
 The camera is static, so the "3D points" are the pixels of a regular sample grid with valid
-depth and normals; a one-time pass over the stack gives each point's mean linear luminance,
-the albedo proxy of eq. 2. Per frame, the ratio-of-ratios votes of
-:func:`lightest.ratio.voting.ratio_of_ratios_votes` against K random partners give the
-shadow score S = l / (l + s); exposure cancels in the ratio of ratios.
+depth and normals; a one-time pass over the stack gives each point's albedo proxy of eq. 2.
+Per frame, the ratio-of-ratios votes of :func:`lightest.ratio.voting.ratio_of_ratios_votes`
+against K random partners give the shadow score S = l / (l + s); exposure cancels in the
+ratio of ratios.
+
+The paper's proxy is the mean over the stack, which suits photo collections whose shadows
+fall anywhere. A static camera's day sees the same ground shadowed for most of it (under
+the objects), so the mean of those points sinks towards their shadow level and a shadow
+there no longer differs by T from the sunlit ground. The proxy here is a high quantile of
+the exposure-normalized luminance instead: each point's typical *sunlit* level.
 """
 
 from __future__ import annotations
@@ -30,18 +36,26 @@ if TYPE_CHECKING:
     from lightest.interfaces import Intrinsics
     from lightest.ratio.pairs import PairTable
 
+#: Linear luminance below which a point counts as black (its log stays finite).
+LUMINANCE_FLOOR = 1e-6
+#: Least length of a cell's mean unit normal: less means the normals in it disagree (a depth
+#: edge or crease smeared by the normal estimate), which would pass for a curved surface.
+MIN_NORMAL_AGREEMENT = 0.9
 #: Labels: sunlit, shadowed, unknown.
 SUNLIT, SHADOW, UNLABELED = 1, -1, 0
 
 
 @dataclass(frozen=True, kw_only=True)
 class LabelConfig:
-    """``partners`` K, ``threshold`` T and ``confidence`` c0 of the paper; ``max_samples``
-    bounds the points (the grid stride follows), which bounds the O(N K) vote per frame."""
+    """``partners`` K, ``threshold`` T and ``confidence`` c0 of the paper; ``albedo_quantile``
+    of the exposure-normalized stack is the albedo proxy (None: the paper's mean);
+    ``max_samples`` bounds the points (the grid stride follows), which bounds the O(N K) vote
+    per frame."""
 
     partners: int = 1000
     threshold: float = 3.0
     confidence: float = 0.15
+    albedo_quantile: float | None = 0.9
     max_samples: int = 5000
     seed: int = 0
 
@@ -81,7 +95,8 @@ def cell_luminance(color: npt.NDArray[np.uint8], stride: int) -> npt.NDArray[np.
 def scene_points(
     depth: npt.NDArray[np.floating], intrinsics: Intrinsics, *, max_samples: int = 5000
 ) -> ScenePoints:
-    """Grid points of an (H, W) depth (metres, registered to color) with valid normals."""
+    """Grid points of an (H, W) depth (metres, registered to color) with valid normals that
+    agree within their cell (:data:`MIN_NORMAL_AGREEMENT`)."""
     stride = grid_stride(intrinsics.width, intrinsics.height, max_samples)
     points = organized_points(depth, intrinsics)
     normals = organized_normals(points)
@@ -90,13 +105,28 @@ def scene_points(
     gh, gw = cell_points.shape[:2]
     flat_p = cell_points.reshape(-1, 3).astype(np.float64)
     flat_n = cell_normals.reshape(-1, 3).astype(np.float64)
+    agreement = np.linalg.norm(flat_n, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        flat_n /= np.linalg.norm(flat_n, axis=1, keepdims=True)
+        flat_n /= agreement[:, None]
     ok = np.isfinite(flat_p).all(axis=1) & np.isfinite(flat_n).all(axis=1)
+    ok &= agreement >= MIN_NORMAL_AGREEMENT
     index = np.flatnonzero(ok)
     gy, gx = np.divmod(index, gw)
     pixels = np.stack([gx * stride + stride // 2, gy * stride + stride // 2], axis=1)
     return ScenePoints(stride, (gh, gw), index, pixels, flat_p[index], flat_n[index])
+
+
+def albedo_proxy(
+    stack: npt.NDArray[np.float32], *, quantile: float | None = 0.9
+) -> npt.NDArray[np.float32]:
+    """(N,) albedo proxy of an (F, N) luminance stack: the ``quantile`` over the frames after
+    dividing each frame by its exposure gain (the median log ratio to the points' medians,
+    robust because most points are sunlit most of the time), or the plain mean (None)."""
+    if quantile is None or len(stack) == 0:
+        return stack.mean(axis=0)
+    log = np.log(np.maximum(stack.astype(np.float64), LUMINANCE_FLOOR))
+    gain = np.median(log - np.median(log, axis=0), axis=1)
+    return np.quantile(np.exp(log - gain[:, None]), quantile, axis=0).astype(np.float32)
 
 
 class ShadowLabeler:
@@ -113,8 +143,8 @@ class ShadowLabeler:
     ) -> None:
         self.config = config or LabelConfig()
         stack = np.asarray(list(luminances), dtype=np.float32)
-        #: (N,) the albedo proxy E[I(x)].
-        self.mean = stack.mean(axis=0)
+        #: (N,) the albedo proxy.
+        self.mean = albedo_proxy(stack, quantile=self.config.albedo_quantile)
         self.table: PairTable = random_partners(
             stack.shape[1], k=self.config.partners, rng=self.config.seed
         )

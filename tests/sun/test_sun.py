@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from lightest.recordings import open_recording
-from lightest.sun import SunEstimator, SunPath, stack_pass
+from lightest.recordings.registration import pixel_rays
+from lightest.sun import BoundaryFinder, ScenePoints, SunEstimator, SunPath, stack_pass
 from lightest.synth import load_truth
 from lightest.synth.outdoor import OutdoorConfig, generate_outdoor, load_outdoor, write_outdoor
 
@@ -55,8 +56,106 @@ def test_shadow_labels_match_truth_whatever_the_exposure(outdoor: Path) -> None:
         known = labels != 0
         accuracy.append(np.mean((labels[known] == 1) == lit[known]))
         coverage.append(known.mean())
-    assert np.mean(accuracy) >= 0.94  # measured 0.97
-    assert np.mean(coverage) >= 0.5  # measured 0.65
+    assert np.mean(accuracy) >= 0.96  # measured 0.98
+    assert np.mean(coverage) >= 0.8  # measured 0.88 (0.65 with the paper's mean proxy)
+
+
+def test_truth_sun_and_clock_conventions(outdoor: Path) -> None:
+    # Exact sphere normals from the truth geometry: the attached shadow must begin at n.L = 0
+    # with the recorded sun direction (camera frame), and the recording clock runs
+    # clock_offset_s ahead of the truth UTC.
+    truth, meta, stack, _ = _setup(outdoor)
+    assert np.allclose(
+        np.array(stack.timestamps) - meta["clock_offset_s"],
+        [f["unix_time"] for f in meta["frames"]],
+        atol=1e-3,
+    )
+    rays = pixel_rays(truth.color).reshape(-1, 3).astype(np.float64)
+    labels = truth.labels.ravel()
+    facing_lit = []
+    for k, occluder in enumerate(truth.occluders):
+        on = np.flatnonzero(labels == k + 1)
+        if occluder.kind != "sphere" or len(on) < 200:
+            continue
+        d, c, radius = rays[on], np.asarray(occluder.position), occluder.size[0] / 2
+        a, b = np.einsum("ij,ij->i", d, d), d @ c
+        t = (b - np.sqrt(np.maximum(b * b - a * (c @ c - radius**2), 0.0))) / a
+        normals = (t[:, None] * d - c) / radius
+        for i, frame in enumerate(meta["frames"]):
+            n_dot_l = normals @ frame["sun_direction"]
+            lit = truth.visibility(i, 0).ravel()[on]
+            assert not lit[n_dot_l < -0.03].any()  # attached shadow: exactly n.L < 0
+            facing_lit.append(lit[n_dot_l > 0.03])
+    # The side facing the sun is lit but where other objects cast shadows (a minority).
+    assert len(facing_lit) >= len(meta["frames"])
+    assert np.concatenate(facing_lit).mean() > 0.8
+
+
+def _angles(estimates: list, meta: dict) -> np.ndarray:
+    want = np.array([f["sun_direction"] for f in meta["frames"]])
+    return np.array(
+        [
+            180.0 if e.direction is None else np.degrees(np.arccos(np.clip(e.direction @ w, -1, 1)))
+            for e, w in zip(estimates, want, strict=True)
+        ]
+    )
+
+
+def test_sun_direction_and_time_of_day_are_accurate(outdoor: Path) -> None:
+    _, meta, stack, estimator = _setup(outdoor)
+    results = [estimator.estimate(row) for row in stack.luminances]
+    ransac = _angles([r.ransac for r in results], meta)
+    path = _angles([r.best for r in results], meta)
+    minutes = [
+        abs(r.time - f["unix_time"]) / 60 if r.time is not None else np.inf
+        for r, f in zip(results, meta["frames"], strict=True)
+    ]
+    print(
+        f"median ransac {np.median(ransac):.1f}, sun path {np.median(path):.1f} deg, "
+        f"time {np.median(minutes):.1f} min"
+    )
+    assert np.median(ransac) <= 10.0  # measured 7.3 (59 before the fixes of issue 6)
+    assert np.median(path) <= 5.0  # measured 3.4
+    assert np.median(minutes) <= 20.0  # measured 15
+    # Boundary points lie on the curved objects, not on the flat ground's cast-shadow edges.
+    x, y = stack.points.pixels.T
+    on_objects = load_truth(outdoor).labels[y, x] > 0
+    index = np.concatenate([r.boundary.index for r in results])
+    assert on_objects[index].mean() > 0.7  # measured 0.85 (about 0.25 before)
+
+
+def _surface(z: np.ndarray, spacing: float) -> ScenePoints:
+    """A height field z(x, y) sampled on a grid, as scene points with upward unit normals."""
+    h, w = z.shape
+    gy, gx = np.mgrid[0:h, 0:w] * spacing
+    points = np.stack([gx, gy, z], axis=-1).reshape(-1, 3)
+    dz_dy, dz_dx = np.gradient(z, spacing)
+    normals = np.stack([-dz_dx, -dz_dy, np.ones_like(z)], axis=-1).reshape(-1, 3)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    index = np.arange(h * w)
+    pixels = np.stack([index % w, index // w], axis=1)
+    return ScenePoints(1, (h, w), index, pixels, points, normals)
+
+
+def test_boundary_strength_is_one_at_an_ideal_edge_and_flat_edges_drop() -> None:
+    spacing, columns, rows = 0.01, 19, 41
+    labels = np.where(np.arange(rows * columns) % columns < 9, -1, 1).astype(np.int8)
+    shading = np.where(labels > 0, 1.0, 0.3).astype(np.float32)
+    # A cylinder (axis along y, radius 10 cm) over the straight edge between columns 8 and 9.
+    x = (np.arange(columns) - 8.5) * spacing
+    curved = _surface(np.tile(np.sqrt(0.1**2 - x**2), (rows, 1)), spacing)
+    boundary = BoundaryFinder(curved).find(labels, shading)
+    column, row = curved.pixels[boundary.index].T
+    interior = (row > 4) & (row < rows - 5)
+    assert set(column[interior]) == {7, 8}  # shadowed points only
+    strength = np.linalg.norm(boundary.vectors[interior], axis=1)
+    assert strength.max() == pytest.approx(1.0, abs=0.2)
+    assert (boundary.vectors[interior, 0] > 0).all()  # towards the sunny side (+x)
+    # Across the edge the normal turns towards +x, the sunny side.
+    assert (boundary.turns[interior, 0] > 0).all()
+    # The same edge on flat ground: no orthogonality information, no boundary points.
+    flat = _surface(np.zeros((rows, columns)), spacing)
+    assert len(BoundaryFinder(flat).find(labels, shading).index) == 0
 
 
 @pytest.mark.parametrize("constrained", [False, True])
