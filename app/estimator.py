@@ -58,7 +58,7 @@ class ServeOptions:
     """
 
     reference_frames: tuple[int, int | None] | None = None
-    reference: Path | None = None
+    reference: str | Path | None = None
     frames: tuple[int, int | None] | None = None
     realtime: bool = True
     loop: bool = False

@@ -19,9 +19,9 @@ def frame_range(text: str) -> tuple[int, int | None]:
     return start, stop
 
 
-def add_recording_arguments(parser: argparse.ArgumentParser) -> None:
-    """RECORDING, its near-ambient reference (frames or a path), ``--frames`` and the topics
-    of generic ROS bags."""
+def add_recording_arguments(parser: argparse.ArgumentParser, *, topics: bool = True) -> None:
+    """RECORDING, its near-ambient reference (frames or a path), ``--frames`` and, with
+    ``topics``, the color and depth topics of generic ROS bags."""
     parser.add_argument("recording", help="recording file or folder")
     source = parser.add_mutually_exclusive_group()
     source.add_argument(
@@ -34,5 +34,6 @@ def add_recording_arguments(parser: argparse.ArgumentParser) -> None:
         "--reference", metavar="PATH", help="reference image file, or a recording to average"
     )
     parser.add_argument("--frames", metavar="A:B", type=frame_range, help="frames to process")
-    parser.add_argument("--color-topic", help="color image topic (generic ROS bags)")
-    parser.add_argument("--depth-topic", help="depth image topic (generic ROS bags)")
+    if topics:
+        parser.add_argument("--color-topic", help="color image topic (generic ROS bags)")
+        parser.add_argument("--depth-topic", help="depth image topic (generic ROS bags)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lightest.cli.options import frame_range
+from lightest.cli.options import add_recording_arguments
 
 if TYPE_CHECKING:
     import argparse
@@ -24,18 +24,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "SIGTERM stop it cleanly, exit 0."
         ),
     )
-    parser.add_argument("recording", help="recording file or folder")
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument(
-        "--reference-frames",
-        metavar="A:B",
-        type=frame_range,
-        help="near-ambient frames A..B-1 averaged into the reference (default: truth.json)",
-    )
-    source.add_argument(
-        "--reference", metavar="PATH", type=Path, help="reference image, or a recording"
-    )
-    parser.add_argument("--frames", metavar="A:B", type=frame_range, help="frames to replay")
+    add_recording_arguments(parser, topics=False)
     parser.add_argument(
         "--stream", default="default", help="stream name in the keys (default: %(default)s)"
     )
