@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import tempfile
 import time
-from datetime import date
 from pathlib import Path
 
 import numpy as np
@@ -86,13 +85,7 @@ def _measure(frames: int, seed: int) -> dict[str, list[float]]:
         truth, meta = load_truth(out), load_outdoor(out)
         with open_recording(out / "recording.db3") as recording:
             stack = stack_pass(recording.frames(), recording.color_intrinsics)
-    path = SunPath.from_vectors(
-        meta["latitude"],
-        meta["longitude"],
-        date.fromisoformat(meta["date"]),
-        np.array(meta["north"]),
-        np.array(meta["up"]),
-    )
+    path = SunPath.from_place(meta)
     estimator = SunEstimator(stack.points, stack.luminances, path=path)
     x, y = stack.points.pixels.T
     errors: dict[str, list[float]] = {

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
-from typing import TYPE_CHECKING, NamedTuple
+from datetime import UTC, date, datetime
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -25,8 +25,7 @@ from lightest.sun.labels import (
 )
 
 if TYPE_CHECKING:
-    from collections.abc import Iterable
-    from datetime import date
+    from collections.abc import Iterable, Mapping
 
     import numpy.typing as npt
 
@@ -75,6 +74,18 @@ class SunPath:
         cls, latitude: float, longitude: float, day: date, north: Array, up: Array
     ) -> SunPath:
         return cls(latitude, longitude, day, enu_basis(north, up))
+
+    @classmethod
+    def from_place(cls, place: Mapping[str, Any]) -> SunPath:
+        """From a place record: ``latitude``, ``longitude`` (degrees), ``date`` (ISO),
+        ``north`` and ``up`` (camera-frame vectors), as ``outdoor.json`` stores them."""
+        return cls.from_vectors(
+            float(place["latitude"]),
+            float(place["longitude"]),
+            date.fromisoformat(place["date"]),
+            np.asarray(place["north"], dtype=np.float64),
+            np.asarray(place["up"], dtype=np.float64),
+        )
 
 
 class FrameSun(NamedTuple):

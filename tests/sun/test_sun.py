@@ -1,7 +1,7 @@
 from __future__ import annotations
 
 import json
-from datetime import date, datetime
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -25,13 +25,7 @@ def _setup(out: Path) -> tuple:
     truth, meta = load_truth(out), load_outdoor(out)
     with open_recording(out / "recording.db3") as recording:
         stack = stack_pass(recording.frames(), recording.color_intrinsics)
-    path = SunPath.from_vectors(
-        meta["latitude"],
-        meta["longitude"],
-        date.fromisoformat(meta["date"]),
-        np.array(meta["north"]),
-        np.array(meta["up"]),
-    )
+    path = SunPath.from_place(meta)
     return truth, meta, stack, SunEstimator(stack.points, stack.luminances, path=path)
 
 
