@@ -129,7 +129,12 @@ class LightEstimator:
         clock = _lap(timing, "shadow_maps", clock)
         bank = ShadowBank.from_visibility(positions, maps.visibility)
         render = self._render if config.refine else None
-        self.solver = LightSolver(bank, render, config=config.solver)
+        self._points = self.samples.points.astype(np.float64)
+        self._point_norms = np.einsum("ni,ni->n", self._points, self._points)
+        centre = plane.centroid - (plane.centroid @ plane.normal + plane.offset) * plane.normal
+        self._centre = centre
+        self._centre_sample = int(np.argmin(np.linalg.norm(self._points - centre, axis=1)))
+        self.solver = LightSolver(bank, render, falloff=self._falloff, config=config.solver)
         _lap(timing, "solver", clock)
         self.setup_ms = timing
 
@@ -143,10 +148,36 @@ class LightEstimator:
             out[above] = self.renderer.render(positions[above])
         return out
 
+    def _falloff(self, positions: npt.NDArray[np.floating]) -> npt.NDArray[np.float64]:
+        """(K, N) unshadowed cosine / r² irradiance of (K, 3) lights over that at the plane
+        centre: the intensities are shares at the centre, as the lights' falloff varies the
+        shares across the plane (0 for a light below the plane).
+
+        On the plane ``n . (x - p)`` is the light's height ``h`` for every point p, so the
+        factor is ``h / r³`` and, over the centre's, ``(r_c / r)³``.
+        """
+        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        plane = self.scene.geometry.plane
+        height = positions @ plane.normal + plane.offset
+        r2 = (
+            np.einsum("ki,ki->k", positions, positions)[:, None]
+            - 2.0 * positions @ self._points.T
+            + self._point_norms
+        )
+        r2_centre = np.sum((positions - self._centre) ** 2, axis=1)
+        ratio = r2_centre[:, None] / np.maximum(r2, 1e-12)
+        return np.where(height[:, None] > 0, ratio * np.sqrt(ratio), 0.0)
+
     def sample_ratios(
         self, color: npt.NDArray[np.uint8]
-    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-        """Ratio (N,), per-channel ratios (N, 3) and the lit colour (3,) of a frame's samples.
+    ) -> tuple[
+        npt.NDArray[np.float32],
+        npt.NDArray[np.float32],
+        npt.NDArray[np.float32],
+        npt.NDArray[np.float64] | None,
+    ]:
+        """Ratio (N,), per-channel ratios (N, 3), the lit colour (3,) and the lit level (N,)
+        over its value at the plane centre (None without a level) of a frame's samples.
 
         A sample's shading is its linear value over the near-ambient reference (the albedo
         cancels). The votes decide which samples have a ratio and which are fully lit; the
@@ -162,7 +193,7 @@ class LightEstimator:
         known = np.isfinite(delta) & np.isfinite(shading) & (shading > 0)
         lit = known & (delta >= LIT_RATIO)
         if lit.sum() < MIN_LIT_SAMPLES:
-            return delta, np.full_like(shading_rgb, np.nan), np.ones(3, dtype=np.float32)
+            return delta, np.full_like(shading_rgb, np.nan), np.ones(3, dtype=np.float32), None
         level = self._lit_level(np.log(np.where(known, shading, 1.0)), lit, known, delta)
         if self.config.soft_ratio:
             delta = np.where(known, np.minimum(shading / level, 1.0), np.nan).astype(np.float32)
@@ -170,7 +201,7 @@ class LightEstimator:
         lit_rgb = np.median(relative[lit], axis=0).astype(np.float32)
         delta_rgb = (relative / np.maximum(lit_rgb, 1e-6)).astype(np.float32)
         delta_rgb[~known] = np.nan
-        return delta, delta_rgb, lit_rgb
+        return delta, delta_rgb, lit_rgb, level / level[self._centre_sample]
 
     def _lit_level(
         self,
@@ -192,10 +223,15 @@ class LightEstimator:
 
     def estimate(self, frame: RGBDFrame) -> LightEstimate:
         start = time.perf_counter()
-        delta, delta_rgb, lit_rgb = self.sample_ratios(frame.color)
+        delta, delta_rgb, lit_rgb, level = self.sample_ratios(frame.color)
         ratio_ms = 1e3 * (time.perf_counter() - start)
         estimate = self.solver.step(
-            delta, delta_rgb, frame=frame.index, timestamp=frame.timestamp, lit_rgb=lit_rgb
+            delta,
+            delta_rgb,
+            frame=frame.index,
+            timestamp=frame.timestamp,
+            lit_rgb=lit_rgb,
+            level=level,
         )
         timing = {"ratio": ratio_ms, **estimate.timing_ms}
         timing["total"] = 1e3 * (time.perf_counter() - start)

@@ -70,13 +70,16 @@ def simplex_qp(hessian: npt.ArrayLike, linear: npt.ArrayLike, *, tol: float = 1e
 class IntensityConfig:
     """IRLS options: ``iterations`` at most; ``tukey_c`` in robust-sigma units; pixels whose
     weight drops below ``drop_weight`` leave the fit; ``min_scale`` floors the robust sigma
-    (ratio units) so exact data does not divide by zero; ``tol`` ends on a smaller change."""
+    (ratio units) so exact data does not divide by zero; ``tol`` ends on a smaller change;
+    ``max_pixels``: the fit runs on a regular subsample of at most this many pixels (a few
+    unknowns need thousands of pixels, not the full map; None for all)."""
 
     iterations: int = 8
     tukey_c: float = TUKEY_C
     drop_weight: float = 0.01
     min_scale: float = 1e-3
     tol: float = 1e-4
+    max_pixels: int | None = 16384
 
 
 class IntensityFit(NamedTuple):
@@ -119,8 +122,13 @@ def solve_intensities(
     weights = np.zeros(len(delta))
     if not valid.any():
         return IntensityFit(np.eye(len(visibility) + 1)[0], weights, 0.0)
+    index = np.flatnonzero(valid)
+    if config.max_pixels is not None and len(index) > config.max_pixels:
+        index = index[:: -(-len(index) // config.max_pixels)]
+        valid = np.zeros_like(valid)
+        valid[index] = True
     at, d = _design(visibility, valid), delta[valid]
-    index, w = np.flatnonzero(valid), np.ones(len(d))
+    w = np.ones(len(d))
     values = _weighted_fit(at, d, w)
     scale = 0.0
     for _ in range(config.iterations):

@@ -24,12 +24,18 @@ from lightest.solve.track import TrackConfig, Tracker
 from lightest.solve.types import Light, LightEstimate
 
 if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
     import numpy.typing as npt
 
     from lightest.solve.correlate import ShadowBank
     from lightest.solve.refine import Render
+    from lightest.solve.select import Pick
 
     Array = npt.NDArray[np.float64]
+
+    #: Unshadowed irradiance (K, N) of (K, 3) unit lights relative to a reference point.
+    Falloff = Callable[[Array], Array]
 
 
 @dataclass(frozen=True)
@@ -47,7 +53,10 @@ class LightSolver:
 
     ``bank``: the candidate lights and their shadow maps on the N working pixels. ``render``:
     visibility (K, N) of (K, 3) positions, for refinement; without it positions stay at the
-    sub-grid estimate.
+    sub-grid estimate. ``falloff``: unshadowed irradiance (K, N) of (K, 3) unit lights
+    relative to a reference point; with it and a frame's lit ``level`` the intensities are
+    shares at that point, fitted to ``delta * level = L_a + sum_i L_i g_i O_i`` (a light's
+    share of the irradiance varies across the plane with its falloff ``g_i``).
     """
 
     def __init__(
@@ -55,16 +64,50 @@ class LightSolver:
         bank: ShadowBank,
         render: Render | None = None,
         *,
+        falloff: Falloff | None = None,
         config: SolverConfig | None = None,
     ) -> None:
         self.bank = bank
         self.render = render
+        self.falloff = falloff
         self.config = SolverConfig() if config is None else config
         self.tracker = Tracker(self.config.track)
 
     def reset(self) -> None:
         """Forget the tracks (a cut in the recording)."""
         self.tracker = Tracker(self.config.track)
+
+    @staticmethod
+    def _fit_maps(picks: Sequence[Pick], falloff: Falloff | None) -> list[Array]:
+        """The design columns of ``picks``: their visibility, times their falloff if given."""
+        maps = [p.visibility for p in picks]
+        if falloff is None or not picks:
+            return maps
+        return list(falloff(np.stack([p.position for p in picks])) * np.stack(maps))
+
+    def _polish(self, pick: Pick, target: Array, falloff: Falloff) -> Pick:
+        """A lone new light moved to fit the falloff model, ``target = L_a + L g O``.
+
+        Shadow shape pins a light's direction but hardly its distance; the lit level's
+        variation over the plane (its cosine / r² falloff) does. Other lights' falloff would
+        bias that, so only a light alone in its frame is polished.
+        """
+        render = self.render
+        assert render is not None
+
+        def weighted(positions: Array) -> Array:
+            return falloff(positions) * render(positions)
+
+        result = refine_position(
+            weighted,
+            PartialCorrelation(target),
+            pick.position[None],
+            step=self.config.refine.step or self.bank.spacing / 2,
+            config=self.config.refine,
+        )
+        gain = falloff(result.position[None])[0]
+        lit = np.where(gain > 0, result.visibility / np.where(gain > 0, gain, 1.0), 1.0)
+        return pick._replace(position=result.position, visibility=np.rint(lit).astype(np.float32))
 
     def step(
         self,
@@ -74,16 +117,21 @@ class LightSolver:
         frame: int,
         timestamp: float,
         lit_rgb: npt.ArrayLike | None = None,
+        level: npt.ArrayLike | None = None,
     ) -> LightEstimate:
         """Lights of one frame.
 
         ``delta``: (N,) illumination ratio (1 = fully lit, NaN = unknown); ``delta_rgb``:
         optional (N, 3) per linear RGB channel; ``lit_rgb``: (3,) linear irradiance colour of
-        fully lit pixels, up to scale (default white).
+        fully lit pixels, up to scale (default white); ``level``: (N,) lit irradiance over
+        its value at the falloff's reference point (needs ``falloff``).
         """
         timing: dict[str, float] = {"refine": 0.0}
         start = time.perf_counter()
         delta = np.asarray(delta, dtype=np.float32)
+        falloff = self.falloff if level is not None else None
+        if falloff is not None:
+            level = np.asarray(level, dtype=np.float64)
         refine = None
         if self.render is not None:
             render = self.render
@@ -113,11 +161,24 @@ class LightSolver:
             config=self.config.select,
             refine=refine,
         )
+        if (
+            falloff is not None
+            and refine is not None
+            and len(picks) == 1
+            and picks[0].track is None
+        ):
+            begin = time.perf_counter()
+            picks = [self._polish(picks[0], delta * level, falloff)]
+            timing["refine"] += 1e3 * (time.perf_counter() - begin)
         mark = time.perf_counter()
         timing["select"] = 1e3 * (mark - start) - timing["refine"]
 
-        maps = [p.visibility for p in picks]
-        fit = solve_intensities(maps, delta, config=self.config.intensity)
+        # With the falloff the model is ``delta * level = L_a + sum_i L_i g_i O_i``.
+        maps = self._fit_maps(picks, falloff)
+        target = delta if falloff is None else delta * level
+        if falloff is not None and delta_rgb is not None:
+            delta_rgb = np.asarray(delta_rgb) * level[:, None]
+        fit = solve_intensities(maps, target, config=self.config.intensity)
         timing["intensities"] = 1e3 * (time.perf_counter() - mark)
 
         mark = time.perf_counter()

@@ -84,9 +84,13 @@ def test_irls_recovers_intensities_despite_outliers() -> None:
     outliers = rng.random(len(delta)) < 0.1
     delta[outliers] = rng.uniform(0, 2, int(outliers.sum()))
     delta[rng.random(len(delta)) < 0.05] = np.nan
-    fit = solve_intensities(list(maps), delta)
+    fit = solve_intensities(list(maps), delta, config=IntensityConfig(max_pixels=None))
     np.testing.assert_allclose(fit.values, truth, atol=0.01)
     assert abs(fit.values.sum() - 1) < 1e-12
+    # A regular subsample of a quarter of the pixels fits as well, weighting only those.
+    sub = solve_intensities(list(maps), delta, config=IntensityConfig(max_pixels=5000))
+    np.testing.assert_allclose(sub.values, truth, atol=0.01)
+    assert 4000 < np.count_nonzero(sub.weights) <= 5000
     # Gross outliers end with zero weight, nearly all inliers keep some.
     assert np.mean(fit.weights[outliers & (np.abs(delta - 1) > 0.5)] == 0) > 0.95
     assert np.mean(fit.weights[~outliers & np.isfinite(delta)] > 0) > 0.95
