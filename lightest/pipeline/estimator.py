@@ -186,9 +186,10 @@ class LightEstimator:
         soft, free of the falloff, and it keeps the shadows of weak lights that are shallower
         than the vote's eps_L step. ``soft_ratio=False`` keeps the votes' own ratio.
         """
-        delta = self.ratio.sample_ratios(color)
+        linear = self.ratio.sample_linear(color)
+        delta = self.ratio.ratios(linear)
         with np.errstate(divide="ignore", invalid="ignore"):
-            shading_rgb = self.ratio.sample_linear(color) / self.ratio.reference_linear
+            shading_rgb = linear / self.ratio.reference_linear
         shading = shading_rgb @ LUMINANCE_WEIGHTS.astype(np.float32)
         known = np.isfinite(delta) & np.isfinite(shading) & (shading > 0)
         lit = known & (delta >= LIT_RATIO)

@@ -16,10 +16,10 @@ from scipy import ndimage
 
 from lightest.geometry import GeometryError
 from lightest.ratio.color import (
+    LUMINANCE_WEIGHTS,
     SRGB_TABLE,
     lightness,
     luminance,
-    luminance_image,
     luminance_of_lightness,
     srgb_to_lab,
     srgb_to_linear,
@@ -154,10 +154,6 @@ class RatioEstimator:
         full = cv2.resize(grid, self.shape[::-1], interpolation=cv2.INTER_NEAREST)
         return full.astype(bool) if sample_values.dtype == np.bool_ else full
 
-    def sample_luminance(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
-        """(N,) float32 relative luminance of the plane samples in a frame."""
-        return luminance_image(self._small(color)).ravel()[self.samples]
-
     def sample_linear(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
         """(N, 3) float32 linear RGB of the plane samples in a frame (per-channel ratios)."""
         linear = cv2.LUT(self._small(color), SRGB_TABLE.reshape(1, 256, 1))
@@ -171,8 +167,13 @@ class RatioEstimator:
 
     def sample_ratios(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
         """(N,) float32 illumination ratios of the plane samples (NaN: no estimate)."""
+        return self.ratios(self.sample_linear(color))
+
+    def ratios(self, linear: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        """Ratios of the samples' (N, 3) linear RGB (:meth:`sample_linear`), for callers
+        that also need the colours, so a frame is reduced once."""
         cfg = self.config
-        y = self.sample_luminance(color)
+        y = (linear @ LUMINANCE_WEIGHTS.astype(np.float32)).astype(np.float32)
         if cfg.variant == "ratio":
             reference = self.reference_luminance
             with np.errstate(invalid="ignore", divide="ignore"):
