@@ -28,6 +28,7 @@ import zenoh
 from lightest.composite import Compositor, Lighting, PointLight
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.ratio import save_png
+from lightest.service import frame_attachment
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -260,7 +261,7 @@ class LiveCompositor:
                 f"{self.prefix}/composite",
                 jpeg.tobytes(),
                 encoding=zenoh.Encoding.IMAGE_JPEG,
-                attachment=json.dumps({"frame": frame, "timestamp": timestamp}).encode(),
+                attachment=frame_attachment(frame, timestamp),
             )
         self.written += 1
 

@@ -25,7 +25,13 @@ import zenoh
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.pipeline.setup import clamp_span, prepare_scene
 from lightest.recordings import open_recording
-from lightest.service import camera_message, lights_message, plane_message, stream_keys
+from lightest.service import (
+    camera_message,
+    frame_attachment,
+    lights_message,
+    plane_message,
+    stream_keys,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Iterator, Sequence
@@ -192,8 +198,9 @@ class _Channel:
             ".jpg", frame.color[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
         )
         if ok:
-            stamp = json.dumps({"frame": frame.index, "timestamp": frame.timestamp})
-            self.frames.put(jpeg.tobytes(), attachment=stamp)
+            self.frames.put(
+                jpeg.tobytes(), attachment=frame_attachment(frame.index, frame.timestamp)
+            )
 
     def close(self) -> None:
         for queryable in self.queryables:

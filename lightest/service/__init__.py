@@ -13,13 +13,14 @@ from lightest.service.messages import (
     StreamKeys,
     ambient_harmonics,
     camera_message,
+    frame_attachment,
     lights_message,
     plane_message,
     primary_light,
     sh_basis,
     stream_keys,
 )
-from lightest.service.schemas import load_schema, validate_message
+from lightest.service.schemas import load_schema, validate_frame_attachment, validate_message
 
 __all__ = [
     "CAMERA_SCHEMA",
@@ -28,11 +29,13 @@ __all__ = [
     "StreamKeys",
     "ambient_harmonics",
     "camera_message",
+    "frame_attachment",
     "lights_message",
     "load_schema",
     "plane_message",
     "primary_light",
     "sh_basis",
     "stream_keys",
+    "validate_frame_attachment",
     "validate_message",
 ]

@@ -9,6 +9,7 @@ expect: X = plane x, Y = plane z (the normal), Z = X × Y = −plane y.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -55,6 +56,11 @@ def stream_keys(stream: str) -> StreamKeys:
         msg = f"stream name {stream!r} must be letters, digits, '_', '.' or '-'"
         raise ValueError(msg)
     return StreamKeys(*(f"lightest/{stream}/{name}" for name in StreamKeys._fields))
+
+
+def frame_attachment(frame: int, timestamp: float) -> bytes:
+    """The zenoh attachment of a JPEG frame or composite (schema ``frame_attachment.json``)."""
+    return json.dumps({"frame": int(frame), "timestamp": float(timestamp)}).encode()
 
 
 def camera_message(stream: str, intrinsics: Intrinsics) -> dict[str, Any]:

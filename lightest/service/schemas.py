@@ -25,6 +25,14 @@ def load_schema(name: str) -> dict[str, Any]:
     return json.loads(text)
 
 
+def validate_frame_attachment(attachment: dict[str, Any]) -> None:
+    """Raise ``jsonschema.ValidationError`` unless ``attachment`` (of a JPEG frame or
+    composite) follows ``frame_attachment.json``."""
+    import jsonschema
+
+    jsonschema.Draft202012Validator(load_schema("frame_attachment.json")).validate(attachment)
+
+
 def validate_message(message: dict[str, Any]) -> None:
     """Raise ``jsonschema.ValidationError`` unless ``message`` follows the schema it names."""
     import jsonschema

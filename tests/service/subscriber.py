@@ -37,6 +37,9 @@ def main() -> int:
     parser.add_argument("--schemas", type=Path, required=True)
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--expect", type=int, default=0, help="stop after N lights messages")
+    parser.add_argument(
+        "--expect-frames", type=int, default=0, help="and after N JPEG frames (subscribes to them)"
+    )
     parser.add_argument("--timeout", type=float, default=90.0)
     parser.add_argument("--query", action="store_true", help="query once instead")
     args = parser.parse_args()
@@ -46,7 +49,11 @@ def main() -> int:
         )
         for name in ("lights", "camera", "plane")
     }
+    attachment_schema = jsonschema.Draft202012Validator(
+        json.loads((args.schemas / "frame_attachment.json").read_text(encoding="utf-8"))
+    )
     report: dict = {"lights": [], "latency_ms": [], "camera": 0, "plane": 0, "streams": []}
+    report["frames"] = []
     report["invalid"], report["replies"] = [], {}
     lock, done = threading.Lock(), threading.Event()
 
@@ -65,6 +72,28 @@ def main() -> int:
             return None
         return message
 
+    def finished() -> bool:
+        return len(report["lights"]) >= args.expect and len(report["frames"]) >= args.expect_frames
+
+    def on_frame(sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        with lock:
+            try:
+                if str(sample.encoding) != "image/jpeg":
+                    raise ValueError(f"encoding {sample.encoding}")
+                if not sample.payload.to_bytes().startswith(b"\xff\xd8"):
+                    raise ValueError("payload is not a JPEG")
+                if sample.attachment is None:
+                    raise ValueError("no attachment")
+                meta = json.loads(sample.attachment.to_bytes())
+                attachment_schema.validate(meta)
+            except (ValueError, jsonschema.ValidationError) as err:
+                report["invalid"].append(f"{key}: {err}"[:300])
+                return
+            report["frames"].append([key.split("/")[1], meta["frame"]])
+            if args.expect and finished():
+                done.set()
+
     def on_sample(sample: zenoh.Sample) -> None:
         received = time.time()
         key = str(sample.key_expr)
@@ -77,7 +106,7 @@ def main() -> int:
             if kind == "lights":
                 report["lights"].append([message["stream"], message["frame"]])
                 report["latency_ms"].append(1e3 * (received - message["published_at"]))
-                if args.expect and len(report["lights"]) >= args.expect:
+                if args.expect and finished():
                     done.set()
             else:
                 report[kind] += 1
@@ -98,6 +127,10 @@ def main() -> int:
                 session.declare_subscriber(f"lightest/{args.stream}/{name}", on_sample)
                 for name in ("lights", "camera", "plane")
             ]
+            if args.expect_frames:
+                subscribers.append(
+                    session.declare_subscriber(f"lightest/{args.stream}/frame", on_frame)
+                )
             print("ready", flush=True)
             done.wait(args.timeout)
             for subscriber in subscribers:

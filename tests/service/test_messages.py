@@ -17,10 +17,12 @@ from lightest.interfaces import Intrinsics
 from lightest.service import (
     ambient_harmonics,
     camera_message,
+    frame_attachment,
     lights_message,
     plane_message,
     sh_basis,
     stream_keys,
+    validate_frame_attachment,
     validate_message,
 )
 from lightest.solve.types import Light, LightEstimate
@@ -148,3 +150,12 @@ def test_default_config_is_a_loopback_peer_without_multicast() -> None:
     endpoints = json.loads(config.get_json("listen/endpoints"))
     assert endpoints and all(e.startswith("tcp/127.0.0.1:") for e in endpoints)
     assert json.loads(config.get_json("scouting/multicast/enabled")) is False
+
+
+def test_frame_attachment_follows_its_schema() -> None:
+    attachment = json.loads(frame_attachment(12, 0.4))
+    assert attachment == {"frame": 12, "timestamp": 0.4}
+    validate_frame_attachment(attachment)
+    for damaged in ({"frame": -1, "timestamp": 0.0}, {"frame": 1}, {**attachment, "x": 1}):
+        with pytest.raises(jsonschema.ValidationError):
+            validate_frame_attachment(damaged)

@@ -61,11 +61,13 @@ def test_subscriber_receives_every_frame_valid(short_recording: Path, tmp_path: 
     server = _serve(
         short_recording,
         *("--listen", _endpoint(port), "--as-fast-as-possible", "--wait-subscriber", "60"),
+        "--publish-frames",
     )
     expect = str(len(_served_frames(short_recording)))
     client = _subscribe(
         tmp_path / "r.json",
         *("--connect", _endpoint(port), "--stream", "default", "--expect", expect),
+        *("--expect-frames", expect),
     )
     code, err = _finish(server)
     assert code == 0, err
@@ -73,6 +75,7 @@ def test_subscriber_receives_every_frame_valid(short_recording: Path, tmp_path: 
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["invalid"] == []
     assert report["lights"] == [["default", f] for f in _served_frames(short_recording)]
+    assert report["frames"] == report["lights"]
     assert (report["camera"], report["plane"]) == (1, 1)
     assert "Traceback" not in err
 
