@@ -12,13 +12,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
+from recording_content import random_content
 from rosbags.rosbag1 import Reader, Writer
 
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.recordings import RecordingError, detect_format, open_recording, open_source
 from lightest.recordings.librealsense_common import as_float32, rotation_from_quaternion
 from lightest.recordings.librealsense_ros1 import open_librealsense_ros1, write_librealsense_ros1
-from lightest.recordings.source import RecordingContent, SourceInfo, StampedImage, StreamInfo
+from lightest.recordings.source import RecordingContent, SourceInfo, StampedImage
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -116,23 +117,18 @@ def scene(frames: int = 4) -> tuple[SourceInfo, list[tuple[StampedImage, Stamped
     depth_to_color = Extrinsics(
         rotation_from_quaternion(0.004, -0.012, 0.003, 1.0), [-0.0152, 0.0004, 0.0011]
     )
-    info = SourceInfo(
-        format="synthetic",
-        color=StreamInfo("color", "rgb8", color, frames, 30.0),
-        depth=StreamInfo("depth", "z16", depth, frames, 30.0),
-        depth_to_color=depth_to_color,
+    return random_content(
+        color,
+        depth,
+        depth_to_color,
+        frames=frames,
+        fps=30.0,
+        start=12.5,
         depth_units=0.0001,
-        device={"Serial Number": "424242"},
+        serial="424242",
+        seed=7,
+        color_lag=0.004,
     )
-    rng = np.random.default_rng(7)
-    pairs = [
-        (
-            StampedImage(12.5 + i / 30 + 0.004, rng.integers(0, 256, (42, 56, 3), dtype=np.uint8)),
-            StampedImage(12.5 + i / 30, rng.integers(0, 2**16, (30, 40), dtype=np.uint16)),
-        )
-        for i in range(frames)
-    ]
-    return info, pairs
 
 
 def test_writer_round_trip_through_our_reader(tmp_path: Path) -> None:

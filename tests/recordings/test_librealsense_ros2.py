@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from recording_content import random_content
 from rosbags.typesys import Stores, get_typestore
 
 from lightest.interfaces import Extrinsics, Intrinsics
@@ -19,7 +20,7 @@ from lightest.recordings import RecordingError, detect_format, open_recording, o
 from lightest.recordings.librealsense_common import as_float32, rotation_from_quaternion
 from lightest.recordings.librealsense_ros2 import open_librealsense_ros2, write_librealsense_ros2
 from lightest.recordings.ros_images import decode_compressed
-from lightest.recordings.source import RecordingContent, SourceInfo, StampedImage, StreamInfo
+from lightest.recordings.source import RecordingContent, SourceInfo, StampedImage
 
 REPO = Path(__file__).resolve().parents[2]
 FIXTURE = REPO / "tests/fixtures/librealsense/rs259.db3"
@@ -216,23 +217,18 @@ def scene(frames: int = 4) -> tuple[SourceInfo, list[tuple[StampedImage, Stamped
     depth_to_color = Extrinsics(
         rotation_from_quaternion(-0.006, 0.009, 0.001, 1.0), [0.0251, -0.0013, 0.0042]
     )
-    info = SourceInfo(
-        format="synthetic",
-        color=StreamInfo("color", "rgb8", color, frames, 15.0),
-        depth=StreamInfo("depth", "z16", depth, frames, 15.0),
-        depth_to_color=depth_to_color,
+    return random_content(
+        color,
+        depth,
+        depth_to_color,
+        frames=frames,
+        fps=15.0,
+        start=3.25,
         depth_units=0.001,
-        device={"Serial Number": "777"},
+        serial="777",
+        seed=11,
+        color_lag=0.002,
     )
-    rng = np.random.default_rng(11)
-    pairs = [
-        (
-            StampedImage(3.25 + i / 15 + 0.002, rng.integers(0, 256, (44, 60, 3), dtype=np.uint8)),
-            StampedImage(3.25 + i / 15, rng.integers(0, 2**16, (34, 44), dtype=np.uint16)),
-        )
-        for i in range(frames)
-    ]
-    return info, pairs
 
 
 def test_writer_round_trip_through_our_reader(tmp_path: Path) -> None:
