@@ -91,17 +91,7 @@ def parse_camera(payload: bytes) -> Intrinsics:
     """Intrinsics of a ``lightest/camera/1`` message."""
     data = _json(payload, "lightest/camera/1")
     try:
-        distortion = data.get("distortion") or {}
-        intrinsics = Intrinsics(
-            width=int(data["width"]),
-            height=int(data["height"]),
-            fx=float(data["fx"]),
-            fy=float(data["fy"]),
-            cx=float(data["cx"]),
-            cy=float(data["cy"]),
-            model=distortion.get("model", "none"),
-            coeffs=tuple(distortion.get("coeffs", (0.0,) * 5)),
-        )
+        intrinsics = Intrinsics.from_dict(data)
     except (KeyError, TypeError, ValueError) as err:
         msg = f"bad camera fields ({err!r})"
         raise MessageError(msg) from err

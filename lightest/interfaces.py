@@ -67,6 +67,22 @@ class Intrinsics:
             coeffs=self.coeffs,
         )
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Intrinsics:
+        """The inverse of :meth:`to_dict` (the form of truth files and camera messages);
+        raises KeyError, TypeError or ValueError on a malformed dict."""
+        distortion = data.get("distortion") or {}
+        return cls(
+            width=int(data["width"]),
+            height=int(data["height"]),
+            fx=float(data["fx"]),
+            fy=float(data["fy"]),
+            cx=float(data["cx"]),
+            cy=float(data["cy"]),
+            model=distortion.get("model", "none"),
+            coeffs=tuple(distortion.get("coeffs", (0.0,) * 5)),
+        )
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "width": self.width,

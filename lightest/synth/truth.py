@@ -172,8 +172,8 @@ def load_truth(directory: str | Path) -> Truth:
     try:
         start, stop = data["reference_frames"]
         truth = Truth(
-            color=_intrinsics(data["color_intrinsics"]),
-            depth=_intrinsics(data["depth_intrinsics"]),
+            color=Intrinsics.from_dict(data["color_intrinsics"]),
+            depth=Intrinsics.from_dict(data["depth_intrinsics"]),
             depth_to_color=Extrinsics(
                 data["depth_to_color"]["rotation"], data["depth_to_color"]["translation"]
             ),
@@ -202,17 +202,3 @@ def load_truth(directory: str | Path) -> Truth:
 
 def _unpack(packed: npt.NDArray[np.uint8], width: int) -> npt.NDArray[np.bool_]:
     return np.unpackbits(packed, axis=-1, count=width).astype(bool)
-
-
-def _intrinsics(data: dict[str, Any]) -> Intrinsics:
-    distortion = data.get("distortion", {})
-    return Intrinsics(
-        width=int(data["width"]),
-        height=int(data["height"]),
-        fx=float(data["fx"]),
-        fy=float(data["fy"]),
-        cx=float(data["cx"]),
-        cy=float(data["cy"]),
-        model=distortion.get("model", "none"),
-        coeffs=tuple(distortion.get("coeffs", (0.0,) * 5)),
-    )
