@@ -1,4 +1,5 @@
-"""Content builders shared by the writer round-trip tests of several recording formats."""
+"""Helpers shared by the recording tests of several formats: content builders for writer
+round trips, reading a recording whole, what librealsense's playback reported."""
 
 from __future__ import annotations
 
@@ -6,10 +7,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lightest.recordings import SourceInfo, StampedImage, StreamInfo
+from lightest.interfaces import Intrinsics
+from lightest.recordings import SourceInfo, StampedImage, StreamInfo, open_source
 
 if TYPE_CHECKING:
-    from lightest.interfaces import Extrinsics, Intrinsics
+    from pathlib import Path
+
+    from lightest.interfaces import Extrinsics
 
 
 def random_content(
@@ -50,3 +54,27 @@ def random_content(
         for i in range(frames)
     ]
     return info, pairs
+
+
+def read_all(path: Path) -> tuple[list[StampedImage], list[StampedImage]]:
+    """Every color and depth image of a recording, raw (no pairing, no registration)."""
+    source = open_source(path)
+    try:
+        return list(source.color_images()), list(source.depth_images())
+    finally:
+        source.close()
+
+
+def played_intrinsics(expected: np.lib.npyio.NpzFile, stream: str) -> Intrinsics:
+    """The intrinsics librealsense's playback reported, as tools/realsense saved them."""
+    (width, height), (fx, fy, cx, cy) = expected[f"{stream}_size"], expected[f"{stream}_k"]
+    return Intrinsics(
+        width=int(width),
+        height=int(height),
+        fx=fx,
+        fy=fy,
+        cx=cx,
+        cy=cy,
+        model=str(expected[f"{stream}_model"]),
+        coeffs=tuple(expected[f"{stream}_coeffs"]),
+    )

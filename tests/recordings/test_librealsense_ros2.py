@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from recording_content import random_content
+from recording_content import played_intrinsics, random_content, read_all
 from rosbags.typesys import Stores, get_typestore
 
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.recordings import RecordingError, detect_format, open_recording, open_source
+from lightest.recordings import RecordingError, detect_format, open_recording
 from lightest.recordings.librealsense_common import as_float32, rotation_from_quaternion
 from lightest.recordings.librealsense_ros2 import open_librealsense_ros2, write_librealsense_ros2
 from lightest.recordings.ros_images import decode_compressed
@@ -28,28 +28,6 @@ EXPECTED = np.load(FIXTURE.with_suffix(".npz"))
 PLAYBACK = REPO / "tools/realsense/playback.py"
 RS259_PYTHON = REPO / ".venv/bin/python"
 TYPES = get_typestore(Stores.ROS2_HUMBLE)
-
-
-def played_intrinsics(expected: np.lib.npyio.NpzFile, stream: str) -> Intrinsics:
-    (width, height), (fx, fy, cx, cy) = expected[f"{stream}_size"], expected[f"{stream}_k"]
-    return Intrinsics(
-        width=int(width),
-        height=int(height),
-        fx=fx,
-        fy=fy,
-        cx=cx,
-        cy=cy,
-        model=str(expected[f"{stream}_model"]),
-        coeffs=tuple(expected[f"{stream}_coeffs"]),
-    )
-
-
-def read_all(path: Path) -> tuple[list[StampedImage], list[StampedImage]]:
-    source = open_source(path)
-    try:
-        return list(source.color_images()), list(source.depth_images())
-    finally:
-        source.close()
 
 
 def edited_copy(dst: Path, *statements: str, src: Path = FIXTURE) -> Path:
