@@ -12,10 +12,13 @@ from lightest.ratio.reference import IMAGE_SUFFIXES
 from lightest.recordings import open_recording
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
+
     import numpy as np
     import numpy.typing as npt
 
     from lightest.geometry import SceneGeometry
+    from lightest.interfaces import RGBDFrame
     from lightest.recordings import Recording
 
 #: Depth frames whose median gives the geometry (the first ones of the chosen range).
@@ -77,10 +80,22 @@ def prepare_scene(
                 "--reference PATH (no truth.json with reference_frames next to it)"
             )
             raise SetupError(msg)
-    used: tuple[int, int] | None = None
-    if span is not None:
-        used = clamp_span(span, total, "reference frames")
-        image = mean_color(recording.frames(*used))[0]
+    used = None if span is None else clamp_span(span, total, "reference frames")
+    g_start, g_stop = clamp_span(
+        geometry_frames or used or (0, GEOMETRY_FRAMES), total, "geometry frames"
+    )
+    g_stop = min(g_stop, g_start + GEOMETRY_FRAMES)
+    # The geometry frames are usually the reference frames: one pass decodes them for both.
+    depths: list[npt.NDArray[np.float32]] = []
+
+    def reference_pass() -> Iterator[RGBDFrame]:
+        for frame in recording.frames(*used):  # type: ignore[misc]
+            if g_start <= frame.index < g_stop:
+                depths.append(frame.depth)
+            yield frame
+
+    if used is not None:
+        image = mean_color(reference_pass())[0]
     else:
         image = _external_reference(Path(reference))  # type: ignore[arg-type]
     intr = recording.color_intrinsics
@@ -90,11 +105,9 @@ def prepare_scene(
             f"{intr.width}x{intr.height}"
         )
         raise SetupError(msg)
-    g_start, g_stop = clamp_span(
-        geometry_frames or used or (0, GEOMETRY_FRAMES), total, "geometry frames"
-    )
-    g_stop = min(g_stop, g_start + GEOMETRY_FRAMES)
-    depth = average_depth(frame.depth for frame in recording.frames(g_start, g_stop))
+    if len(depths) < g_stop - g_start:
+        depths = [frame.depth for frame in recording.frames(g_start, g_stop)]
+    depth = average_depth(depths)
     try:
         geometry = scene_geometry(depth, intr)
     except GeometryError as err:
