@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lightest.geometry import organized_points
 from lightest.ratio import RatioConfig, RatioEstimator
 from lightest.ratio.color import LUMINANCE_WEIGHTS
 from lightest.shadows import (
@@ -101,7 +100,7 @@ class LightEstimator:
             factor=factor,
             mask=self.ratio.work_plane,
         )
-        points = organized_points(scene.depth, intrinsics)
+        points = scene.geometry.points
         self.mesh: Mesh = simplify_mesh(
             occluder_mesh(
                 points,
