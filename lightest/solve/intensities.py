@@ -3,9 +3,15 @@
 Over the pixels with a ratio, ``A L = delta`` with ``A = [1, O_1 .. O_k]`` and ``L = [L_a,
 L_1 .. L_k]``, solved by iteratively reweighted least squares with Tukey's bisquare weights
 (robust scale from the median absolute residual) under ``0 <= L <= 1`` and ``sum L = 1``.
-Each weighted step is an exact small QP on the probability simplex (the upper bounds follow
-from the others), solved by a primal active-set method; pixels whose weight falls below a
-floor are dropped for the remaining iterations.
+Each weighted step is an exact small QP, solved by a primal active-set method; pixels whose
+weight falls below a floor are dropped for the remaining iterations.
+
+The paper's ratio is 1 on fully lit pixels by construction. Where the ratio is taken over an
+*estimated* lit level, that level is known only up to a few percent at the reference point,
+and a fixed scale then turns every lit pixel into a small residual, the robust scale follows
+them and the few shadow pixels that tell ambient from light are cut as outliers. So by
+default the scale is an unknown too: ``min ||delta - s A L||`` over ``s > 0`` and ``L`` on
+the simplex, which is the non-negative QP in ``y = s L`` followed by ``L = y / sum y``.
 """
 
 from __future__ import annotations
@@ -28,8 +34,11 @@ TUKEY_C = 4.685
 MAD_TO_SIGMA = 1.4826
 
 
-def simplex_qp(hessian: npt.ArrayLike, linear: npt.ArrayLike, *, tol: float = 1e-12) -> Array:
-    """Minimise ``x·H·x / 2 - g·x`` subject to ``x >= 0`` and ``sum x = 1`` (primal active set).
+def simplex_qp(
+    hessian: npt.ArrayLike, linear: npt.ArrayLike, *, simplex: bool = True, tol: float = 1e-12
+) -> Array:
+    """Minimise ``x·H·x / 2 - g·x`` subject to ``x >= 0`` and, if ``simplex``, ``sum x = 1``
+    (primal active set).
 
     ``hessian``: (n, n) symmetric positive semi-definite; ``linear``: (n,). Exact up to
     rounding; a singular ``H`` (collinear maps) gets the least-norm step on its free set.
@@ -39,17 +48,21 @@ def simplex_qp(hessian: npt.ArrayLike, linear: npt.ArrayLike, *, tol: float = 1e
     n = len(g)
     x = np.full(n, 1.0 / n)
     fixed = np.zeros(n, dtype=bool)
+    rows = int(simplex)
     for _ in range(4 * n + 8):
         free = np.flatnonzero(~fixed)
-        kkt = np.zeros((len(free) + 1, len(free) + 1))
-        kkt[:-1, :-1] = h[np.ix_(free, free)]
-        kkt[:-1, -1] = kkt[-1, :-1] = 1.0
-        solution = np.linalg.lstsq(kkt, np.append(g[free], 1.0), rcond=None)[0]
+        kkt = np.zeros((len(free) + rows, len(free) + rows))
+        kkt[: len(free), : len(free)] = h[np.ix_(free, free)]
+        rhs = g[free]
+        if simplex:
+            kkt[:-1, -1] = kkt[-1, :-1] = 1.0
+            rhs = np.append(rhs, 1.0)
+        solution = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
         target = np.zeros(n)
-        target[free] = solution[:-1]
+        target[free] = solution[: len(free)]
         if np.all(target[free] >= -tol):
             x = np.clip(target, 0.0, None)
-            multipliers = h @ x - g + solution[-1]
+            multipliers = h @ x - g + (solution[-1] if simplex else 0.0)
             multipliers[~fixed] = np.inf
             release = int(np.argmin(multipliers))
             if multipliers[release] >= -tol * max(1.0, float(np.abs(g).max())):
@@ -63,7 +76,7 @@ def simplex_qp(hessian: npt.ArrayLike, linear: npt.ArrayLike, *, tol: float = 1e
             x = np.clip(x + ratios.min() * move, 0.0, None)
             fixed[blocking[ratios <= ratios.min() + tol]] = True
             x[fixed] = 0.0
-    return x / x.sum()
+    return x / x.sum() if simplex else x
 
 
 @dataclass(frozen=True)
@@ -72,23 +85,27 @@ class IntensityConfig:
     weight drops below ``drop_weight`` leave the fit; ``min_scale`` floors the robust sigma
     (ratio units) so exact data does not divide by zero; ``tol`` ends on a smaller change;
     ``max_pixels``: the fit runs on a regular subsample of at most this many pixels (a few
-    unknowns need thousands of pixels, not the full map; None for all)."""
+    unknowns need thousands of pixels, not the full map; None for all); ``free_scale``: the
+    ratio's scale is fitted too (see the module docstring), else it is taken as exact."""
 
     iterations: int = 8
     tukey_c: float = TUKEY_C
     drop_weight: float = 0.01
     min_scale: float = 1e-3
     tol: float = 1e-4
-    max_pixels: int | None = 16384
+    max_pixels: int | None = 8192
+    free_scale: bool = True
 
 
 class IntensityFit(NamedTuple):
     """``values``: (k+1,) ``[L_a, L_1 .. L_k]``; ``weights``: (N,) final Tukey weights (0 for
-    dropped or unknown pixels); ``scale``: robust residual sigma (ratio units)."""
+    dropped or unknown pixels); ``scale``: robust residual sigma (ratio units); ``gain``: the
+    fitted scale of the ratio (1 when it is fixed)."""
 
     values: Array
     weights: Array
     scale: float
+    gain: float = 1.0
 
 
 def _design(visibility: Sequence[npt.ArrayLike], mask: npt.NDArray[np.bool_]) -> Array:
@@ -98,9 +115,17 @@ def _design(visibility: Sequence[npt.ArrayLike], mask: npt.NDArray[np.bool_]) ->
     return np.stack(rows)
 
 
-def _weighted_fit(at: Array, d: Array, w: Array) -> Array:
+def _weighted_fit(at: Array, d: Array, w: Array, *, simplex: bool = True) -> Array:
     atw = at * w
-    return simplex_qp(atw @ at.T, atw @ d)
+    return simplex_qp(atw @ at.T, atw @ d, simplex=simplex)
+
+
+def _shares(values: Array) -> tuple[Array, float]:
+    """Scaled intensities as shares summing to 1, and their sum (all ambient if none)."""
+    total = float(values.sum())
+    if total <= 0.0:
+        return np.eye(len(values))[0], 0.0
+    return values / total, total
 
 
 def _median(values: Array) -> float:
@@ -129,7 +154,8 @@ def solve_intensities(
         valid[index] = True
     at, d = _design(visibility, valid), delta[valid]
     w = np.ones(len(d))
-    values = _weighted_fit(at, d, w)
+    simplex = not config.free_scale
+    values = _weighted_fit(at, d, w, simplex=simplex)
     scale = 0.0
     for _ in range(config.iterations):
         residual = d - values @ at
@@ -139,11 +165,12 @@ def solve_intensities(
         w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
         kept = w >= config.drop_weight
         at, d, w, index = at[:, kept], d[kept], w[kept], index[kept]
-        previous, values = values, _weighted_fit(at, d, w)
+        previous, values = values, _weighted_fit(at, d, w, simplex=simplex)
         if np.abs(values - previous).max() < config.tol:
             break
     weights[index] = w
-    return IntensityFit(values, weights, scale)
+    shares, gain = _shares(values)
+    return IntensityFit(shares, weights, scale, gain)
 
 
 def solve_channels(
@@ -152,10 +179,12 @@ def solve_channels(
     weights: npt.ArrayLike,
 ) -> Array:
     """Per-channel ``[L_a, L_1 .. L_k]`` (3, k+1) from an (N, 3) ratio map, with fixed (N,)
-    robust ``weights`` (those of the grey fit), each channel's shares summing to 1."""
+    robust ``weights`` (those of the grey fit), each channel's shares summing to 1 (each
+    channel's scale fitted, as the grey fit's)."""
     delta_rgb = np.asarray(delta_rgb, dtype=np.float64)
     mask = np.all(np.isfinite(delta_rgb), axis=1) & (np.asarray(weights) > 0)
     if not mask.any():
         return np.tile(np.eye(len(visibility) + 1)[0], (3, 1))
     at, w = _design(visibility, mask), np.asarray(weights, dtype=np.float64)[mask]
-    return np.stack([_weighted_fit(at, delta_rgb[mask, ch], w) for ch in range(3)])
+    fits = [_weighted_fit(at, delta_rgb[mask, ch], w, simplex=False) for ch in range(3)]
+    return np.stack([_shares(values)[0] for values in fits])

@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from scipy import optimize
 
 from lightest.solve import IntensityConfig, simplex_qp, solve_channels, solve_intensities
 
@@ -127,3 +128,29 @@ def test_channels_share_the_grey_weights() -> None:
     grey = solve_intensities(list(maps), delta_rgb.mean(axis=1))
     per_channel = solve_channels(list(maps), delta_rgb, grey.weights)
     np.testing.assert_allclose(per_channel, shares, atol=0.005)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_qp_without_the_simplex_is_nonnegative_least_squares(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 6))
+    a = rng.normal(size=(n + 5, n))
+    b = rng.normal(size=n + 5) * 2
+    x = simplex_qp(a.T @ a, a.T @ b, simplex=False)
+    np.testing.assert_allclose(x, optimize.nnls(a, b)[0], atol=1e-8)
+
+
+def test_free_scale_absorbs_a_misjudged_lit_level() -> None:
+    # The ratio's lit level 4 % too high, as a quadratic lit level can be at the centre.
+    rng = np.random.default_rng(6)
+    maps = _maps(rng, 3)
+    truth = np.array([0.2, 0.45, 0.2, 0.15])
+    delta = 1.04 * (truth[0] + truth[1:] @ maps) + rng.normal(0, 0.01, maps.shape[1])
+    free = solve_intensities(list(maps), delta)
+    np.testing.assert_allclose(free.values, truth, atol=0.01)
+    assert abs(free.gain - 1.04) < 0.01
+    # Held at 1, the scale error becomes the lit pixels' residual, the robust scale follows
+    # it and the shadow pixels that tell ambient from light are cut as outliers.
+    fixed = solve_intensities(list(maps), delta, config=IntensityConfig(free_scale=False))
+    assert fixed.gain == 1.0
+    assert np.abs(fixed.values - truth).max() > 3 * np.abs(free.values - truth).max()
