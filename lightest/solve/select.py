@@ -40,7 +40,10 @@ class SelectConfig:
     share of the remaining pixels a map must shadow to count. ``merge_distance`` (m): a
     tracked light this close to a chosen grid candidate is taken to be that light, moved.
     ``coarse_winners``: coarse candidates whose neighbourhoods are rescored exactly;
-    ``subgrid_neighbours``: candidates the sub-grid centroid spans.
+    ``subgrid_neighbours``: candidates the sub-grid centroid spans. ``min_separation`` (m):
+    a new light nearer than this to one already chosen in the frame is the same light's
+    shadow fringe (occluders reconstructed slightly too large leave one): it is passed over,
+    up to ``max_rejections`` times a frame.
     """
 
     max_lights: int = 3
@@ -51,6 +54,8 @@ class SelectConfig:
     merge_distance: float = 0.5
     coarse_winners: int = 3
     subgrid_neighbours: int = 12
+    min_separation: float = 0.4
+    max_rejections: int = 2
 
 
 class Pick(NamedTuple):
@@ -115,6 +120,7 @@ def select_lights(
     open_pool = np.ones(len(pool), dtype=bool)
     taken = np.zeros(bank.n_candidates, dtype=bool)
     picks: list[Pick] = []
+    rejected = 0
     while len(picks) < config.max_lights:
         if picks:
             matching.drop(picks[-1].visibility < SHADOW_LEVEL)
@@ -139,9 +145,15 @@ def select_lights(
             if refine is not None:
                 position, visibility = refine(position, best, [p.visibility for p in picks])
                 correlation = float(matching.correlate(visibility[None])[0][0])
+            if any(np.linalg.norm(p.position - position) < config.min_separation for p in picks):
+                rejected += 1
+                if rejected > config.max_rejections:
+                    break
+                continue
             open_pool &= np.linalg.norm(pool - position, axis=1) >= config.merge_distance
             pick = Pick(None, best, correlation, position, visibility)
         else:
             break
         picks.append(pick)
+        taken |= np.linalg.norm(bank.positions - pick.position, axis=1) < config.min_separation
     return picks

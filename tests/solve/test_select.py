@@ -129,3 +129,22 @@ def test_bad_shapes_raise() -> None:
     bank = ShadowBank.from_visibility(np.eye(3), np.ones((3, 10)))
     with pytest.raises(ValueError, match="expected"):
         Matching(bank, np.ones(11))
+
+
+def test_a_second_light_beside_the_first_is_passed_over(scene, truth) -> None:
+    # Two lights on neighbouring candidates cast nearly one shadow plus a fringe, which is
+    # what a single light over a slightly oversized occluder leaves: within min_separation
+    # of the first, the second is passed over.
+    rng = np.random.default_rng(6)
+    first = int(np.argmin(np.linalg.norm(scene.bank.positions - truth.light_at(2.0, 60, 30), 1)))
+    second = int(scene.bank.neighbours[first, 1])
+    lights = scene.bank.positions[[first, second]]
+    apart = float(np.linalg.norm(lights[0] - lights[1]))
+    delta = truth.ratio_map(scene.maps(lights), [0.4, 0.3], rng)
+    loose = SelectConfig(min_separation=0.0)
+    found = {p.candidate for p in select_lights(scene.bank, delta, config=loose)}
+    assert {first, second} <= found
+    strict = SelectConfig(min_separation=1.5 * apart)
+    picks = select_lights(scene.bank, delta, config=strict)
+    chosen = [p.candidate for p in picks]
+    assert chosen[0] in (first, second) and not {first, second} <= set(chosen)
