@@ -4,7 +4,8 @@ Renders a fixed suite of short 640x480 recordings (seed, light count, occluders,
 exposure wander varied), estimates every frame with the default :class:`LightEstimator`,
 and scores the pooled estimates with :func:`lightest.evaluate.evaluate`. Shadow maps are
 rendered into a fresh cache, so the set-up time includes them. Then set-up and per-frame
-cost against the number of candidate lights on the first recording.
+cost against the number of candidate lights and the solver's resolution on the first
+recording.
 """
 
 from __future__ import annotations
@@ -53,6 +54,8 @@ CASES = (
 
 #: Candidate counts of the cost sweep.
 CANDIDATES = (256, 512, 1024, 2048, 4096)
+#: Solver grids of the resolution sweep: ratio samples pooled ``pool`` x ``pool``.
+POOLS = (1, 2, 4)
 
 #: Issue 4 targets: (row name, Evaluation property or timing, unit, target, higher is better).
 ACCURACY = (
@@ -138,5 +141,13 @@ def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
                     None,
                     False,
                 )
+            )
+        for pool in POOLS:
+            config = EstimatorConfig(pool=pool, cache_dir=Path(tmp) / f"pool{pool}")
+            _, setup_s, ms = estimate_case(paths[0], config=config)
+            side = f"1/{2 * pool} resolution (pool {pool})"
+            rows.append(BenchRow("lights", f"{side}: set-up", setup_s, "s", None, False))
+            rows.append(
+                BenchRow("lights", f"{side}: per-frame median", np.median(ms), "ms", None, False)
             )
     return rows

@@ -2,8 +2,8 @@
 
 Set-up: reference and geometry (:mod:`lightest.pipeline.setup`), the ratio estimator's pair
 table, the occluder mesh, candidate lights and their cached shadow maps, the solver. Per
-frame: ratio map on the working samples, per-channel ratios, selection, refinement,
-intensities and colours, all vectorized.
+frame: ratio map and shading on the working samples, selection on the ratio, refinement,
+then intensities, distances and colours fitted to the shading, all vectorized.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -19,6 +19,7 @@ from lightest.ratio import RatioConfig, RatioEstimator
 from lightest.ratio.color import LUMINANCE_WEIGHTS
 from lightest.shadows import (
     ShadowRenderer,
+    block_pooling,
     candidate_lights,
     candidate_shadow_maps,
     occluder_mesh,
@@ -46,6 +47,26 @@ LEVEL_ITERATIONS = 3
 LEVEL_SHADOW_LOG = 0.06
 #: Lowest height above the plane (m) at which refinement may probe a light.
 MIN_LIGHT_HEIGHT = 0.05
+#: Farthest a light may be refined from the plane centre, over the outermost candidate shell:
+#: shadows of slightly oversized occluders shrink as a light recedes, so an unbounded search
+#: can drift toward infinity along the weakly constrained distance.
+MAX_LIGHT_REACH = 1.25
+
+
+class FrameRatios(NamedTuple):
+    """What the solver needs of one frame, on its samples.
+
+    ``delta`` (N,): illumination ratio, NaN where unknown, for the selection.
+    ``shading`` (N,) and ``shading_rgb`` (N, 3): linear irradiance over the reference's,
+    relative to the lit level at the plane centre (per channel also over ``lit_rgb``); the
+    physical model the intensities and distances are fitted to. None without a lit level.
+    ``lit_rgb`` (3,): linear irradiance colour of fully lit samples, up to scale.
+    """
+
+    delta: npt.NDArray[np.float32]
+    shading: npt.NDArray[np.float32] | None
+    shading_rgb: npt.NDArray[np.float32] | None
+    lit_rgb: npt.NDArray[np.float32]
 
 
 @dataclass(frozen=True)
@@ -57,6 +78,8 @@ class EstimatorConfig:
     ``refine``: continuous position refinement beyond the candidate grid.
     ``soft_ratio``: ratios from the shading over a smooth lit level (see
     :meth:`LightEstimator.sample_ratios`) rather than the votes' ratio.
+    ``pool``: the solver works on blocks of ``pool`` x ``pool`` ratio samples (their mean
+    ratio), which divides its per-frame and refinement cost by ``pool²``.
     ``cache_dir``: where candidate shadow maps are cached (default ``$XDG_CACHE_HOME/lightest``).
     """
 
@@ -66,6 +89,7 @@ class EstimatorConfig:
     max_faces: int = 4000
     refine: bool = True
     soft_ratio: bool = True
+    pool: int = 1
     cache_dir: Path | None = None
 
     def with_max_lights(self, count: int) -> EstimatorConfig:
@@ -90,15 +114,15 @@ class LightEstimator:
         plane = scene.geometry.plane
         self.ratio = RatioEstimator(scene.geometry, scene.reference, config=config.ratio)
         clock = _lap(timing, "pair_table", clock)
-        self._basis = _quadratic_basis(self.ratio.samples, self.ratio.work_plane.shape)
-        factor = round(1 / config.ratio.scale)
+        self.pooling = block_pooling(self.ratio.work_plane, config.pool)
+        self._basis = _quadratic_basis(self.pooling.mask)
         self.samples: PlaneSamples = plane_samples(
             plane.inliers,
             intrinsics,
             plane.normal,
             plane.offset,
-            factor=factor,
-            mask=self.ratio.work_plane,
+            factor=round(1 / config.ratio.scale) * config.pool,
+            mask=self.pooling.mask,
         )
         points = scene.geometry.points
         self.mesh: Mesh = simplify_mesh(
@@ -132,25 +156,31 @@ class LightEstimator:
         self._point_norms = np.einsum("ni,ni->n", self._points, self._points)
         centre = plane.centroid - (plane.centroid @ plane.normal + plane.offset) * plane.normal
         self._centre = centre
+        self._reach = MAX_LIGHT_REACH * float(np.max(np.linalg.norm(positions - centre, axis=1)))
         self._centre_sample = int(np.argmin(np.linalg.norm(self._points - centre, axis=1)))
         self.solver = LightSolver(bank, render, falloff=self._falloff, config=config.solver)
         _lap(timing, "solver", clock)
         self.setup_ms = timing
 
-    def _render(self, positions: npt.NDArray[np.floating]) -> npt.NDArray[np.uint8]:
-        """Visibility of arbitrary positions; ones below the plane cast no shadow map."""
-        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    def _searched(self, positions: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        """Which (K, 3) positions lie in the searched space: above the plane, within reach."""
         plane = self.scene.geometry.plane
         above = positions @ plane.normal + plane.offset > MIN_LIGHT_HEIGHT
+        return above & (np.linalg.norm(positions - self._centre, axis=1) <= self._reach)
+
+    def _render(self, positions: npt.NDArray[np.floating]) -> npt.NDArray[np.uint8]:
+        """Visibility of arbitrary positions; ones (no shadow) outside the searched space."""
+        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        inside = self._searched(positions)
         out = np.ones((len(positions), len(self.samples)), dtype=np.uint8)
-        if above.any():
-            out[above] = self.renderer.render(positions[above])
+        if inside.any():
+            out[inside] = self.renderer.render(positions[inside])
         return out
 
     def _falloff(self, positions: npt.NDArray[np.floating]) -> npt.NDArray[np.float64]:
         """(K, N) unshadowed cosine / r² irradiance of (K, 3) lights over that at the plane
         centre: the intensities are shares at the centre, as the lights' falloff varies the
-        shares across the plane (0 for a light below the plane).
+        shares across the plane (0 outside the searched space).
 
         On the plane ``n . (x - p)`` is the light's height ``h`` for every point p, so the
         factor is ``h / r³`` and, over the centre's, ``(r_c / r)³``.
@@ -165,18 +195,11 @@ class LightEstimator:
         )
         r2_centre = np.sum((positions - self._centre) ** 2, axis=1)
         ratio = r2_centre[:, None] / np.maximum(r2, 1e-12)
-        return np.where(height[:, None] > 0, ratio * np.sqrt(ratio), 0.0)
+        inside = (height > 0) & self._searched(positions)
+        return np.where(inside[:, None], ratio * np.sqrt(ratio), 0.0)
 
-    def sample_ratios(
-        self, color: npt.NDArray[np.uint8]
-    ) -> tuple[
-        npt.NDArray[np.float32],
-        npt.NDArray[np.float32],
-        npt.NDArray[np.float32],
-        npt.NDArray[np.float64] | None,
-    ]:
-        """Ratio (N,), per-channel ratios (N, 3), the lit colour (3,) and the lit level (N,)
-        over its value at the plane centre (None without a level) of a frame's samples.
+    def sample_ratios(self, color: npt.NDArray[np.uint8]) -> FrameRatios:
+        """The ratios and shading of a frame's samples (see :class:`FrameRatios`).
 
         A sample's shading is its linear value over the near-ambient reference (the albedo
         cancels). The votes decide which samples have a ratio and which are fully lit; the
@@ -186,22 +209,23 @@ class LightEstimator:
         than the vote's eps_L step. ``soft_ratio=False`` keeps the votes' own ratio.
         """
         linear = self.ratio.sample_linear(color)
-        delta = self.ratio.ratios(linear)
+        delta = self.pooling.mean(self.ratio.ratios(linear))
         with np.errstate(divide="ignore", invalid="ignore"):
-            shading_rgb = linear / self.ratio.reference_linear
+            shading_rgb = self.pooling.mean(linear / self.ratio.reference_linear)
         shading = shading_rgb @ LUMINANCE_WEIGHTS.astype(np.float32)
         known = np.isfinite(delta) & np.isfinite(shading) & (shading > 0)
         lit = known & (delta >= LIT_RATIO)
         if lit.sum() < MIN_LIT_SAMPLES:
-            return delta, np.full_like(shading_rgb, np.nan), np.ones(3, dtype=np.float32), None
+            return FrameRatios(delta, None, None, np.ones(3, dtype=np.float32))
         level = self._lit_level(np.log(np.where(known, shading, 1.0)), lit, known, delta)
         if self.config.soft_ratio:
             delta = np.where(known, np.minimum(shading / level, 1.0), np.nan).astype(np.float32)
-        relative = shading_rgb / level[:, None]
-        lit_rgb = np.median(relative[lit], axis=0).astype(np.float32)
-        delta_rgb = (relative / np.maximum(lit_rgb, 1e-6)).astype(np.float32)
-        delta_rgb[~known] = np.nan
-        return delta, delta_rgb, lit_rgb, level / level[self._centre_sample]
+        lit_rgb = np.median(shading_rgb[lit] / level[lit, None], axis=0).astype(np.float32)
+        centre = level[self._centre_sample]
+        shading = np.where(known, shading / centre, np.nan).astype(np.float32)
+        shading_rgb = shading_rgb / (centre * np.maximum(lit_rgb, 1e-6))
+        shading_rgb[~known] = np.nan
+        return FrameRatios(delta, shading, shading_rgb.astype(np.float32), lit_rgb)
 
     def _lit_level(
         self,
@@ -223,15 +247,15 @@ class LightEstimator:
 
     def estimate(self, frame: RGBDFrame) -> LightEstimate:
         start = time.perf_counter()
-        delta, delta_rgb, lit_rgb, level = self.sample_ratios(frame.color)
+        ratios = self.sample_ratios(frame.color)
         ratio_ms = 1e3 * (time.perf_counter() - start)
         estimate = self.solver.step(
-            delta,
-            delta_rgb,
+            ratios.delta,
             frame=frame.index,
             timestamp=frame.timestamp,
-            lit_rgb=lit_rgb,
-            level=level,
+            lit_rgb=ratios.lit_rgb,
+            shading=ratios.shading,
+            shading_rgb=ratios.shading_rgb,
         )
         timing = {"ratio": ratio_ms, **estimate.timing_ms}
         timing["total"] = 1e3 * (time.perf_counter() - start)
@@ -259,11 +283,12 @@ class LightEstimator:
         self.close()
 
 
-def _quadratic_basis(samples: npt.NDArray[np.intp], shape: tuple[int, int]) -> np.ndarray:
-    """(N, 6) terms 1, u, v, u², uv, v² of the samples' image coordinates scaled to [-1, 1]."""
-    rows, cols = np.divmod(samples, shape[1])
-    u = 2 * cols / shape[1] - 1
-    v = 2 * rows / shape[0] - 1
+def _quadratic_basis(mask: npt.NDArray[np.bool_]) -> np.ndarray:
+    """(N, 6) terms 1, u, v, u², uv, v² of the image coordinates, scaled to [-1, 1], of the
+    True pixels of ``mask``."""
+    rows, cols = np.nonzero(mask)
+    u = 2 * cols / mask.shape[1] - 1
+    v = 2 * rows / mask.shape[0] - 1
     return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1).astype(np.float64)
 
 

@@ -6,13 +6,15 @@ from lightest.shadows.candidates import candidate_lights, plane_axes
 from lightest.shadows.maps import ShadowMaps, candidate_shadow_maps, default_cache_dir
 from lightest.shadows.mesh import Mesh, occluder_mesh, simplify_mesh
 from lightest.shadows.render import ShadowRenderer
-from lightest.shadows.samples import PlaneSamples, plane_samples
+from lightest.shadows.samples import BlockPooling, PlaneSamples, block_pooling, plane_samples
 
 __all__ = [
+    "BlockPooling",
     "Mesh",
     "PlaneSamples",
     "ShadowMaps",
     "ShadowRenderer",
+    "block_pooling",
     "candidate_lights",
     "candidate_shadow_maps",
     "default_cache_dir",

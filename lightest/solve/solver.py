@@ -54,9 +54,10 @@ class LightSolver:
     ``bank``: the candidate lights and their shadow maps on the N working pixels. ``render``:
     visibility (K, N) of (K, 3) positions, for refinement; without it positions stay at the
     sub-grid estimate. ``falloff``: unshadowed irradiance (K, N) of (K, 3) unit lights
-    relative to a reference point; with it and a frame's lit ``level`` the intensities are
-    shares at that point, fitted to ``delta * level = L_a + sum_i L_i g_i O_i`` (a light's
-    share of the irradiance varies across the plane with its falloff ``g_i``).
+    relative to a reference point; with it and a frame's measured ``shading`` the intensities
+    are shares at that point, fitted to ``shading = s (L_a + sum_i L_i g_i O_i)`` (a light's
+    share of the irradiance varies across the plane with its falloff ``g_i``; ``s`` absorbs
+    exposure). Without them the fit is the paper's, ``delta = L_a + sum_i L_i O_i``.
     """
 
     def __init__(
@@ -85,12 +86,14 @@ class LightSolver:
             return maps
         return list(falloff(np.stack([p.position for p in picks])) * np.stack(maps))
 
-    def _polish(self, pick: Pick, target: Array, falloff: Falloff) -> Pick:
-        """A lone new light moved to fit the falloff model, ``target = L_a + L g O``.
+    def _polish(
+        self, pick: Pick, target: Array, falloff: Falloff, others: Sequence[Array] = ()
+    ) -> Pick:
+        """A new light moved to fit the falloff model, ``target = s (L_a + L g O + others)``.
 
-        Shadow shape pins a light's direction but hardly its distance; the lit level's
-        variation over the plane (its cosine / r² falloff) does. Other lights' falloff would
-        bias that, so only a light alone in its frame is polished.
+        Shadow shape pins a light's direction but hardly its distance; the irradiance's
+        variation over the plane (its cosine / r² falloff) does. ``others``: the (N,) design
+        columns ``g_j O_j`` of the other lights of the frame.
         """
         render = self.render
         assert render is not None
@@ -100,7 +103,7 @@ class LightSolver:
 
         result = refine_position(
             weighted,
-            PartialCorrelation(target),
+            PartialCorrelation(target, others),
             pick.position[None],
             step=self.config.refine.step or self.bank.spacing / 2,
             config=self.config.refine,
@@ -117,21 +120,26 @@ class LightSolver:
         frame: int,
         timestamp: float,
         lit_rgb: npt.ArrayLike | None = None,
-        level: npt.ArrayLike | None = None,
+        shading: npt.ArrayLike | None = None,
+        shading_rgb: npt.ArrayLike | None = None,
     ) -> LightEstimate:
         """Lights of one frame.
 
-        ``delta``: (N,) illumination ratio (1 = fully lit, NaN = unknown); ``delta_rgb``:
-        optional (N, 3) per linear RGB channel; ``lit_rgb``: (3,) linear irradiance colour of
-        fully lit pixels, up to scale (default white); ``level``: (N,) lit irradiance over
-        its value at the falloff's reference point (needs ``falloff``).
+        ``delta``: (N,) illumination ratio (1 = fully lit, NaN = unknown), which the lights
+        are selected on; ``delta_rgb``: optional (N, 3) per linear RGB channel, for colours
+        in the paper's fit; ``lit_rgb``: (3,) linear irradiance colour of fully lit pixels,
+        up to scale (default white). ``shading``: (N,) measured irradiance, any scale (needs
+        ``falloff``), and ``shading_rgb`` (N, 3) per channel over ``lit_rgb``: the physical
+        fit's targets, used instead of ``delta`` and ``delta_rgb`` when given.
         """
         timing: dict[str, float] = {"refine": 0.0}
         start = time.perf_counter()
         delta = np.asarray(delta, dtype=np.float32)
-        falloff = self.falloff if level is not None else None
+        falloff = self.falloff if shading is not None else None
+        target = delta
         if falloff is not None:
-            level = np.asarray(level, dtype=np.float64)
+            target = np.asarray(shading, dtype=np.float64)
+            delta_rgb = shading_rgb
         refine = None
         if self.render is not None:
             render = self.render
@@ -161,23 +169,17 @@ class LightSolver:
             config=self.config.select,
             refine=refine,
         )
-        if (
-            falloff is not None
-            and refine is not None
-            and len(picks) == 1
-            and picks[0].track is None
-        ):
+        if falloff is not None and refine is not None and any(p.track is None for p in picks):
             begin = time.perf_counter()
-            picks = [self._polish(picks[0], delta * level, falloff)]
+            for i, pick in enumerate(picks):
+                if pick.track is None:
+                    others = self._fit_maps(picks[:i] + picks[i + 1 :], falloff)
+                    picks[i] = self._polish(pick, target, falloff, others)
             timing["refine"] += 1e3 * (time.perf_counter() - begin)
         mark = time.perf_counter()
         timing["select"] = 1e3 * (mark - start) - timing["refine"]
 
-        # With the falloff the model is ``delta * level = L_a + sum_i L_i g_i O_i``.
         maps = self._fit_maps(picks, falloff)
-        target = delta if falloff is None else delta * level
-        if falloff is not None and delta_rgb is not None:
-            delta_rgb = np.asarray(delta_rgb) * level[:, None]
         fit = solve_intensities(maps, target, config=self.config.intensity)
         timing["intensities"] = 1e3 * (time.perf_counter() - mark)
 

@@ -17,16 +17,16 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
-#: Bounds the default estimator meets on it (measured 0.171 m, 0.52, 0.52, 0.031, 0.025):
-#: both lights are found in the static segment, but the weak one 0.76 m off (beyond the
-#: 0.5 m gate) and the strong one 16 cm too close along its direction (issue 4). Shares
-#: are fitted with the lights' falloff, which fixed the ambient (0.112 before) but moves the
-#: strong light's share with its distance error (0.018 before).
+#: Bounds the default estimator meets on it (measured 0.153 m, 0.96, 0.96, 0.044, 0.054):
+#: both lights are found in every frame but one, the strong one ~15 cm off along its
+#: direction (issue 4). The shares are fitted to the measured shading with a free scale,
+#: which found the weak light (recall 0.52 before) but leaves this JPEG recording's ambient
+#: share 5 points high (0.025 before).
 POSITION_BOUND_M = 0.18
-PRECISION_BOUND = 0.5
-RECALL_BOUND = 0.5
-INTENSITY_BOUND = 0.035
-AMBIENT_BOUND = 0.03
+PRECISION_BOUND = 0.9
+RECALL_BOUND = 0.9
+INTENSITY_BOUND = 0.05
+AMBIENT_BOUND = 0.06
 #: One white light over one box, for the no-occluder case.
 EASY = PRESETS["easy"].replace(
     scale=0.5,
