@@ -59,6 +59,14 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help="candidate lights above the plane (default: %(default)s)",
     )
     parser.add_argument(
+        "--pool",
+        type=int,
+        default=EstimatorConfig.pool,
+        metavar="N",
+        help="solve on N x N blocks of ratio samples: about N² times cheaper per frame, "
+        "measured less accurate (default: %(default)s)",
+    )
+    parser.add_argument(
         "--no-refine", action="store_true", help="keep positions on the candidate grid"
     )
     parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
@@ -74,13 +82,16 @@ def estimate_line(estimate: LightEstimate) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.max_lights < 0 or args.candidates < 1:
+    if args.max_lights < 0 or args.candidates < 1 or args.pool < 1:
         from lightest.cli import UsageError
 
-        msg = "--max-lights must be >= 0 and --candidates >= 1"
+        msg = "--max-lights must be >= 0, --candidates and --pool >= 1"
         raise UsageError(msg)
     config = EstimatorConfig(
-        candidates=args.candidates, refine=not args.no_refine, cache_dir=args.cache
+        candidates=args.candidates,
+        refine=not args.no_refine,
+        pool=args.pool,
+        cache_dir=args.cache,
     ).with_max_lights(args.max_lights)
     with open_recording(
         args.recording, color_topic=args.color_topic, depth_topic=args.depth_topic

@@ -108,3 +108,18 @@ def test_plane_without_occluders_has_no_lights(tmp_path: Path) -> None:
     for estimate in estimates:
         assert estimate.lights == ()
         assert estimate.ambient == pytest.approx(1.0)
+
+
+def test_pooled_solver_finds_the_lights(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    truth = load_truth(DEFAULT)
+    stop = truth.reference_frames[1]
+    out = tmp_path / "lights.jsonl"
+    recording = str(DEFAULT / "recording.db3")
+    common = [recording, "--out", str(out), "--cache", str(tmp_path / "cache"), "--quiet"]
+    assert main(["estimate", *common, "--pool", "0"]) == 2
+    assert "--pool" in capsys.readouterr().err
+    assert main(["estimate", *common, "--pool", "2", "--frames", f"{stop}:{stop + 6}"]) == 0
+    lines = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [line["frame"] for line in lines] == list(range(stop, stop + 6))
+    result = evaluate(lines, truth)
+    assert result.recall >= RECALL_BOUND and result.precision >= PRECISION_BOUND
