@@ -102,7 +102,7 @@ def main(
         scene = prepare_scene(
             source, reference_frames=options.reference_frames, reference=options.reference
         )
-        skip = range(*scene.reference_frames) if scene.reference_frames else range(0)
+        skip = scene.skipped
         plane = scene.geometry.plane
         with (
             LightEstimator(scene, source.color_intrinsics, config=config) as estimator,

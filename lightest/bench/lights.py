@@ -79,7 +79,7 @@ def estimate_case(
         start = time.perf_counter()
         with LightEstimator(scene, source.color_intrinsics, config=config) as estimator:
             setup_s = time.perf_counter() - start
-            skip = range(*scene.reference_frames)
+            skip = scene.skipped
             estimates = [estimator.estimate(f) for f in source.frames() if f.index not in skip]
     return estimates, setup_s, [e.timing_ms["total"] for e in estimates]
 

@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         scene = prepare_scene(
             recording, reference_frames=args.reference_frames, reference=args.reference
         )
-        skip = range(*scene.reference_frames) if scene.reference_frames else range(0)
+        skip = scene.skipped
         args.out.mkdir(parents=True, exist_ok=True)
         written = 0
         with (

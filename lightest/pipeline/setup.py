@@ -45,6 +45,12 @@ class SceneSetup:
     depth: npt.NDArray[np.float32]
     geometry: SceneGeometry
 
+    @property
+    def skipped(self) -> range:
+        """Indices of the reference frames, which get no estimate (empty for an external
+        reference)."""
+        return range(*self.reference_frames) if self.reference_frames else range(0)
+
 
 def clamp_span(span: Span, total: int, what: str) -> tuple[int, int]:
     """``span`` cut to the recording's ``total`` frames; selecting nothing is an error."""
