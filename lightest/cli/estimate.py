@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
-from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from tqdm import tqdm
@@ -17,12 +14,12 @@ from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.pipeline.setup import clamp_span, prepare_scene
 from lightest.ratio import save_png
 from lightest.recordings import open_recording
+from lightest.recordings.atomic import atomic_lines
 from lightest.viz import draw_shadow_contours, plot_series
 from lightest.viz.contours import light_color
 
 if TYPE_CHECKING:
     import argparse
-    from collections.abc import Iterator
 
     from lightest.solve import LightEstimate
 
@@ -100,13 +97,13 @@ def run(args: argparse.Namespace) -> int:
         scene = prepare_scene(
             recording, reference_frames=args.reference_frames, reference=args.reference
         )
-        skip = range(*scene.reference_frames) if scene.reference_frames else range(0)
+        skip = scene.skipped
         if args.viz:
             args.viz.mkdir(parents=True, exist_ok=True)
         history: list[LightEstimate] = []
         with (
             LightEstimator(scene, recording.color_intrinsics, config=config) as estimator,
-            _atomic_lines(args.out) as out,
+            atomic_lines(args.out) as out,
         ):
             frames = tqdm(
                 recording.frames(start, stop),
@@ -151,14 +148,3 @@ def intensity_plot(history: list[LightEstimate]) -> np.ndarray:
             values.append(match[0] if match else float("nan"))
         series[f"light {light_id}"] = (values, light_color(light_id))
     return plot_series(frames, series, title="estimated intensities (share of full light)")
-
-
-@contextmanager
-def _atomic_lines(path: Path) -> Iterator[TextIO]:
-    """A text file written line by line into a temporary sibling, renamed onto ``path`` at
-    the end; an interrupted run keeps what it wrote in the sibling, never a torn target."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
-    with os.fdopen(fd, "w", encoding="utf-8") as stream:
-        yield stream
-    os.replace(tmp, path)

@@ -2,18 +2,15 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-if TYPE_CHECKING:
-    from collections.abc import Callable
-    from typing import BinaryIO
+from lightest.recordings.atomic import write_atomic
 
+if TYPE_CHECKING:
     import numpy.typing as npt
 
     from lightest.ratio.estimator import RatioMap
@@ -43,21 +40,9 @@ def save_png(path: str | Path, rgb: npt.NDArray[np.uint8]) -> None:
     if not ok:
         msg = f"PNG encoding failed for {path}"
         raise OSError(msg)
-    _write_atomic(Path(path), lambda stream: stream.write(encoded.tobytes()))
+    write_atomic(Path(path), lambda stream: stream.write(encoded.tobytes()))
 
 
 def save_npy(path: str | Path, array: npt.NDArray[np.generic]) -> None:
     """Write ``array`` as .npy atomically."""
-    _write_atomic(Path(path), lambda stream: np.save(stream, array))
-
-
-def _write_atomic(path: Path, write: Callable[[BinaryIO], object]) -> None:
-    """``write`` into a temporary sibling of ``path``, then rename it onto ``path``."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            write(stream)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomic(Path(path), lambda stream: np.save(stream, array))

@@ -1,6 +1,7 @@
-"""Atomic creation of recordings: write under a temporary sibling, then rename onto the target.
+"""Atomic outputs: write under a temporary sibling, then rename onto the target.
 
-A reader never sees a half-written recording, and a failed write leaves the old one intact.
+A reader never sees a half-written recording, picture, cache file or line file, and a failed
+write leaves the old one intact.
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator
+    from collections.abc import Callable, Iterator
+    from typing import BinaryIO, TextIO
 
 
 @contextmanager
@@ -31,6 +33,29 @@ def atomic_path(path: Path) -> Iterator[Path]:
         _replace(tmp, path, staging)
     finally:
         shutil.rmtree(staging)
+
+
+def write_atomic(path: Path, write: Callable[[BinaryIO], object]) -> None:
+    """``write`` into a temporary sibling file of ``path``, then rename it onto ``path``."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as stream:
+            write(stream)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@contextmanager
+def atomic_lines(path: Path) -> Iterator[TextIO]:
+    """A text file written line by line into a temporary sibling, renamed onto ``path`` at
+    the end; an interrupted run keeps what it wrote in the sibling, never a torn target."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    with os.fdopen(fd, "w", encoding="utf-8") as stream:
+        yield stream
+    os.replace(tmp, path)
 
 
 def _replace(tmp: Path, path: Path, staging: Path) -> None:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from functools import cached_property
@@ -19,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lightest.recordings.atomic import write_atomic
 from lightest.shadows.render import ShadowRenderer
 
 if TYPE_CHECKING:
@@ -140,11 +140,7 @@ def _load(path: Path, lights: npt.NDArray[np.float32], count: int) -> ShadowMaps
 
 def _save(path: Path, maps: ShadowMaps) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as file:
-            np.savez(file, lights=maps.lights, packed=maps.packed, count=maps.count)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomic(
+        path,
+        lambda file: np.savez(file, lights=maps.lights, packed=maps.packed, count=maps.count),
+    )
