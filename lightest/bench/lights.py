@@ -10,6 +10,7 @@ recording.
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 import time
 from dataclasses import dataclass
@@ -93,6 +94,28 @@ def _timing_rows(case: str, setup_s: list[float], frame_ms: list[float]) -> list
     ]
 
 
+def _cost_rows(recording: Path, tmp: Path) -> list[BenchRow]:
+    """Set-up and per-frame median of ``recording`` over the candidate and resolution sweeps
+    (a configuration in both, the default, is measured once)."""
+    scale = EstimatorConfig().ratio.scale
+    sweep = [(f"{count} candidates", EstimatorConfig(candidates=count)) for count in CANDIDATES]
+    sweep += [
+        (f"1/{round(pool / scale)} resolution (pool {pool})", EstimatorConfig(pool=pool))
+        for pool in POOLS
+    ]
+    measured: dict[EstimatorConfig, tuple[float, float]] = {}
+    rows = []
+    for label, config in sweep:
+        if config not in measured:
+            cached = dataclasses.replace(config, cache_dir=tmp / f"sweep{len(measured)}")
+            _, setup_s, ms = estimate_case(recording, config=cached)
+            measured[config] = (setup_s, float(np.median(ms)))
+        setup_s, median_ms = measured[config]
+        rows.append(BenchRow("lights", f"{label}: set-up", setup_s, "s", None, False))
+        rows.append(BenchRow("lights", f"{label}: per-frame median", median_ms, "ms", None, False))
+    return rows
+
+
 def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
     """Accuracy rows over the pooled suite, its timings, per-recording rows, candidate sweep."""
     rows: list[BenchRow] = []
@@ -126,28 +149,5 @@ def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
             for name, key, unit, target, higher in ACCURACY
         ]
         rows[:0] = [*accuracy, *_timing_rows(f"{len(cases)} recordings", setups, frame_ms)]
-        for count in CANDIDATES:
-            config = EstimatorConfig(candidates=count, cache_dir=Path(tmp) / f"sweep{count}")
-            _, setup_s, ms = estimate_case(paths[0], config=config)
-            rows.append(
-                BenchRow("lights", f"{count} candidates: set-up", setup_s, "s", None, False)
-            )
-            rows.append(
-                BenchRow(
-                    "lights",
-                    f"{count} candidates: per-frame median",
-                    np.median(ms),
-                    "ms",
-                    None,
-                    False,
-                )
-            )
-        for pool in POOLS:
-            config = EstimatorConfig(pool=pool, cache_dir=Path(tmp) / f"pool{pool}")
-            _, setup_s, ms = estimate_case(paths[0], config=config)
-            side = f"1/{2 * pool} resolution (pool {pool})"
-            rows.append(BenchRow("lights", f"{side}: set-up", setup_s, "s", None, False))
-            rows.append(
-                BenchRow("lights", f"{side}: per-frame median", np.median(ms), "ms", None, False)
-            )
+        rows += _cost_rows(paths[0], Path(tmp))
     return rows

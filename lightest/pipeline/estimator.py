@@ -186,8 +186,6 @@ class LightEstimator:
         factor is ``h / r³`` and, over the centre's, ``(r_c / r)³``.
         """
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-        plane = self.scene.geometry.plane
-        height = positions @ plane.normal + plane.offset
         r2 = (
             np.einsum("ki,ki->k", positions, positions)[:, None]
             - 2.0 * positions @ self._points.T
@@ -195,8 +193,7 @@ class LightEstimator:
         )
         r2_centre = np.sum((positions - self._centre) ** 2, axis=1)
         ratio = r2_centre[:, None] / np.maximum(r2, 1e-12)
-        inside = (height > 0) & self._searched(positions)
-        return np.where(inside[:, None], ratio * np.sqrt(ratio), 0.0)
+        return np.where(self._searched(positions)[:, None], ratio * np.sqrt(ratio), 0.0)
 
     def sample_ratios(self, color: npt.NDArray[np.uint8]) -> FrameRatios:
         """The ratios and shading of a frame's samples (see :class:`FrameRatios`).

@@ -65,8 +65,7 @@ def plane_samples(
         raise ValueError(msg)
     h, w = intrinsics.height // factor, intrinsics.width // factor
     if mask is None:
-        blocks = inliers[: h * factor, : w * factor].reshape(h, factor, w, factor)
-        mask = blocks.all(axis=(1, 3))
+        mask = block_pooling(inliers, factor).mask
     elif mask.shape != (h, w):
         msg = f"mask {mask.shape} does not match the working resolution {(h, w)}"
         raise ValueError(msg)
