@@ -40,6 +40,8 @@ if TYPE_CHECKING:
 
 #: Ratio at or above which a sample counts as fully lit when measuring the lit colour.
 LIT_RATIO = 0.97
+#: Most lit samples the lit colour's median is taken over.
+LIT_COLOUR_SAMPLES = 8192
 #: Fewest fully lit samples for a lit level (else the frame has no usable ratios).
 MIN_LIT_SAMPLES = 64
 #: Refits of the lit level, and how far below it (log shading) a sample leaves the fit.
@@ -115,7 +117,7 @@ class LightEstimator:
         self.ratio = RatioEstimator(scene.geometry, scene.reference, config=config.ratio)
         clock = _lap(timing, "pair_table", clock)
         self.pooling = block_pooling(self.ratio.work_plane, config.pool)
-        self._basis = _quadratic_basis(self.pooling.mask)
+        self._basis_terms = _quadratic_terms(self.pooling.mask)
         self.samples: PlaneSamples = plane_samples(
             plane.inliers,
             intrinsics,
@@ -158,7 +160,9 @@ class LightEstimator:
         self._centre = centre
         self._reach = MAX_LIGHT_REACH * float(np.max(np.linalg.norm(positions - centre, axis=1)))
         self._centre_sample = int(np.argmin(np.linalg.norm(self._points - centre, axis=1)))
-        self.solver = LightSolver(bank, render, falloff=self._falloff, config=config.solver)
+        self.solver = LightSolver(
+            bank, render, falloff=self._falloff, centre=centre, config=config.solver
+        )
         _lap(timing, "solver", clock)
         self.setup_ms = timing
 
@@ -217,7 +221,11 @@ class LightEstimator:
         level = self._lit_level(np.log(np.where(known, shading, 1.0)), lit, known, delta)
         if self.config.soft_ratio:
             delta = np.where(known, np.minimum(shading / level, 1.0), np.nan).astype(np.float32)
-        lit_rgb = np.median(shading_rgb[lit] / level[lit, None], axis=0).astype(np.float32)
+        # A regular subsample of the lit samples is as robust and several times cheaper.
+        lit_samples = np.flatnonzero(lit)[:: max(1, int(lit.sum()) // LIT_COLOUR_SAMPLES)]
+        lit_rgb = np.median(shading_rgb[lit_samples] / level[lit_samples, None], axis=0).astype(
+            np.float32
+        )
         centre = level[self._centre_sample]
         shading = np.where(known, shading / centre, np.nan).astype(np.float32)
         shading_rgb = shading_rgb / (centre * np.maximum(lit_rgb, 1e-6))
@@ -233,14 +241,17 @@ class LightEstimator:
     ) -> npt.NDArray[np.float64]:
         """Lit shading level per sample: a quadratic in image coordinates fitted to log
         shading, refitted without the samples well below it (shadows the votes missed)."""
-        basis = self._basis
-        keep = lit
+        # Terms-major (6, N): weighted normal equations instead of gathering the kept rows,
+        # which costs more than the arithmetic.
+        terms = self._basis_terms
+        weights = lit.astype(np.float64)
         for _ in range(LEVEL_ITERATIONS):
-            a, b = basis[keep], log_shading[keep]
-            coef = np.linalg.solve(a.T @ a + 1e-9 * np.eye(basis.shape[1]), a.T @ b)
-            residual = log_shading - basis @ coef
-            keep = known & (residual > -LEVEL_SHADOW_LOG) & (delta >= 0.5)
-        return np.exp(basis @ coef)
+            weighted = terms * weights
+            normal = weighted @ terms.T + 1e-9 * np.eye(len(terms))
+            coef = np.linalg.solve(normal, weighted @ log_shading)
+            residual = log_shading - coef @ terms
+            weights = (known & (residual > -LEVEL_SHADOW_LOG) & (delta >= 0.5)).astype(np.float64)
+        return np.exp(coef @ terms)
 
     def estimate(self, frame: RGBDFrame) -> LightEstimate:
         start = time.perf_counter()
@@ -280,13 +291,13 @@ class LightEstimator:
         self.close()
 
 
-def _quadratic_basis(mask: npt.NDArray[np.bool_]) -> np.ndarray:
-    """(N, 6) terms 1, u, v, u², uv, v² of the image coordinates, scaled to [-1, 1], of the
+def _quadratic_terms(mask: npt.NDArray[np.bool_]) -> np.ndarray:
+    """(6, N) terms 1, u, v, u², uv, v² of the image coordinates, scaled to [-1, 1], of the
     True pixels of ``mask``."""
     rows, cols = np.nonzero(mask)
     u = 2 * cols / mask.shape[1] - 1
     v = 2 * rows / mask.shape[0] - 1
-    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1).astype(np.float64)
+    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v]).astype(np.float64)
 
 
 def _lap(timing: dict[str, float], name: str, since: float) -> float:

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import open3d as o3d
+from scipy import sparse
+from scipy.sparse.csgraph import connected_components
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -40,6 +42,7 @@ def occluder_mesh(
     max_slope: float = 6.0,
     noise: float = NOISE_COEFFICIENT,
     sigmas: float = 3.0,
+    min_faces: int = 32,
 ) -> Mesh:
     """Solid occluder mesh from (H, W, 3) camera-frame ``points`` (metres).
 
@@ -51,6 +54,11 @@ def occluder_mesh(
     the depth difference (sigma = ``noise`` * z**2 per point). Points below the plane
     ``normal . x + offset = 0`` (normal toward the camera) are lifted onto it, then every
     boundary edge of the surface gets a wall down to the plane along -normal.
+
+    Pieces of fewer than ``min_faces`` connected triangles are dropped: flying pixels and
+    depth specks at object edges, which the walls would turn into thin pillars as tall as
+    the object beside them, casting long shadows nothing casts (real objects, even partly
+    hidden ones, span hundreds of triangles).
     """
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 3 or points.shape[2] != 3:
@@ -66,6 +74,7 @@ def occluder_mesh(
     nodes = (valid & occluder_mask)[::step, ::step] & np.isfinite(grid).all(axis=2)
     tolerance = sigmas * noise * np.sqrt(2.0)
     faces = _grid_faces(grid, nodes, max_slope, tolerance)
+    faces = faces[_component_sizes(faces, nodes.size) >= min_faces]
     top = grid.reshape(-1, 3)
     used, faces = np.unique(faces, return_inverse=True)
     faces = faces.reshape(-1, 3)
@@ -110,6 +119,20 @@ def _grid_faces(
     ]
     faces = [np.stack([v[keep] for v in verts], axis=1) for keep, verts in triangles]
     return np.concatenate(faces)
+
+
+def _component_sizes(faces: npt.NDArray[np.int64], n_vertices: int) -> npt.NDArray[np.intp]:
+    """(F,) number of faces in each face's edge-connected piece of the surface."""
+    if len(faces) == 0:
+        return np.zeros(0, dtype=np.intp)
+    edges = faces[:, [0, 1, 1, 2]].reshape(-1, 2)
+    graph = sparse.coo_array(
+        (np.ones(len(edges), dtype=np.int8), (edges[:, 0], edges[:, 1])),
+        shape=(n_vertices, n_vertices),
+    )
+    _, labels = connected_components(graph, directed=False)
+    piece = labels[faces[:, 0]]
+    return np.bincount(piece)[piece]
 
 
 def _smooth(

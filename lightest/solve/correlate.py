@@ -246,10 +246,13 @@ class Matching:
 
     def correlate(self, visibility: npt.NDArray[np.floating]) -> tuple[Array, Array]:
         """Exact Pearson coefficients and shadowed fractions (K,) of dense (K, N) maps."""
-        shadow = np.where(self.active, 1.0 - np.asarray(visibility, dtype=np.float32), 0.0)
-        c = shadow.sum(axis=1, dtype=np.float64)
-        e = np.einsum("kn,n->k", shadow, self.delta)
-        q = np.square(shadow).sum(axis=1, dtype=np.float64)
+        maps = np.asarray(visibility, dtype=np.float32).reshape(-1, self.bank.n_pixels)
+        # Shadow sums from lit sums: s = 1 - o, and inactive pixels have delta 0.
+        active = self.active.astype(np.float32)
+        lit = maps @ np.stack([active, self.delta], axis=1)
+        c = self.sums.n - lit[:, 0].astype(np.float64)
+        e = self.sums.d_sum - lit[:, 1].astype(np.float64)
+        q = c + (np.square(maps) @ active - lit[:, 0]).astype(np.float64)
         return self.sums.pearson(c, e, q), c / self.sums.n
 
     def drop(self, pixels: npt.NDArray[np.bool_]) -> None:

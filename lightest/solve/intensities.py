@@ -111,7 +111,7 @@ class IntensityFit(NamedTuple):
 def _design(visibility: Sequence[npt.ArrayLike], mask: npt.NDArray[np.bool_]) -> Array:
     """Transposed design matrix (k+1, P): pixel-contiguous rows keep the products cheap."""
     rows = [np.ones(int(mask.sum()))]
-    rows += [np.asarray(v, dtype=np.float64)[mask] for v in visibility]
+    rows += [np.asarray(v)[mask].astype(np.float64) for v in visibility]
     return np.stack(rows)
 
 

@@ -40,10 +40,11 @@ class SelectConfig:
     share of the remaining pixels a map must shadow to count. ``merge_distance`` (m): a
     tracked light this close to a chosen grid candidate is taken to be that light, moved.
     ``coarse_winners``: coarse candidates whose neighbourhoods are rescored exactly;
-    ``subgrid_neighbours``: candidates the sub-grid centroid spans. ``min_separation`` (m):
-    a new light nearer than this to one already chosen in the frame is the same light's
-    shadow fringe (occluders reconstructed slightly too large leave one): it is passed over,
-    up to ``max_rejections`` times a frame.
+    ``subgrid_neighbours``: candidates the sub-grid centroid spans. ``min_separation`` (m)
+    and ``min_angle`` (degrees, seen from the scene centre): a new light nearer than either
+    to one already chosen in the frame is the same light's shadow fringe (occluders that do
+    not quite reproduce the real ones leave one; shadows pin a light's direction far better
+    than its distance): it is passed over, up to ``max_rejections`` times a frame.
     """
 
     max_lights: int = 3
@@ -55,6 +56,7 @@ class SelectConfig:
     coarse_winners: int = 3
     subgrid_neighbours: int = 12
     min_separation: float = 0.4
+    min_angle: float = 10.0
     max_rejections: int = 2
 
 
@@ -68,6 +70,27 @@ class Pick(NamedTuple):
     correlation: float
     position: Array
     visibility: npt.NDArray[np.float32]
+
+
+def too_near(
+    positions: npt.ArrayLike,
+    position: npt.ArrayLike,
+    config: SelectConfig,
+    centre: npt.ArrayLike | None = None,
+) -> npt.NDArray[np.bool_]:
+    """Which (K, 3) ``positions`` are too near ``position`` to be another light: within
+    ``config.min_separation``, or within ``config.min_angle`` of its direction from
+    ``centre`` (distance alone without one)."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    position = np.asarray(position, dtype=np.float64)
+    near = np.linalg.norm(positions - position, axis=1) < config.min_separation
+    if centre is None:
+        return near
+    rays = positions - np.asarray(centre, dtype=np.float64)
+    ray = position - np.asarray(centre, dtype=np.float64)
+    lengths = np.linalg.norm(rays, axis=1) * np.linalg.norm(ray)
+    cosine = rays @ ray / np.maximum(lengths, 1e-12)
+    return near | (cosine > np.cos(np.radians(config.min_angle)))
 
 
 def subgrid_position(positions: Array, correlations: Array) -> Array:
@@ -105,11 +128,13 @@ def select_lights(
     pool_maps: npt.NDArray[np.floating] | None = None,
     config: SelectConfig | None = None,
     refine: Refiner | None = None,
+    centre: npt.ArrayLike | None = None,
 ) -> list[Pick]:
     """Lights explaining the (N,) ratio map ``delta`` (NaN = unknown), best first.
 
     ``pool``: (K, 3) positions of tracked lights and ``pool_maps`` their (K, N) visibility.
     ``refine`` moves a grid pick off the grid before its shadow pixels are dropped.
+    ``centre``: the scene centre, which the lights' directions are seen from.
     """
     config = SelectConfig() if config is None else config
     matching = Matching(bank, delta)
@@ -145,7 +170,7 @@ def select_lights(
             if refine is not None:
                 position, visibility = refine(position, best, [p.visibility for p in picks])
                 correlation = float(matching.correlate(visibility[None])[0][0])
-            if any(np.linalg.norm(p.position - position) < config.min_separation for p in picks):
+            if picks and too_near([p.position for p in picks], position, config, centre).any():
                 rejected += 1
                 if rejected > config.max_rejections:
                     break
@@ -155,5 +180,5 @@ def select_lights(
         else:
             break
         picks.append(pick)
-        taken |= np.linalg.norm(bank.positions - pick.position, axis=1) < config.min_separation
+        taken |= too_near(bank.positions, pick.position, config, centre)
     return picks

@@ -19,7 +19,7 @@ import numpy as np
 from lightest.solve.colour import light_colours, rgb_to_cct
 from lightest.solve.intensities import IntensityConfig, solve_channels, solve_intensities
 from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
-from lightest.solve.select import SelectConfig, select_lights
+from lightest.solve.select import SelectConfig, select_lights, too_near
 from lightest.solve.track import TrackConfig, Tracker
 from lightest.solve.types import Light, LightEstimate
 
@@ -58,6 +58,8 @@ class LightSolver:
     are shares at that point, fitted to ``shading = s (L_a + sum_i L_i g_i O_i)`` (a light's
     share of the irradiance varies across the plane with its falloff ``g_i``; ``s`` absorbs
     exposure). Without them the fit is the paper's, ``delta = L_a + sum_i L_i O_i``.
+    ``centre``: the scene centre, which lights' directions are seen from (see
+    :func:`~lightest.solve.select.too_near`).
     """
 
     def __init__(
@@ -66,9 +68,11 @@ class LightSolver:
         render: Render | None = None,
         *,
         falloff: Falloff | None = None,
+        centre: npt.ArrayLike | None = None,
         config: SolverConfig | None = None,
     ) -> None:
         self.bank = bank
+        self.centre = None if centre is None else np.asarray(centre, dtype=np.float64)
         self.render = render
         self.falloff = falloff
         self.config = SolverConfig() if config is None else config
@@ -168,6 +172,7 @@ class LightSolver:
             pool_maps=pool_maps,
             config=self.config.select,
             refine=refine,
+            centre=self.centre,
         )
         if falloff is not None and refine is not None and any(p.track is None for p in picks):
             begin = time.perf_counter()
@@ -176,6 +181,7 @@ class LightSolver:
                     others = self._fit_maps(picks[:i] + picks[i + 1 :], falloff)
                     picks[i] = self._polish(pick, target, falloff, others)
             timing["refine"] += 1e3 * (time.perf_counter() - begin)
+        picks = _separated(picks, self.config.select, self.centre)
         mark = time.perf_counter()
         timing["select"] = 1e3 * (mark - start) - timing["refine"]
 
@@ -209,3 +215,18 @@ class LightSolver:
         timing["track"] = 1e3 * (end - mark)
         timing["total"] = 1e3 * (end - start)
         return LightEstimate(frame, timestamp, lights, fit.values[0], colours[0], timing)
+
+
+def _separated(picks: list[Pick], config: SelectConfig, centre: Array | None) -> list[Pick]:
+    """``picks`` without those too near an earlier (better) one (:func:`too_near`).
+
+    Selection keeps new lights apart, but polishing moves them, and a tracked light is not
+    checked again: two picks this close are one light whose shadow the occluder mesh does
+    not quite reproduce, split in two to fill the difference.
+    """
+    kept: list[Pick] = []
+    for pick in picks:
+        others = [k.position for k in kept]
+        if not others or not too_near(others, pick.position, config, centre).any():
+            kept.append(pick)
+    return kept
