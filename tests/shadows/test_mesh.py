@@ -123,3 +123,19 @@ def test_shape_mismatch_raises() -> None:
     points = np.zeros((4, 4, 3), np.float32)
     with pytest.raises(ValueError, match="do not match"):
         occluder_mesh(points, np.ones((4, 5), bool), np.ones((4, 4), bool), NORMAL, OFFSET)
+
+
+def test_specks_are_dropped_objects_kept() -> None:
+    # A flying-pixel speck beside an object would become a pillar casting a long shadow.
+    depth = np.ones((16, 16))
+    depth[2:10, 2:10] = 0.8  # an 8 x 8 object top: 98 faces
+    depth[12:14, 12:14] = 0.75  # a 2 x 2 speck: 2 faces
+    mask = depth < 1.0
+    mesh = occluder_mesh(_points(depth), np.ones_like(mask), mask, NORMAL, OFFSET, step=1)
+    heights = _heights(mesh)
+    assert np.isclose(heights, 0.2, atol=1e-6).sum() == 64
+    assert not np.isclose(heights, 0.25, atol=1e-6).any()
+    kept = occluder_mesh(
+        _points(depth), np.ones_like(mask), mask, NORMAL, OFFSET, step=1, min_faces=1
+    )
+    assert np.isclose(_heights(kept), 0.25, atol=1e-6).sum() == 4

@@ -7,6 +7,7 @@ import pytest
 
 from lightest.solve import PartialCorrelation, SelectConfig, ShadowBank, select_lights
 from lightest.solve.correlate import Matching
+from lightest.solve.select import too_near
 
 
 def _corrcoef(maps: np.ndarray, delta: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -148,3 +149,17 @@ def test_a_second_light_beside_the_first_is_passed_over(scene, truth) -> None:
     picks = select_lights(scene.bank, delta, config=strict)
     chosen = [p.candidate for p in picks]
     assert chosen[0] in (first, second) and not {first, second} <= set(chosen)
+
+
+def test_lights_along_one_direction_from_the_centre_are_too_near() -> None:
+    # Shadows pin a light's direction, not its distance: 0.6 m farther along the same ray
+    # is the same light, 0.6 m across it is another one.
+    centre = np.array([0.0, 0.0, 1.0])
+    light = centre + np.array([0.0, -1.5, -1.0])
+    ray = (light - centre) / np.linalg.norm(light - centre)
+    across = np.cross(ray, [1.0, 0.0, 0.0])
+    others = np.stack([light + 0.6 * ray, light + 0.6 * across, light + 0.1 * across])
+    config = SelectConfig(min_separation=0.4, min_angle=10.0)
+    np.testing.assert_array_equal(too_near(others, light, config, centre), [True, False, True])
+    # Without a centre only the distance counts.
+    np.testing.assert_array_equal(too_near(others, light, config), [False, False, True])
