@@ -220,7 +220,7 @@ def _replay(
     """The frames to estimate, paced by their timestamps if realtime, until ``stop``."""
     while True:
         started: tuple[float, float] | None = None
-        for frame in source.frames(*span):
+        for frame in source.frames(*span, depth=False):
             if stop.is_set():
                 return
             if frame.index in skip:

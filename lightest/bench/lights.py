@@ -81,7 +81,8 @@ def estimate_case(
         with LightEstimator(scene, source.color_intrinsics, config=config) as estimator:
             setup_s = time.perf_counter() - start
             skip = scene.skipped
-            estimates = [estimator.estimate(f) for f in source.frames() if f.index not in skip]
+            frames = source.frames(depth=False)
+            estimates = [estimator.estimate(f) for f in frames if f.index not in skip]
     return estimates, setup_s, [e.timing_ms["total"] for e in estimates]
 
 

@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
             atomic_lines(args.out) as out,
         ):
             frames = tqdm(
-                recording.frames(start, stop),
+                recording.frames(start, stop, depth=False),
                 total=stop - start,
                 desc="lightest estimate",
                 unit="frame",

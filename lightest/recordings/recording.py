@@ -96,16 +96,21 @@ class Recording:
         """Raw depth of the depth camera as float32 metres in the color camera."""
         return self._registration(raw_depth)
 
-    def frames(self, start: int = 0, stop: int | None = None) -> Iterator[RGBDFrame]:
+    def frames(
+        self, start: int = 0, stop: int | None = None, *, depth: bool = True
+    ) -> Iterator[RGBDFrame]:
         """Color frames ``start..stop-1``, each with the depth nearest in time.
 
         A color frame with no depth within half a frame period gets an all-NaN depth. Each
         stream is decoded (and depth registered) on its own thread a few frames ahead, so
         the two cores work in parallel; memory stays bounded by the prefetch depth.
+        ``depth=False`` skips the depth stream (every frame's depth is all-NaN): the light
+        estimator needs only color once its set-up is done, and decoding and registering
+        depth it would not read takes a core from it.
         """
         tolerance = 0.5 / self.fps
         colors = _Prefetch(self.source.color_images())
-        depths = _Prefetch(self._registered_depths())
+        depths = _Prefetch(self._registered_depths() if depth else iter(()))
         try:
             nearest = _Nearest(iter(depths), tolerance)
             invalid = None

@@ -129,12 +129,15 @@ def select_lights(
     config: SelectConfig | None = None,
     refine: Refiner | None = None,
     centre: npt.ArrayLike | None = None,
+    fringe: set[int] | None = None,
 ) -> list[Pick]:
     """Lights explaining the (N,) ratio map ``delta`` (NaN = unknown), best first.
 
     ``pool``: (K, 3) positions of tracked lights and ``pool_maps`` their (K, N) visibility.
     ``refine`` moves a grid pick off the grid before its shadow pixels are dropped.
     ``centre``: the scene centre, which the lights' directions are seen from.
+    ``fringe``: grid candidates known to refine onto a chosen light, passed over without
+    refining them again (which is what a rejection costs); this frame's rejections are added.
     """
     config = SelectConfig() if config is None else config
     matching = Matching(bank, delta)
@@ -144,6 +147,7 @@ def select_lights(
     ).reshape(len(pool), bank.n_pixels)
     open_pool = np.ones(len(pool), dtype=bool)
     taken = np.zeros(bank.n_candidates, dtype=bool)
+    fringe = set() if fringe is None else fringe
     picks: list[Pick] = []
     rejected = 0
     while len(picks) < config.max_lights:
@@ -162,6 +166,12 @@ def select_lights(
         ):
             open_pool[tracked] = False
             pick = Pick(tracked, None, float(pool_r[tracked]), pool[tracked], pool_maps[tracked])
+        elif grid_r >= config.threshold and picks and best in fringe:
+            taken[best] = True
+            rejected += 1
+            if rejected > config.max_rejections:
+                break
+            continue
         elif grid_r >= config.threshold:
             taken[best] = True
             near = bank.neighbours[best, : config.subgrid_neighbours]
@@ -172,6 +182,7 @@ def select_lights(
                 correlation = float(matching.correlate(visibility[None])[0][0])
             if picks and too_near([p.position for p in picks], position, config, centre).any():
                 rejected += 1
+                fringe.add(best)
                 if rejected > config.max_rejections:
                     break
                 continue

@@ -77,10 +77,13 @@ class LightSolver:
         self.falloff = falloff
         self.config = SolverConfig() if config is None else config
         self.tracker = Tracker(self.config.track)
+        # Grid candidates that refined onto a chosen light, while the lights stay put.
+        self._fringe: set[int] = set()
 
     def reset(self) -> None:
         """Forget the tracks (a cut in the recording)."""
         self.tracker = Tracker(self.config.track)
+        self._fringe = set()
 
     @staticmethod
     def _fit_maps(picks: Sequence[Pick], falloff: Falloff | None) -> list[Array]:
@@ -165,6 +168,7 @@ class LightSolver:
                 return result.position, result.visibility
 
         pool, pool_maps = self.tracker.pool()
+        known_fringe = set(self._fringe)
         picks = select_lights(
             self.bank,
             delta,
@@ -173,7 +177,11 @@ class LightSolver:
             config=self.config.select,
             refine=refine,
             centre=self.centre,
+            fringe=self._fringe,
         )
+        if any(p.track is None for p in picks):
+            # The lights changed: only what was passed over given this frame's still holds.
+            self._fringe -= known_fringe
         if falloff is not None and refine is not None and any(p.track is None for p in picks):
             begin = time.perf_counter()
             for i, pick in enumerate(picks):

@@ -163,3 +163,28 @@ def test_lights_along_one_direction_from_the_centre_are_too_near() -> None:
     np.testing.assert_array_equal(too_near(others, light, config, centre), [True, False, True])
     # Without a centre only the distance counts.
     np.testing.assert_array_equal(too_near(others, light, config), [False, False, True])
+
+
+def test_a_known_fringe_is_passed_over_without_refining_it(scene, truth) -> None:
+    rng = np.random.default_rng(6)
+    first = int(np.argmin(np.linalg.norm(scene.bank.positions - truth.light_at(2.0, 60, 30), 1)))
+    second = int(scene.bank.neighbours[first, 1])
+    lights = scene.bank.positions[[first, second]]
+    delta = truth.ratio_map(scene.maps(lights), [0.4, 0.3], rng)
+    refined: list[int] = []
+
+    def refine(position, candidate, others):
+        # Every candidate refines onto the first light: the second is its fringe.
+        refined.append(candidate)
+        return scene.bank.positions[first], scene.bank.visibility(first)
+
+    config = SelectConfig(min_separation=0.1)
+    fringe: set[int] = set()
+    picks = select_lights(scene.bank, delta, config=config, refine=refine, fringe=fringe)
+    assert [p.candidate for p in picks] == [refined[0]] and refined[1] in fringe
+    refined.clear()
+    known = set(fringe)
+    again = select_lights(scene.bank, delta, config=config, refine=refine, fringe=fringe)
+    assert [p.candidate for p in again] == [p.candidate for p in picks]
+    # Only the light itself is refined again, none of the fringe already passed over.
+    assert refined[0] == picks[0].candidate and not set(refined) & known
