@@ -160,6 +160,33 @@ def pearson(
     return np.where(ok, numerator / np.sqrt(np.where(ok, spread, 1.0)), 0.0)
 
 
+def _dense_shadow_sums(
+    visibility: npt.NDArray[np.floating],
+    active: npt.NDArray[np.bool_],
+    delta: npt.NDArray[np.float32],
+    sums: _Sums,
+) -> tuple[Array, Array, Array]:
+    """Shadow sums ``c, e, q`` (K,) of dense (K, N) maps over the ``active`` pixels, from
+    one product with the lit sums (``s = 1 - o``; ``delta`` is 0 off the active pixels)."""
+    maps = np.asarray(visibility, dtype=np.float32).reshape(-1, len(active))
+    weights = active.astype(np.float32)
+    lit = maps @ np.stack([weights, delta], axis=1)
+    c = sums.n - lit[:, 0].astype(np.float64)
+    e = sums.d_sum - lit[:, 1].astype(np.float64)
+    q = c + (np.square(maps) @ weights - lit[:, 0]).astype(np.float64)
+    return c, e, q
+
+
+def map_correlations(visibility: npt.NDArray[np.floating], delta: npt.ArrayLike) -> Array:
+    """Pearson coefficients (K,) of dense (K, N) maps with the (N,) ratio over its known
+    (finite) pixels."""
+    delta = np.asarray(delta, dtype=np.float32)
+    active = np.isfinite(delta)
+    delta = np.where(active, delta, np.float32(0.0))
+    sums = _Sums(delta, active)
+    return sums.pearson(*_dense_shadow_sums(visibility, active, delta, sums))
+
+
 class _Sums:
     """Ratio sums ``(n, Σd, Σd²)`` of a pixel set.
 
@@ -246,13 +273,7 @@ class Matching:
 
     def correlate(self, visibility: npt.NDArray[np.floating]) -> tuple[Array, Array]:
         """Exact Pearson coefficients and shadowed fractions (K,) of dense (K, N) maps."""
-        maps = np.asarray(visibility, dtype=np.float32).reshape(-1, self.bank.n_pixels)
-        # Shadow sums from lit sums: s = 1 - o, and inactive pixels have delta 0.
-        active = self.active.astype(np.float32)
-        lit = maps @ np.stack([active, self.delta], axis=1)
-        c = self.sums.n - lit[:, 0].astype(np.float64)
-        e = self.sums.d_sum - lit[:, 1].astype(np.float64)
-        q = c + (np.square(maps) @ active - lit[:, 0]).astype(np.float64)
+        c, e, q = _dense_shadow_sums(visibility, self.active, self.delta, self.sums)
         return self.sums.pearson(c, e, q), c / self.sums.n
 
     def drop(self, pixels: npt.NDArray[np.bool_]) -> None:

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lightest.solve.colour import light_colours, rgb_to_cct
+from lightest.solve.drift import DriftConfig, Probes, make_probes, moved
 from lightest.solve.intensities import IntensityConfig, solve_channels, solve_intensities
 from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
 from lightest.solve.select import SelectConfig, select_lights, too_near
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
     from lightest.solve.correlate import ShadowBank
     from lightest.solve.refine import Render
     from lightest.solve.select import Pick
+    from lightest.solve.track import Track
 
     Array = npt.NDArray[np.float64]
 
@@ -46,6 +48,7 @@ class SolverConfig:
     refine: RefineConfig = field(default_factory=RefineConfig)
     intensity: IntensityConfig = field(default_factory=IntensityConfig)
     track: TrackConfig = field(default_factory=TrackConfig)
+    drift: DriftConfig = field(default_factory=DriftConfig)
 
 
 class LightSolver:
@@ -79,11 +82,18 @@ class LightSolver:
         self.tracker = Tracker(self.config.track)
         # Grid candidates that refined onto a chosen light, while the lights stay put.
         self._fringe: set[int] = set()
+        # Maps around each tracked light, by track id, to notice sub-grid moves.
+        self._probes: dict[int, Probes] = {}
+
+    @property
+    def drift(self) -> DriftConfig:
+        return self.config.drift
 
     def reset(self) -> None:
         """Forget the tracks (a cut in the recording)."""
         self.tracker = Tracker(self.config.track)
         self._fringe = set()
+        self._probes = {}
 
     @staticmethod
     def _fit_maps(picks: Sequence[Pick], falloff: Falloff | None) -> list[Array]:
@@ -118,6 +128,64 @@ class LightSolver:
         gain = falloff(result.position[None])[0]
         lit = np.where(gain > 0, result.visibility / np.where(gain > 0, gain, 1.0), 1.0)
         return pick._replace(position=result.position, visibility=np.rint(lit).astype(np.float32))
+
+    def _follow_moves(
+        self, picks: list[Pick], delta: npt.NDArray[np.float32], timing: dict[str, float]
+    ) -> set[int]:
+        """Refit the tracked picks whose probes say they moved (:mod:`lightest.solve.drift`);
+        their indices."""
+        assert self.render is not None
+        refitted = set()
+        for i, pick in enumerate(picks):
+            if pick.track is None:
+                continue
+            probes = self._probes.get(self.tracker.tracks[pick.track].id)
+            toward = None if probes is None else moved(probes, pick.visibility, delta, self.drift)
+            if toward is None:
+                continue
+            begin = time.perf_counter()
+            others = [p.visibility for j, p in enumerate(picks) if j != i]
+            result = refine_position(
+                self.render,
+                PartialCorrelation(delta, others),
+                np.stack([pick.position + probes.offsets[toward], pick.position]),
+                # A local search: the light moved by about a probe offset.
+                step=float(np.linalg.norm(probes.offsets[toward])),
+                config=self.config.refine,
+            )
+            picks[i] = pick._replace(
+                position=result.position,
+                visibility=result.visibility,
+                correlation=result.correlation,
+            )
+            refitted.add(i)
+            timing["refine"] += 1e3 * (time.perf_counter() - begin)
+        return refitted
+
+    def _update_probes(
+        self,
+        tracks: Sequence[Track],
+        picks: Sequence[Pick],
+        fitted: set[int],
+        delta: npt.NDArray[np.float32],
+        timing: dict[str, float],
+    ) -> None:
+        """New probes around the lights fitted this frame; none for retired tracks."""
+        assert self.render is not None
+        begin = time.perf_counter()
+        for i in fitted:
+            self._probes[tracks[i].id] = make_probes(
+                picks[i].position,
+                picks[i].visibility,
+                delta,
+                self.render,
+                centre=self.centre,
+                config=self.drift,
+            )
+        if fitted:
+            timing["refine"] += 1e3 * (time.perf_counter() - begin)
+        live = {track.id for track in self.tracker.tracks}
+        self._probes = {k: v for k, v in self._probes.items() if k in live}
 
     def step(
         self,
@@ -179,17 +247,21 @@ class LightSolver:
             centre=self.centre,
             fringe=self._fringe,
         )
-        if any(p.track is None for p in picks):
+        fresh = {i for i, pick in enumerate(picks) if pick.track is None}
+        if fresh:
             # The lights changed: only what was passed over given this frame's still holds.
             self._fringe -= known_fringe
-        if falloff is not None and refine is not None and any(p.track is None for p in picks):
+        if self.render is not None:
+            fresh |= self._follow_moves(picks, delta, timing)
+        if falloff is not None and refine is not None and fresh:
             begin = time.perf_counter()
-            for i, pick in enumerate(picks):
-                if pick.track is None:
-                    others = self._fit_maps(picks[:i] + picks[i + 1 :], falloff)
-                    picks[i] = self._polish(pick, target, falloff, others)
+            for i in sorted(fresh):
+                others = self._fit_maps(picks[:i] + picks[i + 1 :], falloff)
+                picks[i] = self._polish(picks[i], target, falloff, others)
             timing["refine"] += 1e3 * (time.perf_counter() - begin)
-        picks = _separated(picks, self.config.select, self.centre)
+        kept = _separated(picks, self.config.select, self.centre)
+        fresh = {k for k, i in enumerate(kept) if i in fresh}
+        picks = [picks[i] for i in kept]
         mark = time.perf_counter()
         timing["select"] = 1e3 * (mark - start) - timing["refine"]
 
@@ -208,6 +280,8 @@ class LightSolver:
 
         mark = time.perf_counter()
         tracks = self.tracker.update(picks)
+        if self.render is not None:
+            self._update_probes(tracks, picks, fresh, delta, timing)
         lights = tuple(
             Light(
                 track.id,
@@ -225,16 +299,16 @@ class LightSolver:
         return LightEstimate(frame, timestamp, lights, fit.values[0], colours[0], timing)
 
 
-def _separated(picks: list[Pick], config: SelectConfig, centre: Array | None) -> list[Pick]:
-    """``picks`` without those too near an earlier (better) one (:func:`too_near`).
+def _separated(picks: list[Pick], config: SelectConfig, centre: Array | None) -> list[int]:
+    """Indices of ``picks`` not too near an earlier (better) one (:func:`too_near`).
 
     Selection keeps new lights apart, but polishing moves them, and a tracked light is not
     checked again: two picks this close are one light whose shadow the occluder mesh does
     not quite reproduce, split in two to fill the difference.
     """
-    kept: list[Pick] = []
-    for pick in picks:
-        others = [k.position for k in kept]
+    kept: list[int] = []
+    for i, pick in enumerate(picks):
+        others = [picks[k].position for k in kept]
         if not others or not too_near(others, pick.position, config, centre).any():
-            kept.append(pick)
+            kept.append(i)
     return kept

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from lightest.solve import LightSolver, PartialCorrelation, refine_position
+from lightest.solve import LightSolver, PartialCorrelation, SelectConfig, refine_position
+from lightest.solve.solver import SolverConfig
 from lightest.synth.colorimetry import cct_to_rgb
 
 
@@ -132,3 +133,27 @@ def test_tracking_sequence(scene, truth) -> None:
     # The dimming shows within 3 frames.
     for e in estimates[58:]:
         assert light_near(e, moved).intensity == pytest.approx(0.2, abs=0.05)
+
+
+def test_a_move_shorter_than_the_grid_is_followed(scene, truth) -> None:
+    # On real recordings the occluder mesh never reproduces a shadow exactly, and after a
+    # short move no grid candidate beats the tracked map; here a track margin that no
+    # candidate can win by stands for that. The probes around the light notice the move.
+    rng = np.random.default_rng(4)
+    light = truth.light_at(2.0, 60, 30)
+    side = np.cross(light, [1.0, 0.0, 0.0])
+    moved = light + 0.12 * side / np.linalg.norm(side)
+    config = SolverConfig(select=SelectConfig(track_margin=1.0))
+    solver = LightSolver(scene.bank, scene.render, config=config)
+    estimates = []
+    for frame in range(16):
+        position = light if frame < 8 else moved
+        delta = truth.ratio_map(scene.maps(position[None]), [0.4], rng)
+        estimates.append(solver.step(delta, frame=frame, timestamp=frame / 30))
+    first = estimates[7].lights[0]
+    assert np.linalg.norm(first.position - light) < 0.05
+    for e in estimates[11:]:
+        assert len(e.lights) == 1 and e.lights[0].id == first.id
+        assert np.linalg.norm(e.lights[0].position - moved) < 0.05
+    # Static frames before the move did not refit.
+    assert all(e.timing_ms["refine"] == 0.0 for e in estimates[1:8])

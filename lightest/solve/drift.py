@@ -1,0 +1,101 @@
+"""Moves of tracked lights shorter than the candidate grid resolves.
+
+A tracked light keeps its map while no grid candidate beats it, and after a move shorter
+than the grid spacing none does: the estimate would stay where the light was. So when a
+light is fitted, maps at a few offsets around it are rendered once, and how their Pearson
+coefficients with that frame's ratio compare with the light's own is its baseline. A later
+frame in which one of them gains on the light's own map by a margin says the light moved
+that way, and it is refitted from there. Dimming, exposure or the other lights change these
+nearly identical maps alike, so they leave the differences, and the light, alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from lightest.solve.correlate import map_correlations
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+    from lightest.solve.refine import Render
+
+    Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DriftConfig:
+    """``lateral`` (m): probe offsets across the direction from the scene centre, where
+    shadows resolve a move best; ``radial`` (m): along it, where they resolve it least;
+    ``margin``: gain of a probe over its baseline coefficient that counts as a move."""
+
+    lateral: float = 0.08
+    radial: float = 0.25
+    margin: float = 0.01
+
+
+class Probes(NamedTuple):
+    """Maps a little off a fitted light: ``offsets`` (P, 3) m, their (P, N) ``maps``, and
+    ``baseline`` (P,): each one's coefficient minus the light's own on the fitting frame."""
+
+    offsets: Array
+    maps: npt.NDArray[np.uint8]
+    baseline: Array
+
+
+def probe_offsets(
+    position: npt.ArrayLike, centre: npt.ArrayLike | None, config: DriftConfig
+) -> Array:
+    """(6, 3) offsets: both ways along the direction from ``centre`` (radial) and along two
+    directions across it (lateral); camera axes, all lateral, without a centre."""
+    if centre is None:
+        axes, steps = np.eye(3), np.full(3, config.lateral)
+    else:
+        ray = np.asarray(position, dtype=np.float64) - np.asarray(centre, dtype=np.float64)
+        ray /= max(float(np.linalg.norm(ray)), 1e-12)
+        # Two directions across the ray: the SVD's null space of ``ray``.
+        axes = np.linalg.svd(ray[None])[2]
+        steps = np.array([config.radial, config.lateral, config.lateral])
+    offsets = axes * steps[:, None]
+    return np.concatenate([offsets, -offsets])
+
+
+def make_probes(
+    position: npt.ArrayLike,
+    visibility: npt.NDArray[np.floating],
+    delta: npt.ArrayLike,
+    render: Render,
+    *,
+    centre: npt.ArrayLike | None = None,
+    config: DriftConfig | None = None,
+) -> Probes:
+    """The probes of a light fitted at ``position`` with map ``visibility`` on ``delta``."""
+    config = DriftConfig() if config is None else config
+    offsets = probe_offsets(position, centre, config)
+    maps = np.asarray(render(np.asarray(position, dtype=np.float64) + offsets))
+    return Probes(offsets, maps, _gains(maps, visibility, delta))
+
+
+def moved(
+    probes: Probes,
+    visibility: npt.NDArray[np.floating],
+    delta: npt.ArrayLike,
+    config: DriftConfig | None = None,
+) -> int | None:
+    """Index of the probe that gained most on the light's own map since the fit, if it
+    gained more than ``config.margin``; None while the light stays put."""
+    config = DriftConfig() if config is None else config
+    gain = _gains(probes.maps, visibility, delta) - probes.baseline
+    best = int(np.argmax(gain))
+    return best if gain[best] > config.margin else None
+
+
+def _gains(
+    maps: npt.NDArray[np.generic], visibility: npt.NDArray[np.floating], delta: npt.ArrayLike
+) -> Array:
+    """Coefficient of each of the (P, N) ``maps`` minus that of ``visibility``."""
+    r = map_correlations(np.concatenate([np.asarray(visibility)[None], maps]), delta)
+    return r[1:] - r[0]
