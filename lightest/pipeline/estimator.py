@@ -181,20 +181,25 @@ class LightEstimator:
             out[inside] = self.renderer.render(positions[inside])
         return out
 
-    def _falloff(self, positions: npt.NDArray[np.floating]) -> npt.NDArray[np.float64]:
+    def _falloff(
+        self,
+        positions: npt.NDArray[np.floating],
+        pixels: npt.NDArray[np.intp] | None = None,
+    ) -> npt.NDArray[np.float64]:
         """(K, N) unshadowed cosine / r² irradiance of (K, 3) lights over that at the plane
-        centre: the intensities are shares at the centre, as the lights' falloff varies the
-        shares across the plane (0 outside the searched space).
+        centre, on the samples ``pixels`` (all if None): the intensities are shares at the
+        centre, as the lights' falloff varies the shares across the plane (0 outside the
+        searched space).
 
         On the plane ``n . (x - p)`` is the light's height ``h`` for every point p, so the
         factor is ``h / r³`` and, over the centre's, ``(r_c / r)³``.
         """
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-        r2 = (
-            np.einsum("ki,ki->k", positions, positions)[:, None]
-            - 2.0 * positions @ self._points.T
-            + self._point_norms
-        )
+        points, norms = self._points, self._point_norms
+        if pixels is not None:
+            points, norms = points[pixels], norms[pixels]
+        r2 = np.einsum("ki,ki->k", positions, positions)[:, None] - 2.0 * positions @ points.T
+        r2 += norms
         r2_centre = np.sum((positions - self._centre) ** 2, axis=1)
         ratio = r2_centre[:, None] / np.maximum(r2, 1e-12)
         return np.where(self._searched(positions)[:, None], ratio * np.sqrt(ratio), 0.0)

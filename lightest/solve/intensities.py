@@ -134,6 +134,16 @@ def _median(values: Array) -> float:
     return float(np.partition(values, middle)[middle])
 
 
+def fit_pixels(delta: npt.ArrayLike, max_pixels: int | None) -> npt.NDArray[np.intp]:
+    """Indices of the pixels a fit runs on: the finite ones of (N,) ``delta``, a regular
+    subsample of at most ``max_pixels`` (all if None). Callers that build costly design
+    columns can build them on these alone."""
+    index = np.flatnonzero(np.isfinite(np.asarray(delta)))
+    if max_pixels is not None and len(index) > max_pixels:
+        index = index[:: -(-len(index) // max_pixels)]
+    return index
+
+
 def solve_intensities(
     visibility: Sequence[npt.ArrayLike],
     delta: npt.ArrayLike,
@@ -143,15 +153,12 @@ def solve_intensities(
     """Robust intensities of lights with (N,) maps ``visibility`` from the (N,) ratio map."""
     config = IntensityConfig() if config is None else config
     delta = np.asarray(delta, dtype=np.float64)
-    valid = np.isfinite(delta)
     weights = np.zeros(len(delta))
-    if not valid.any():
+    index = fit_pixels(delta, config.max_pixels)
+    if not len(index):
         return IntensityFit(np.eye(len(visibility) + 1)[0], weights, 0.0)
-    index = np.flatnonzero(valid)
-    if config.max_pixels is not None and len(index) > config.max_pixels:
-        index = index[:: -(-len(index) // config.max_pixels)]
-        valid = np.zeros_like(valid)
-        valid[index] = True
+    valid = np.zeros(len(delta), dtype=bool)
+    valid[index] = True
     at, d = _design(visibility, valid), delta[valid]
     w = np.ones(len(d))
     simplex = not config.free_scale

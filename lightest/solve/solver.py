@@ -18,7 +18,12 @@ import numpy as np
 
 from lightest.solve.colour import light_colours, rgb_to_cct
 from lightest.solve.drift import DriftConfig, Probes, make_probes, moved
-from lightest.solve.intensities import IntensityConfig, solve_channels, solve_intensities
+from lightest.solve.intensities import (
+    IntensityConfig,
+    fit_pixels,
+    solve_channels,
+    solve_intensities,
+)
 from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
 from lightest.solve.select import SelectConfig, select_lights, too_near
 from lightest.solve.track import TrackConfig, Tracker
@@ -36,8 +41,9 @@ if TYPE_CHECKING:
 
     Array = npt.NDArray[np.float64]
 
-    #: Unshadowed irradiance (K, N) of (K, 3) unit lights relative to a reference point.
-    Falloff = Callable[[Array], Array]
+    #: Unshadowed irradiance (K, N) of (K, 3) unit lights relative to a reference point,
+    #: on the given pixel indices only (all N if None).
+    Falloff = Callable[[Array, npt.NDArray[np.intp] | None], Array]
 
 
 @dataclass(frozen=True)
@@ -96,12 +102,17 @@ class LightSolver:
         self._probes = {}
 
     @staticmethod
-    def _fit_maps(picks: Sequence[Pick], falloff: Falloff | None) -> list[Array]:
-        """The design columns of ``picks``: their visibility, times their falloff if given."""
-        maps = [p.visibility for p in picks]
+    def _fit_maps(
+        picks: Sequence[Pick],
+        falloff: Falloff | None,
+        pixels: npt.NDArray[np.intp] | None = None,
+    ) -> list[Array]:
+        """The design columns of ``picks``: their visibility, times their falloff if given,
+        on ``pixels`` (all if None)."""
+        maps = [p.visibility if pixels is None else p.visibility[pixels] for p in picks]
         if falloff is None or not picks:
             return maps
-        return list(falloff(np.stack([p.position for p in picks])) * np.stack(maps))
+        return list(falloff(np.stack([p.position for p in picks]), pixels) * np.stack(maps))
 
     def _polish(
         self, pick: Pick, target: Array, falloff: Falloff, others: Sequence[Array] = ()
@@ -116,7 +127,7 @@ class LightSolver:
         assert render is not None
 
         def weighted(positions: Array) -> Array:
-            return falloff(positions) * render(positions)
+            return falloff(positions, None) * render(positions)
 
         result = refine_position(
             weighted,
@@ -125,7 +136,7 @@ class LightSolver:
             step=self.config.refine.step or self.bank.spacing / 2,
             config=self.config.refine,
         )
-        gain = falloff(result.position[None])[0]
+        gain = falloff(result.position[None], None)[0]
         lit = np.where(gain > 0, result.visibility / np.where(gain > 0, gain, 1.0), 1.0)
         return pick._replace(position=result.position, visibility=np.rint(lit).astype(np.float32))
 
@@ -265,8 +276,10 @@ class LightSolver:
         mark = time.perf_counter()
         timing["select"] = 1e3 * (mark - start) - timing["refine"]
 
-        maps = self._fit_maps(picks, falloff)
-        fit = solve_intensities(maps, target, config=self.config.intensity)
+        # The fits run on a subsample of the pixels: build their columns there alone.
+        pixels = fit_pixels(target, self.config.intensity.max_pixels)
+        maps = self._fit_maps(picks, falloff, pixels)
+        fit = solve_intensities(maps, target[pixels], config=self.config.intensity)
         timing["intensities"] = 1e3 * (time.perf_counter() - mark)
 
         mark = time.perf_counter()
@@ -274,7 +287,8 @@ class LightSolver:
             colours = np.ones((len(picks) + 1, 3))
             kelvin = np.full(len(picks) + 1, np.nan)
         else:
-            colours = light_colours(solve_channels(maps, delta_rgb, fit.weights), lit_rgb)
+            channels = solve_channels(maps, np.asarray(delta_rgb)[pixels], fit.weights)
+            colours = light_colours(channels, lit_rgb)
             kelvin = rgb_to_cct(colours)
         timing["colour"] = 1e3 * (time.perf_counter() - mark)
 
