@@ -71,6 +71,10 @@ ACCURACY = (
 )
 
 
+#: Per-frame stages reported with their medians (``timing_ms`` keys of an estimate).
+STAGES = ("ratio", "select", "refine", "intensities", "colour")
+
+
 def estimate_case(
     recording: Path, *, config: EstimatorConfig
 ) -> tuple[list[Any], float, list[float]]:
@@ -86,13 +90,23 @@ def estimate_case(
     return estimates, setup_s, [e.timing_ms["total"] for e in estimates]
 
 
-def _timing_rows(case: str, setup_s: list[float], frame_ms: list[float]) -> list[BenchRow]:
+def _timing_rows(
+    case: str, setup_s: list[float], frame_ms: list[float], stages: list[dict[str, float]]
+) -> list[BenchRow]:
+    """Per-frame median and p99, set-up, then each stage's median and how often the costly
+    refinement ran (a new, moved or switched light: the p99 is those frames)."""
     median, p99 = np.median(frame_ms), np.percentile(frame_ms, 99)
-    return [
+    rows = [
         BenchRow("lights", f"{case} per-frame median", median, "ms", 16.0, False),
         BenchRow("lights", f"{case} per-frame p99", p99, "ms", 33.0, False),
         BenchRow("lights", f"{case} set-up (median)", np.median(setup_s), "s", 3.0, False),
     ]
+    for stage in STAGES:
+        value = float(np.median([timing.get(stage, 0.0) for timing in stages]))
+        rows.append(BenchRow("lights", f"{case} stage {stage} (median)", value, "ms", None, False))
+    refined = np.mean([timing.get("refine", 0.0) > 0 for timing in stages])
+    rows.append(BenchRow("lights", f"{case} frames that refined", 100 * refined, "%", None, False))
+    return rows
 
 
 def _cost_rows(recording: Path, tmp: Path) -> list[BenchRow]:
@@ -123,6 +137,7 @@ def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
     evaluations: list[Evaluation] = []
     setups: list[float] = []
     frame_ms: list[float] = []
+    stages: list[dict[str, float]] = []
     with tempfile.TemporaryDirectory(prefix="lightest-bench-lights-") as tmp:
         paths = []
         for case in cases:
@@ -135,6 +150,7 @@ def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
             evaluations.append(evaluation)
             setups.append(setup_s)
             frame_ms.extend(ms)
+            stages.extend(e.timing_ms for e in estimates)
             rows.append(
                 BenchRow(
                     "lights",
@@ -149,6 +165,7 @@ def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
             BenchRow("lights", name, summary[key], unit, target, higher)
             for name, key, unit, target, higher in ACCURACY
         ]
-        rows[:0] = [*accuracy, *_timing_rows(f"{len(cases)} recordings", setups, frame_ms)]
+        timings = _timing_rows(f"{len(cases)} recordings", setups, frame_ms, stages)
+        rows[:0] = [*accuracy, *timings]
         rows += _cost_rows(paths[0], Path(tmp))
     return rows

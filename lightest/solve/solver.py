@@ -294,6 +294,7 @@ class LightSolver:
 
         mark = time.perf_counter()
         tracks = self.tracker.update(picks)
+        timing["track"] = 1e3 * (time.perf_counter() - mark)
         if self.render is not None:
             self._update_probes(tracks, picks, fresh, delta, timing)
         lights = tuple(
@@ -307,9 +308,7 @@ class LightSolver:
             )
             for i, (track, pick) in enumerate(zip(tracks, picks, strict=True))
         )
-        end = time.perf_counter()
-        timing["track"] = 1e3 * (end - mark)
-        timing["total"] = 1e3 * (end - start)
+        timing["total"] = 1e3 * (time.perf_counter() - start)
         return LightEstimate(frame, timestamp, lights, fit.values[0], colours[0], timing)
 
 
