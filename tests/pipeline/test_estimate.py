@@ -17,11 +17,10 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
-#: Bounds the default estimator meets on it (measured 0.153 m, 0.96, 0.96, 0.044, 0.054):
-#: both lights are found in every frame but one, the strong one ~15 cm off along its
-#: direction (issue 4). The shares are fitted to the measured shading with a free scale,
-#: which found the weak light (recall 0.52 before) but leaves this JPEG recording's ambient
-#: share 5 points high (0.025 before).
+#: Bounds the default estimator meets on it (measured 0.147 m, 0.98, 1.00, 0.047, 0.041):
+#: both lights are found in every frame, both ~3 m away and 7-15 cm too near along their
+#: directions (issue 4: shadows pin a light's direction, its distance hardly). The shares
+#: are fitted to the measured shading with a free scale.
 POSITION_BOUND_M = 0.18
 PRECISION_BOUND = 0.9
 RECALL_BOUND = 0.9
