@@ -30,16 +30,17 @@ if TYPE_CHECKING:
 class DriftConfig:
     """``lateral`` (m): probe offsets across the direction from the scene centre, where
     shadows resolve a move best; ``radial`` (m): along it, where they resolve it least;
-    ``margin``: gain of a probe over its baseline coefficient that counts as a move."""
+    ``margin``: relative gain of a probe's coefficient on the light's own, over its
+    baseline, that counts as a move."""
 
     lateral: float = 0.08
     radial: float = 0.25
-    margin: float = 0.01
+    margin: float = 0.015
 
 
 class Probes(NamedTuple):
     """Maps a little off a fitted light: ``offsets`` (P, 3) m, their (P, N) ``maps``, and
-    ``baseline`` (P,): each one's coefficient minus the light's own on the fitting frame."""
+    ``baseline`` (P,): each one's relative gain on the light's own on the fitting frame."""
 
     offsets: Array
     maps: npt.NDArray[np.uint8]
@@ -96,6 +97,7 @@ def moved(
 def _gains(
     maps: npt.NDArray[np.generic], visibility: npt.NDArray[np.floating], delta: npt.ArrayLike
 ) -> Array:
-    """Coefficient of each of the (P, N) ``maps`` minus that of ``visibility``."""
+    """Coefficient of each of the (P, N) ``maps`` over that of ``visibility``, minus 1: a
+    dimmer light or more noise lowers all coefficients nearly in proportion."""
     r = map_correlations(np.concatenate([np.asarray(visibility)[None], maps]), delta)
-    return r[1:] - r[0]
+    return r[1:] / max(float(r[0]), 1e-6) - 1.0

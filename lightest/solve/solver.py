@@ -4,8 +4,12 @@
 tracked maps (new or moved lights are refined off the grid with the render callable), the
 robust constrained intensities, per-channel colours when an RGB ratio map is given, and the
 tracker that assigns ids. Refinement is the costly stage, and it runs only when a grid
-candidate beats every tracked map, i.e. when a light appears or moves; a static light is
-re-chosen through its cached map at the cost of one dot product.
+candidate beats every tracked map (a light appears or moves), or when the maps rendered
+around a tracked light say it moved by less than the grid resolves
+(:mod:`lightest.solve.drift`); a static light is re-chosen through its cached map at the
+cost of a few dot products. Picks that refined onto an already chosen light (the fringe
+of a shadow the occluder mesh does not quite reproduce) are remembered and not refined
+again while the lights stay put.
 """
 
 from __future__ import annotations
@@ -91,10 +95,6 @@ class LightSolver:
         # Maps around each tracked light, by track id, to notice sub-grid moves.
         self._probes: dict[int, Probes] = {}
 
-    @property
-    def drift(self) -> DriftConfig:
-        return self.config.drift
-
     def reset(self) -> None:
         """Forget the tracks (a cut in the recording)."""
         self.tracker = Tracker(self.config.track)
@@ -151,7 +151,9 @@ class LightSolver:
             if pick.track is None:
                 continue
             probes = self._probes.get(self.tracker.tracks[pick.track].id)
-            toward = None if probes is None else moved(probes, pick.visibility, delta, self.drift)
+            if probes is None:
+                continue
+            toward = moved(probes, pick.visibility, delta, self.config.drift)
             if toward is None:
                 continue
             begin = time.perf_counter()
@@ -191,7 +193,7 @@ class LightSolver:
                 delta,
                 self.render,
                 centre=self.centre,
-                config=self.drift,
+                config=self.config.drift,
             )
         if fitted:
             timing["refine"] += 1e3 * (time.perf_counter() - begin)

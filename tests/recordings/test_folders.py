@@ -85,6 +85,11 @@ def test_registered_content_round_trips_exactly(tmp_path: Path, layout: str, uni
         expected = depths[2].astype(np.float32) * np.float32(units)
         expected[expected == 0] = np.nan
         np.testing.assert_array_equal(frames[2].depth, expected)
+        # Color only: the same frames, no depth decoded.
+        color_only = list(recording.frames(depth=False))
+        assert [f.index for f in color_only] == [f.index for f in frames]
+        assert all(np.isnan(f.depth).all() for f in color_only)
+        np.testing.assert_array_equal(color_only[2].color, frames[2].color)
 
 
 def test_tum_files_follow_the_dataset_format(tmp_path: Path) -> None:

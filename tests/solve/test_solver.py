@@ -146,14 +146,15 @@ def test_a_move_shorter_than_the_grid_is_followed(scene, truth) -> None:
     config = SolverConfig(select=SelectConfig(track_margin=1.0))
     solver = LightSolver(scene.bank, scene.render, config=config)
     estimates = []
-    for frame in range(16):
+    for frame in range(22):
         position = light if frame < 8 else moved
-        delta = truth.ratio_map(scene.maps(position[None]), [0.4], rng)
+        intensity = 0.4 if frame < 16 else 0.2
+        delta = truth.ratio_map(scene.maps(position[None]), [intensity], rng)
         estimates.append(solver.step(delta, frame=frame, timestamp=frame / 30))
     first = estimates[7].lights[0]
     assert np.linalg.norm(first.position - light) < 0.05
     for e in estimates[11:]:
         assert len(e.lights) == 1 and e.lights[0].id == first.id
         assert np.linalg.norm(e.lights[0].position - moved) < 0.05
-    # Static frames before the move did not refit.
-    assert all(e.timing_ms["refine"] == 0.0 for e in estimates[1:8])
+    # Static frames before the move did not refit, nor did dimming after it.
+    assert all(e.timing_ms["refine"] == 0.0 for e in estimates[1:8] + estimates[12:])
