@@ -3,10 +3,11 @@
 A tracked light keeps its map while no grid candidate beats it, and after a move shorter
 than the grid spacing none does: the estimate would stay where the light was. So when a
 light is fitted, maps at a few offsets around it are rendered once, and how their Pearson
-coefficients with that frame's ratio compare with the light's own is its baseline. A later
-frame in which one of them gains on the light's own map by a margin says the light moved
-that way, and it is refitted from there. Dimming, exposure or the other lights change these
-nearly identical maps alike, so they leave the differences, and the light, alone.
+coefficients with that frame's ratio compare with the light's own (their ratios) is its
+baseline. A later frame in which one of them gains on the light's own map by a margin says
+the light moved that way, and it is refitted from there. Dimming, exposure or the other
+lights scale these nearly identical maps' coefficients alike, so they leave the ratios, and
+the light, alone.
 """
 
 from __future__ import annotations
