@@ -5,9 +5,11 @@ than the grid spacing none does: the estimate would stay where the light was. So
 light is fitted, maps at a few offsets around it are rendered once, and how their Pearson
 coefficients with that frame's ratio compare with the light's own (their ratios) is its
 baseline. A later frame in which one of them gains on the light's own map by a margin says
-the light moved that way, and it is refitted from there. Dimming, exposure or the other
-lights scale these nearly identical maps' coefficients alike, so they leave the ratios, and
-the light, alone.
+the light moved that way, and it is refitted from there. Dimming or exposure scale these
+nearly identical maps' coefficients alike, so they leave the ratios, and the light, alone.
+The other lights do not: their shadows overlap the maps unequally, so the coefficients are
+taken only where no other light casts a shadow, in both frames, and there the ratio is an
+affine function of this light's visibility, which Pearson's coefficient ignores.
 """
 
 from __future__ import annotations
@@ -41,11 +43,11 @@ class DriftConfig:
 
 class Probes(NamedTuple):
     """Maps a little off a fitted light: ``offsets`` (P, 3) m, their (P, N) ``maps``, and
-    ``baseline`` (P,): each one's relative gain on the light's own on the fitting frame."""
+    ``delta`` (N,): the fitting frame's ratio, NaN where other lights shadowed the plane."""
 
     offsets: Array
     maps: npt.NDArray[np.uint8]
-    baseline: Array
+    delta: npt.NDArray[np.float32]
 
 
 def probe_offsets(
@@ -67,32 +69,46 @@ def probe_offsets(
 
 def make_probes(
     position: npt.ArrayLike,
-    visibility: npt.NDArray[np.floating],
     delta: npt.ArrayLike,
     render: Render,
     *,
+    others_lit: npt.NDArray[np.bool_] | None = None,
     centre: npt.ArrayLike | None = None,
     config: DriftConfig | None = None,
 ) -> Probes:
-    """The probes of a light fitted at ``position`` with map ``visibility`` on ``delta``."""
+    """The probes of a light fitted at ``position`` on ``delta``; ``others_lit`` (N,): where
+    no other light of the frame casts a shadow (everywhere if None)."""
     config = DriftConfig() if config is None else config
     offsets = probe_offsets(position, centre, config)
     maps = np.asarray(render(np.asarray(position, dtype=np.float64) + offsets))
-    return Probes(offsets, maps, _gains(maps, visibility, delta))
+    return Probes(offsets, maps, _only(delta, others_lit))
 
 
 def moved(
     probes: Probes,
     visibility: npt.NDArray[np.floating],
     delta: npt.ArrayLike,
+    others_lit: npt.NDArray[np.bool_] | None = None,
     config: DriftConfig | None = None,
 ) -> int | None:
-    """Index of the probe that gained most on the light's own map since the fit, if it
-    gained more than ``config.margin``; None while the light stays put."""
+    """Index of the probe that gained most on the light's own map (``visibility``) since the
+    fit, if it gained more than ``config.margin``; None while the light stays put.
+    ``others_lit`` (N,): where no other light of this frame casts a shadow."""
     config = DriftConfig() if config is None else config
-    gain = _gains(probes.maps, visibility, delta) - probes.baseline
+    now = _only(delta, others_lit)
+    now[np.isnan(probes.delta)] = np.nan
+    then = np.where(np.isnan(now), np.float32(np.nan), probes.delta)
+    gain = _gains(probes.maps, visibility, now) - _gains(probes.maps, visibility, then)
     best = int(np.argmax(gain))
     return best if gain[best] > config.margin else None
+
+
+def _only(delta: npt.ArrayLike, pixels: npt.NDArray[np.bool_] | None) -> npt.NDArray[np.float32]:
+    """A float32 copy of ``delta``, NaN off ``pixels`` (if given)."""
+    out = np.array(delta, dtype=np.float32)
+    if pixels is not None:
+        out[~pixels] = np.nan
+    return out
 
 
 def _gains(

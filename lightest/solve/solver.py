@@ -153,7 +153,9 @@ class LightSolver:
             probes = self._probes.get(self.tracker.tracks[pick.track].id)
             if probes is None:
                 continue
-            toward = moved(probes, pick.visibility, delta, self.config.drift)
+            toward = moved(
+                probes, pick.visibility, delta, _lit_by_others(picks, i), self.config.drift
+            )
             if toward is None:
                 continue
             begin = time.perf_counter()
@@ -189,9 +191,9 @@ class LightSolver:
         for i in fitted:
             self._probes[tracks[i].id] = make_probes(
                 picks[i].position,
-                picks[i].visibility,
                 delta,
                 self.render,
+                others_lit=_lit_by_others(picks, i),
                 centre=self.centre,
                 config=self.config.drift,
             )
@@ -312,6 +314,12 @@ class LightSolver:
         )
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return LightEstimate(frame, timestamp, lights, fit.values[0], colours[0], timing)
+
+
+def _lit_by_others(picks: Sequence[Pick], i: int) -> npt.NDArray[np.bool_] | None:
+    """(N,) pixels no pick but the ``i``-th shadows; None without other picks."""
+    others = [p.visibility > 0.5 for j, p in enumerate(picks) if j != i]
+    return np.logical_and.reduce(others) if others else None
 
 
 def _separated(picks: list[Pick], config: SelectConfig, centre: Array | None) -> list[int]:

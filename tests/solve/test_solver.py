@@ -158,3 +158,22 @@ def test_a_move_shorter_than_the_grid_is_followed(scene, truth) -> None:
         assert np.linalg.norm(e.lights[0].position - moved) < 0.05
     # Static frames before the move did not refit, nor did dimming after it.
     assert all(e.timing_ms["refine"] == 0.0 for e in estimates[1:8] + estimates[12:])
+
+
+def test_another_light_switching_leaves_a_static_light_alone(scene, truth) -> None:
+    # Its shadow overlaps the probes around the static light unequally, which changes their
+    # coefficients unlike the light's own: read as a move, that was a refit every switch.
+    rng = np.random.default_rng(5)
+    a, b = truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 60)
+    solver = LightSolver(scene.bank, scene.render)
+    estimates = []
+    for frame in range(24):
+        on_b = not 8 <= frame < 16
+        lights = np.stack([a, b] if on_b else [a])
+        delta = truth.ratio_map(scene.maps(lights), [0.4, 0.3][: len(lights)], rng)
+        estimates.append(solver.step(delta, frame=frame, timestamp=frame / 30))
+    id_a = next(x.id for x in estimates[0].lights if np.linalg.norm(x.position - a) < 0.1)
+    positions = [x.position for e in estimates for x in e.lights if x.id == id_a]
+    assert len(positions) == len(estimates)
+    assert np.ptp(positions, axis=0).max() == 0.0
+    assert all(e.timing_ms["refine"] == 0.0 for e in estimates[1:])
