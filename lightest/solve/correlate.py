@@ -177,16 +177,6 @@ def _dense_shadow_sums(
     return c, e, q
 
 
-def map_correlations(visibility: npt.NDArray[np.floating], delta: npt.ArrayLike) -> Array:
-    """Pearson coefficients (K,) of dense (K, N) maps with the (N,) ratio over its known
-    (finite) pixels."""
-    delta = np.asarray(delta, dtype=np.float32)
-    active = np.isfinite(delta)
-    delta = np.where(active, delta, np.float32(0.0))
-    sums = _Sums(delta, active)
-    return sums.pearson(*_dense_shadow_sums(visibility, active, delta, sums))
-
-
 class _Sums:
     """Ratio sums ``(n, Σd, Σd²)`` of a pixel set.
 
@@ -251,25 +241,11 @@ class Matching:
 
     def rescore(self, candidates: npt.NDArray[np.intp]) -> tuple[Array, Array]:
         """Exact Pearson coefficients and shadowed fractions (K,) of bank ``candidates``."""
-        matrix = self.bank.by_light
-        starts, ends = matrix.indptr[candidates], matrix.indptr[candidates + 1]
-        spans = list(zip(starts, ends, strict=True))
-        pixels = np.concatenate([matrix.indices[a:b] for a, b in spans])
-        # Entries are contiguous per candidate: segment sums over their offsets.
-        offsets = np.concatenate([[0], np.cumsum(ends - starts)[:-1]])
-        nonempty = ends > starts
-        k = len(candidates)
-        c, e, q = np.zeros(k), np.zeros(k), np.zeros(k)
-        if len(pixels):
-            active = self.active[pixels].astype(np.float64)
-            weighted = self.delta[pixels].astype(np.float64)
-            if not self.bank.binary:
-                shadow = np.concatenate([matrix.data[a:b] for a, b in spans])
-                q[nonempty] = np.add.reduceat(active * shadow**2, offsets[nonempty])
-                active, weighted = active * shadow, weighted * shadow
-            c[nonempty] = np.add.reduceat(active, offsets[nonempty])
-            e[nonempty] = np.add.reduceat(weighted, offsets[nonempty])
-        return self.sums.pearson(c, e, c if self.bank.binary else q), c / self.sums.n
+        shadows = self.bank.by_light[candidates]
+        columns = np.stack([self.active, self.delta], axis=1).astype(np.float64)
+        c, e = (shadows @ columns).T
+        q = c if self.bank.binary else shadows.multiply(shadows) @ columns[:, 0]
+        return self.sums.pearson(c, e, q), c / self.sums.n
 
     def correlate(self, visibility: npt.NDArray[np.floating]) -> tuple[Array, Array]:
         """Exact Pearson coefficients and shadowed fractions (K,) of dense (K, N) maps."""

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from lightest.solve.correlate import map_correlations
+from lightest.solve.correlate import pearson
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -42,11 +42,14 @@ class DriftConfig:
 
 
 class Probes(NamedTuple):
-    """Maps a little off a fitted light: ``offsets`` (P, 3) m, their (P, N) ``maps``, and
-    ``delta`` (N,): the fitting frame's ratio, NaN where other lights shadowed the plane."""
+    """Maps a little off a fitted light, kept on the ``pixels`` (U,) any of them or the
+    light's own map shadows (elsewhere all are lit and add nothing to the coefficients):
+    ``offsets`` (P, 3) m; ``shadows`` (P + 1, U) float32 ``1 - visibility``, the light's own
+    first; ``delta`` (N,) the fitting frame's ratio, NaN where other lights shadowed it."""
 
     offsets: Array
-    maps: npt.NDArray[np.uint8]
+    pixels: npt.NDArray[np.intp]
+    shadows: npt.NDArray[np.float32]
     delta: npt.NDArray[np.float32]
 
 
@@ -69,6 +72,7 @@ def probe_offsets(
 
 def make_probes(
     position: npt.ArrayLike,
+    visibility: npt.NDArray[np.floating],
     delta: npt.ArrayLike,
     render: Render,
     *,
@@ -76,29 +80,30 @@ def make_probes(
     centre: npt.ArrayLike | None = None,
     config: DriftConfig | None = None,
 ) -> Probes:
-    """The probes of a light fitted at ``position`` on ``delta``; ``others_lit`` (N,): where
-    no other light of the frame casts a shadow (everywhere if None)."""
+    """The probes of a light fitted at ``position`` with map ``visibility`` on ``delta``;
+    ``others_lit`` (N,): where no other light of the frame casts a shadow (all if None)."""
     config = DriftConfig() if config is None else config
     offsets = probe_offsets(position, centre, config)
     maps = np.asarray(render(np.asarray(position, dtype=np.float64) + offsets))
-    return Probes(offsets, maps, _only(delta, others_lit))
+    shadows = 1.0 - np.concatenate([np.asarray(visibility)[None], maps]).astype(np.float32)
+    pixels = np.flatnonzero(shadows.max(axis=0) > 0)
+    return Probes(offsets, pixels, shadows[:, pixels], _only(delta, others_lit))
 
 
 def moved(
     probes: Probes,
-    visibility: npt.NDArray[np.floating],
     delta: npt.ArrayLike,
     others_lit: npt.NDArray[np.bool_] | None = None,
     config: DriftConfig | None = None,
 ) -> int | None:
-    """Index of the probe that gained most on the light's own map (``visibility``) since the
-    fit, if it gained more than ``config.margin``; None while the light stays put.
-    ``others_lit`` (N,): where no other light of this frame casts a shadow."""
+    """Index of the probe that gained most on the light's own map since the fit, if it
+    gained more than ``config.margin``; None while the light stays put. ``others_lit``
+    (N,): where no other light of this frame casts a shadow."""
     config = DriftConfig() if config is None else config
     now = _only(delta, others_lit)
     now[np.isnan(probes.delta)] = np.nan
     then = np.where(np.isnan(now), np.float32(np.nan), probes.delta)
-    gain = _gains(probes.maps, visibility, now) - _gains(probes.maps, visibility, then)
+    gain = _gains(probes, now) - _gains(probes, then)
     best = int(np.argmax(gain))
     return best if gain[best] > config.margin else None
 
@@ -111,10 +116,14 @@ def _only(delta: npt.ArrayLike, pixels: npt.NDArray[np.bool_] | None) -> npt.NDA
     return out
 
 
-def _gains(
-    maps: npt.NDArray[np.generic], visibility: npt.NDArray[np.floating], delta: npt.ArrayLike
-) -> Array:
-    """Coefficient of each of the (P, N) ``maps`` over that of ``visibility``, minus 1: a
-    dimmer light or more noise lowers all coefficients nearly in proportion."""
-    r = map_correlations(np.concatenate([np.asarray(visibility)[None], maps]), delta)
+def _gains(probes: Probes, delta: npt.NDArray[np.float32]) -> Array:
+    """Coefficient of each probe over that of the light's own map on the finite pixels of
+    (N,) ``delta``, minus 1: a dimmer light or more noise lowers all nearly in proportion."""
+    active = np.isfinite(delta)
+    d = delta[active].astype(np.float64)
+    local = delta[probes.pixels]
+    local_active = np.isfinite(local)
+    c, e = (probes.shadows @ np.stack([local_active, np.where(local_active, local, 0)], 1)).T
+    q = np.einsum("kn,kn->k", probes.shadows, probes.shadows * local_active)
+    r = pearson(c, e, q, float(len(d)), float(d.sum()), float(np.einsum("i,i", d, d)))
     return r[1:] / max(float(r[0]), 1e-6) - 1.0

@@ -153,9 +153,7 @@ class LightSolver:
             probes = self._probes.get(self.tracker.tracks[pick.track].id)
             if probes is None:
                 continue
-            toward = moved(
-                probes, pick.visibility, delta, _lit_by_others(picks, i), self.config.drift
-            )
+            toward = moved(probes, delta, _lit_by_others(picks, i), self.config.drift)
             if toward is None:
                 continue
             begin = time.perf_counter()
@@ -191,6 +189,7 @@ class LightSolver:
         for i in fitted:
             self._probes[tracks[i].id] = make_probes(
                 picks[i].position,
+                picks[i].visibility,
                 delta,
                 self.render,
                 others_lit=_lit_by_others(picks, i),
