@@ -201,8 +201,12 @@ class LightEstimator:
         r2 = np.einsum("ki,ki->k", positions, positions)[:, None] - 2.0 * positions @ points.T
         r2 += norms
         r2_centre = np.sum((positions - self._centre) ** 2, axis=1)
-        ratio = r2_centre[:, None] / np.maximum(r2, 1e-12)
-        return np.where(self._searched(positions)[:, None], ratio * np.sqrt(ratio), 0.0)
+        # In place: K x N temporaries cost more than the arithmetic.
+        ratio = np.divide(r2_centre[:, None], np.maximum(r2, 1e-12, out=r2), out=r2)
+        factor = np.sqrt(ratio)
+        factor *= ratio
+        factor[~self._searched(positions)] = 0.0
+        return factor
 
     def sample_ratios(self, color: npt.NDArray[np.uint8]) -> FrameRatios:
         """The ratios and shading of a frame's samples (see :class:`FrameRatios`).

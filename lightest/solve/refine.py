@@ -76,7 +76,8 @@ class PartialCorrelation:
 
     def __call__(self, visibility: npt.NDArray[np.floating]) -> Array:
         """Partial coefficients (K,) of (K, N) maps; 0 where a map is explained by the basis."""
-        maps = np.asarray(visibility, dtype=np.float64)[:, self.valid]
+        # Select the pixels before widening the maps.
+        maps = np.asarray(visibility)[:, self.valid].astype(np.float64, copy=False)
         projected = maps @ self.basis
         spread = np.einsum("kn,kn->k", maps, maps) - np.einsum("kb,kb->k", projected, projected)
         ok = spread > 1e-9 * maps.shape[1]
