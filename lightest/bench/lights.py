@@ -91,10 +91,15 @@ def estimate_case(
 
 
 def _timing_rows(
-    case: str, setup_s: list[float], frame_ms: list[float], stages: list[dict[str, float]]
+    case: str,
+    setup_s: list[float],
+    frame_ms: list[float],
+    stages: list[dict[str, float]],
+    held: list[bool],
 ) -> list[BenchRow]:
-    """Per-frame median and p99, set-up, then each stage's median and how often the costly
-    refinement ran (a new, moved or switched light: the p99 is those frames)."""
+    """Per-frame median and p99, set-up, then each stage's median, how often the costly
+    refinement ran (a new, moved or switched light: the p99 is those frames) and how often
+    an unchanged scene skipped the selection."""
     median, p99 = np.median(frame_ms), np.percentile(frame_ms, 99)
     rows = [
         BenchRow("lights", f"{case} per-frame median", median, "ms", 16.0, False),
@@ -106,6 +111,7 @@ def _timing_rows(
         rows.append(BenchRow("lights", f"{case} stage {stage} (median)", value, "ms", None, False))
     refined = np.mean([timing.get("refine", 0.0) > 0 for timing in stages])
     rows.append(BenchRow("lights", f"{case} frames that refined", 100 * refined, "%", None, False))
+    rows.append(BenchRow("lights", f"{case} frames held", 100 * np.mean(held), "%", None, False))
     return rows
 
 
@@ -138,6 +144,7 @@ def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
     setups: list[float] = []
     frame_ms: list[float] = []
     stages: list[dict[str, float]] = []
+    held: list[bool] = []
     with tempfile.TemporaryDirectory(prefix="lightest-bench-lights-") as tmp:
         paths = []
         for case in cases:
@@ -151,6 +158,7 @@ def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
             setups.append(setup_s)
             frame_ms.extend(ms)
             stages.extend(e.timing_ms for e in estimates)
+            held.extend(e.held for e in estimates)
             rows.append(
                 BenchRow(
                     "lights",
@@ -165,7 +173,7 @@ def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
             BenchRow("lights", name, summary[key], unit, target, higher)
             for name, key, unit, target, higher in ACCURACY
         ]
-        timings = _timing_rows(f"{len(cases)} recordings", setups, frame_ms, stages)
+        timings = _timing_rows(f"{len(cases)} recordings", setups, frame_ms, stages, held)
         rows[:0] = [*accuracy, *timings]
         rows += _cost_rows(paths[0], Path(tmp))
     return rows

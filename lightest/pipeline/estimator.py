@@ -27,6 +27,7 @@ from lightest.shadows import (
     simplify_mesh,
 )
 from lightest.solve import LightSolver, ShadowBank, SolverConfig
+from lightest.solve.hold import sample_blocks
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -161,7 +162,12 @@ class LightEstimator:
         self._reach = MAX_LIGHT_REACH * float(np.max(np.linalg.norm(positions - centre, axis=1)))
         self._centre_sample = int(np.argmin(np.linalg.norm(self._points - centre, axis=1)))
         self.solver = LightSolver(
-            bank, render, falloff=self._falloff, centre=centre, config=config.solver
+            bank,
+            render,
+            falloff=self._falloff,
+            centre=centre,
+            blocks=sample_blocks(self.pooling.mask),
+            config=config.solver,
         )
         _lap(timing, "solver", clock)
         self.setup_ms = timing

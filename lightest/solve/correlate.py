@@ -177,6 +177,22 @@ def _dense_shadow_sums(
     return c, e, q
 
 
+def sequential_correlations(visibility: npt.NDArray[np.floating], delta: npt.ArrayLike) -> Array:
+    """Pearson coefficients (K,) of dense (K, N) maps with the (N,) ratio, each over the
+    known pixels no earlier map shadows: the coefficients the greedy selection gives the
+    same maps chosen in this order."""
+    delta = np.asarray(delta, dtype=np.float32)
+    active = np.isfinite(delta)
+    delta = np.where(active, delta, np.float32(0.0))
+    out = np.zeros(len(visibility))
+    for k, visibility_k in enumerate(visibility):
+        sums = _Sums(delta, active)
+        out[k] = sums.pearson(*_dense_shadow_sums(visibility_k[None], active, delta, sums))[0]
+        active = active & (visibility_k >= SHADOW_LEVEL)
+        delta = np.where(active, delta, np.float32(0.0))
+    return out
+
+
 class _Sums:
     """Ratio sums ``(n, Σd, Σd²)`` of a pixel set.
 

@@ -9,7 +9,9 @@ around a tracked light say it moved by less than the grid resolves
 (:mod:`lightest.solve.drift`); a static light is re-chosen through its cached map at the
 cost of a few dot products. Picks that refined onto an already chosen light (the fringe
 of a shadow the occluder mesh does not quite reproduce) are remembered and not refined
-again while the lights stay put.
+again while the lights stay put. While the ratio map has not changed since the last
+selection (:mod:`lightest.solve.hold`), the selection itself is skipped and the last
+frame's lights are kept, their intensities and colours fitted anew.
 """
 
 from __future__ import annotations
@@ -21,7 +23,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lightest.solve.colour import light_colours, rgb_to_cct
+from lightest.solve.correlate import sequential_correlations
 from lightest.solve.drift import DriftConfig, Probes, make_probes, moved
+from lightest.solve.hold import HoldConfig, unchanged
 from lightest.solve.intensities import (
     IntensityConfig,
     fit_pixels,
@@ -29,7 +33,7 @@ from lightest.solve.intensities import (
     solve_intensities,
 )
 from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
-from lightest.solve.select import SelectConfig, select_lights, too_near
+from lightest.solve.select import Pick, SelectConfig, select_lights, too_near
 from lightest.solve.track import TrackConfig, Tracker
 from lightest.solve.types import Light, LightEstimate
 
@@ -40,7 +44,6 @@ if TYPE_CHECKING:
 
     from lightest.solve.correlate import ShadowBank
     from lightest.solve.refine import Render
-    from lightest.solve.select import Pick
     from lightest.solve.track import Track
 
     Array = npt.NDArray[np.float64]
@@ -59,6 +62,7 @@ class SolverConfig:
     intensity: IntensityConfig = field(default_factory=IntensityConfig)
     track: TrackConfig = field(default_factory=TrackConfig)
     drift: DriftConfig = field(default_factory=DriftConfig)
+    hold: HoldConfig = field(default_factory=HoldConfig)
 
 
 class LightSolver:
@@ -72,7 +76,9 @@ class LightSolver:
     share of the irradiance varies across the plane with its falloff ``g_i``; ``s`` absorbs
     exposure). Without them the fit is the paper's, ``delta = L_a + sum_i L_i O_i``.
     ``centre``: the scene centre, which lights' directions are seen from (see
-    :func:`~lightest.solve.select.too_near`).
+    :func:`~lightest.solve.select.too_near`). ``blocks``: (N,) index of each pixel's patch
+    of the plane, over which a frame is compared with the last selection's to hold the
+    lights of an unchanged scene (:mod:`lightest.solve.hold`); None compares pixels.
     """
 
     def __init__(
@@ -82,9 +88,11 @@ class LightSolver:
         *,
         falloff: Falloff | None = None,
         centre: npt.ArrayLike | None = None,
+        blocks: npt.NDArray[np.intp] | None = None,
         config: SolverConfig | None = None,
     ) -> None:
         self.bank = bank
+        self.blocks = blocks
         self.centre = None if centre is None else np.asarray(centre, dtype=np.float64)
         self.render = render
         self.falloff = falloff
@@ -94,12 +102,17 @@ class LightSolver:
         self._fringe: set[int] = set()
         # Maps around each tracked light, by track id, to notice sub-grid moves.
         self._probes: dict[int, Probes] = {}
+        # The ratio map the lights were last selected or refitted on, and their track ids.
+        self._anchor: npt.NDArray[np.float32] | None = None
+        self._last_ids: list[int] = []
 
     def reset(self) -> None:
         """Forget the tracks (a cut in the recording)."""
         self.tracker = Tracker(self.config.track)
         self._fringe = set()
         self._probes = {}
+        self._anchor = None
+        self._last_ids = []
 
     @staticmethod
     def _fit_maps(
@@ -201,34 +214,11 @@ class LightSolver:
         live = {track.id for track in self.tracker.tracks}
         self._probes = {k: v for k, v in self._probes.items() if k in live}
 
-    def step(
-        self,
-        delta: npt.ArrayLike,
-        delta_rgb: npt.ArrayLike | None = None,
-        *,
-        frame: int,
-        timestamp: float,
-        lit_rgb: npt.ArrayLike | None = None,
-        shading: npt.ArrayLike | None = None,
-        shading_rgb: npt.ArrayLike | None = None,
-    ) -> LightEstimate:
-        """Lights of one frame.
-
-        ``delta``: (N,) illumination ratio (1 = fully lit, NaN = unknown), which the lights
-        are selected on; ``delta_rgb``: optional (N, 3) per linear RGB channel, for colours
-        in the paper's fit; ``lit_rgb``: (3,) linear irradiance colour of fully lit pixels,
-        up to scale (default white). ``shading``: (N,) measured irradiance, any scale (needs
-        ``falloff``), and ``shading_rgb`` (N, 3) per channel over ``lit_rgb``: the physical
-        fit's targets, used instead of ``delta`` and ``delta_rgb`` when given.
-        """
-        timing: dict[str, float] = {"refine": 0.0}
-        start = time.perf_counter()
-        delta = np.asarray(delta, dtype=np.float32)
-        falloff = self.falloff if shading is not None else None
-        target = delta
-        if falloff is not None:
-            target = np.asarray(shading, dtype=np.float64)
-            delta_rgb = shading_rgb
+    def _select(
+        self, delta: npt.NDArray[np.float32], timing: dict[str, float]
+    ) -> tuple[list[Pick], set[int]]:
+        """The greedy selection over the grid and the tracked maps, new lights refined; the
+        picks and the indices of the new ones."""
         refine = None
         if self.render is not None:
             render = self.render
@@ -265,9 +255,67 @@ class LightSolver:
         if fresh:
             # The lights changed: only what was passed over given this frame's still holds.
             self._fringe -= known_fringe
+        return picks, fresh
+
+    def _held(self, delta: npt.NDArray[np.float32]) -> list[Pick] | None:
+        """The last frame's lights, as tracked picks in its order, if the ratio map has not
+        changed since they were selected (:mod:`lightest.solve.hold`) and each still
+        correlates as selection would keep it; None otherwise."""
+        if self._anchor is None or not self._last_ids:
+            return None
+        if not unchanged(delta, self._anchor, self.blocks, self.config.hold):
+            return None
+        index = {track.id: k for k, track in enumerate(self.tracker.tracks)}
+        if any(i not in index for i in self._last_ids):
+            return None
+        tracks = [index[i] for i in self._last_ids]
+        maps = np.stack([self.tracker.tracks[k].visibility for k in tracks])
+        correlations = sequential_correlations(maps, delta)
+        if (correlations < self.config.select.keep_threshold).any():
+            return None
+        return [
+            Pick(k, None, float(r), self.tracker.tracks[k].fitted, maps[j])
+            for j, (k, r) in enumerate(zip(tracks, correlations, strict=True))
+        ]
+
+    def step(
+        self,
+        delta: npt.ArrayLike,
+        delta_rgb: npt.ArrayLike | None = None,
+        *,
+        frame: int,
+        timestamp: float,
+        lit_rgb: npt.ArrayLike | None = None,
+        shading: npt.ArrayLike | None = None,
+        shading_rgb: npt.ArrayLike | None = None,
+    ) -> LightEstimate:
+        """Lights of one frame.
+
+        ``delta``: (N,) illumination ratio (1 = fully lit, NaN = unknown), which the lights
+        are selected on; ``delta_rgb``: optional (N, 3) per linear RGB channel, for colours
+        in the paper's fit; ``lit_rgb``: (3,) linear irradiance colour of fully lit pixels,
+        up to scale (default white). ``shading``: (N,) measured irradiance, any scale (needs
+        ``falloff``), and ``shading_rgb`` (N, 3) per channel over ``lit_rgb``: the physical
+        fit's targets, used instead of ``delta`` and ``delta_rgb`` when given.
+        """
+        timing: dict[str, float] = {"refine": 0.0}
+        start = time.perf_counter()
+        delta = np.asarray(delta, dtype=np.float32)
+        falloff = self.falloff if shading is not None else None
+        target = delta
+        if falloff is not None:
+            target = np.asarray(shading, dtype=np.float64)
+            delta_rgb = shading_rgb
+        held = self._held(delta)
+        if held is None:
+            picks, fresh = self._select(delta, timing)
+        else:
+            picks, fresh = held, set()
         if self.render is not None:
             fresh |= self._follow_moves(picks, delta, timing)
-        if falloff is not None and refine is not None and fresh:
+        if held is None or fresh:
+            self._anchor = delta
+        if falloff is not None and self.render is not None and fresh:
             begin = time.perf_counter()
             for i in sorted(fresh):
                 others = self._fit_maps(picks[:i] + picks[i + 1 :], falloff)
@@ -297,6 +345,7 @@ class LightSolver:
 
         mark = time.perf_counter()
         tracks = self.tracker.update(picks)
+        self._last_ids = [track.id for track in tracks]
         timing["track"] = 1e3 * (time.perf_counter() - mark)
         if self.render is not None:
             self._update_probes(tracks, picks, fresh, delta, timing)
@@ -312,7 +361,9 @@ class LightSolver:
             for i, (track, pick) in enumerate(zip(tracks, picks, strict=True))
         )
         timing["total"] = 1e3 * (time.perf_counter() - start)
-        return LightEstimate(frame, timestamp, lights, fit.values[0], colours[0], timing)
+        return LightEstimate(
+            frame, timestamp, lights, fit.values[0], colours[0], timing, held=held is not None
+        )
 
 
 def _lit_by_others(picks: Sequence[Pick], i: int) -> npt.NDArray[np.bool_] | None:

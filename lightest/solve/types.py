@@ -54,7 +54,11 @@ class Light:
 
 @dataclass(frozen=True)
 class LightEstimate:
-    """The lighting of one frame: point lights plus ambient, with per-stage timings (ms)."""
+    """The lighting of one frame: point lights plus ambient, with per-stage timings (ms).
+
+    ``held``: the scene had not changed since the last selection, so the lights are those of
+    the previous frame (intensities and colours fitted anew).
+    """
 
     frame: int
     timestamp: float
@@ -62,6 +66,7 @@ class LightEstimate:
     ambient: float
     ambient_color: npt.NDArray[np.float64]
     timing_ms: dict[str, float] = field(default_factory=dict)
+    held: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "lights", tuple(self.lights))
@@ -76,4 +81,5 @@ class LightEstimate:
             "ambient": self.ambient,
             "ambient_color": self.ambient_color.tolist(),
             "timing_ms": dict(self.timing_ms),
+            "held": self.held,
         }
