@@ -57,7 +57,7 @@ def test_lines_follow_the_contract(estimated) -> None:
     stop = truth.reference_frames[1]
     assert [line["frame"] for line in lines] == list(range(stop, len(truth.frames)))
     for line in lines:
-        assert {"frame", "timestamp", "lights", "ambient", "timing_ms"} <= line.keys()
+        assert {"frame", "timestamp", "lights", "ambient", "timing_ms", "held"} <= line.keys()
         assert line["timestamp"] == pytest.approx(truth.frames[line["frame"]].timestamp, abs=1e-3)
         assert line["timing_ms"]["total"] > 0
         assert 0.0 <= line["ambient"] <= 1.0
