@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lightest.solve.colour import light_colours, rgb_to_cct
-from lightest.solve.correlate import sequential_correlations
+from lightest.solve.correlate import SHADOW_LEVEL, sequential_correlations
 from lightest.solve.drift import DriftConfig, Probes, make_probes, moved
 from lightest.solve.hold import HoldConfig, unchanged
 from lightest.solve.intensities import (
@@ -368,7 +368,7 @@ class LightSolver:
 
 def _lit_by_others(picks: Sequence[Pick], i: int) -> npt.NDArray[np.bool_] | None:
     """(N,) pixels no pick but the ``i``-th shadows; None without other picks."""
-    others = [p.visibility > 0.5 for j, p in enumerate(picks) if j != i]
+    others = [p.visibility >= SHADOW_LEVEL for j, p in enumerate(picks) if j != i]
     return np.logical_and.reduce(others) if others else None
 
 
