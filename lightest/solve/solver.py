@@ -314,7 +314,7 @@ class LightSolver:
         if self.render is not None:
             fresh |= self._follow_moves(picks, delta, timing)
         if held is None or fresh:
-            self._anchor = delta
+            self._anchor = delta.copy()  # the caller may reuse its buffer
         if falloff is not None and self.render is not None and fresh:
             begin = time.perf_counter()
             for i in sorted(fresh):
