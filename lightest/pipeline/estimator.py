@@ -119,6 +119,7 @@ class LightEstimator:
         clock = _lap(timing, "pair_table", clock)
         self.pooling = block_pooling(self.ratio.work_plane, config.pool)
         self._basis_terms = _quadratic_terms(self.pooling.mask)
+        self._basis_normal = self._basis_terms @ self._basis_terms.T
         self.samples: PlaneSamples = plane_samples(
             plane.inliers,
             intrinsics,
@@ -256,17 +257,24 @@ class LightEstimator:
     ) -> npt.NDArray[np.float64]:
         """Lit shading level per sample: a quadratic in image coordinates fitted to log
         shading, refitted without the samples well below it (shadows the votes missed)."""
-        # Terms-major (6, N): weighted normal equations instead of gathering the kept rows,
-        # which costs more than the arithmetic.
+        # Terms-major (6, N) normal equations, kept up to date by the samples whose weight
+        # changes (a few thousand a refit) instead of summed over all of them each time.
         terms = self._basis_terms
-        weights = lit.astype(np.float64)
-        for _ in range(LEVEL_ITERATIONS):
-            weighted = terms * weights
-            normal = weighted @ terms.T + 1e-9 * np.eye(len(terms))
-            coef = np.linalg.solve(normal, weighted @ log_shading)
-            residual = log_shading - coef @ terms
-            weights = (known & (residual > -LEVEL_SHADOW_LOG) & (delta >= 0.5)).astype(np.float64)
-        return np.exp(coef @ terms)
+        usable = known & (delta >= 0.5)
+        kept = lit
+        # Most samples are lit: all samples' normal matrix less the few that are not.
+        normal = self._basis_normal - _normal_sums(terms, log_shading, ~kept)[0]
+        rhs = terms @ np.where(kept, log_shading, 0.0)
+        regularizer = 1e-9 * np.eye(len(terms))
+        for iteration in range(LEVEL_ITERATIONS):
+            log_level = np.linalg.solve(normal + regularizer, rhs) @ terms
+            if iteration == LEVEL_ITERATIONS - 1:
+                break
+            refit = usable & (log_shading - log_level > -LEVEL_SHADOW_LOG)
+            added, add_rhs = _normal_sums(terms, log_shading, refit & ~kept)
+            removed, remove_rhs = _normal_sums(terms, log_shading, kept & ~refit)
+            normal, rhs, kept = normal + added - removed, rhs + add_rhs - remove_rhs, refit
+        return np.exp(log_level)
 
     def estimate(self, frame: RGBDFrame) -> LightEstimate:
         start = time.perf_counter()
@@ -304,6 +312,17 @@ class LightEstimator:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _normal_sums(
+    terms: npt.NDArray[np.float64],
+    values: npt.NDArray[np.floating],
+    rows: npt.NDArray[np.bool_],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Normal matrix (T, T) and right-hand side (T,) of the least-squares fit of ``values``
+    by the (T, N) ``terms`` over the True samples of ``rows``."""
+    picked = terms[:, rows]
+    return picked @ picked.T, picked @ values[rows]
 
 
 def _quadratic_terms(mask: npt.NDArray[np.bool_]) -> np.ndarray:
