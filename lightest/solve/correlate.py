@@ -184,12 +184,15 @@ def sequential_correlations(visibility: npt.NDArray[np.floating], delta: npt.Arr
     delta = np.asarray(delta, dtype=np.float32)
     active = np.isfinite(delta)
     delta = np.where(active, delta, np.float32(0.0))
+    sums = _Sums(delta, active)
     out = np.zeros(len(visibility))
     for k, visibility_k in enumerate(visibility):
-        sums = _Sums(delta, active)
         out[k] = sums.pearson(*_dense_shadow_sums(visibility_k[None], active, delta, sums))[0]
-        active = active & (visibility_k >= SHADOW_LEVEL)
-        delta = np.where(active, delta, np.float32(0.0))
+        # Drop the map's shadow as Matching.drop does: its pixels leave the sums.
+        rows = np.flatnonzero(active & (visibility_k < SHADOW_LEVEL))
+        sums.remove(delta[rows].astype(np.float64))
+        active[rows] = False
+        delta[rows] = 0.0
     return out
 
 
