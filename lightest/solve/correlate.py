@@ -164,7 +164,7 @@ def _dense_shadow_sums(
     visibility: npt.NDArray[np.floating],
     active: npt.NDArray[np.bool_],
     delta: npt.NDArray[np.float32],
-    sums: _Sums,
+    sums: RatioSums,
 ) -> tuple[Array, Array, Array]:
     """Shadow sums ``c, e, q`` (K,) of dense (K, N) maps over the ``active`` pixels, from
     one product with the lit sums (``s = 1 - o``; ``delta`` is 0 off the active pixels)."""
@@ -184,7 +184,7 @@ def sequential_correlations(visibility: npt.NDArray[np.floating], delta: npt.Arr
     delta = np.asarray(delta, dtype=np.float32)
     active = np.isfinite(delta)
     delta = np.where(active, delta, np.float32(0.0))
-    sums = _Sums(delta, active)
+    sums = RatioSums(delta, active)
     out = np.zeros(len(visibility))
     for k, visibility_k in enumerate(visibility):
         out[k] = sums.pearson(*_dense_shadow_sums(visibility_k[None], active, delta, sums))[0]
@@ -196,8 +196,9 @@ def sequential_correlations(visibility: npt.NDArray[np.floating], delta: npt.Arr
     return out
 
 
-class _Sums:
-    """Ratio sums ``(n, Σd, Σd²)`` of a pixel set.
+class RatioSums:
+    """Ratio sums ``(n, Σd, Σd²)`` of a pixel set: with each map's shadow sums they give its
+    Pearson coefficient (:func:`pearson`) without touching the lit pixels again.
 
     Products of single vectors here and below use einsum, not BLAS: a threaded BLAS call on
     a short vector costs more in thread wake-ups than the arithmetic on a busy machine.
@@ -235,10 +236,10 @@ class Matching:
         self.bank = bank
         self.active = np.isfinite(delta)
         self.delta = np.where(self.active, delta, np.float32(0.0))
-        self.sums = _Sums(self.delta, self.active)
+        self.sums = RatioSums(self.delta, self.active)
         coarse_active = self.active[bank.coarse_pixels]
         coarse_delta = self.delta[bank.coarse_pixels]
-        self.coarse_sums = _Sums(coarse_delta, coarse_active)
+        self.coarse_sums = RatioSums(coarse_delta, coarse_active)
         sums = bank.coarse_by_light @ np.stack([coarse_active, coarse_delta], axis=1)
         self.c, self.e = sums[:, 0].astype(np.float64), sums[:, 1].astype(np.float64)
         self.q = self.c

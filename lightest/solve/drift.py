@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from lightest.solve.correlate import pearson
+from lightest.solve.correlate import RatioSums
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -119,11 +119,10 @@ def _only(delta: npt.ArrayLike, pixels: npt.NDArray[np.bool_] | None) -> npt.NDA
 def _gains(probes: Probes, delta: npt.NDArray[np.float32]) -> Array:
     """Coefficient of each probe over that of the light's own map on the finite pixels of
     (N,) ``delta``, minus 1: a dimmer light or more noise lowers all nearly in proportion."""
-    active = np.isfinite(delta)
-    d = delta[active].astype(np.float64)
+    sums = RatioSums(delta, np.isfinite(delta))
     local = delta[probes.pixels]
     local_active = np.isfinite(local)
     c, e = (probes.shadows @ np.stack([local_active, np.where(local_active, local, 0)], 1)).T
     q = np.einsum("kn,kn->k", probes.shadows, probes.shadows * local_active)
-    r = pearson(c, e, q, float(len(d)), float(d.sum()), float(np.einsum("i,i", d, d)))
+    r = sums.pearson(c, e, q)
     return r[1:] / max(float(r[0]), 1e-6) - 1.0
