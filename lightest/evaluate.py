@@ -61,7 +61,11 @@ class FrameMatch(NamedTuple):
 class Evaluation:
     """Figures of one recording (NaN where nothing was there to measure).
 
-    ``position_errors_m``: every matched light 1.2-3 m from the plane centre, all frames.
+    ``position_errors_m``: every matched light 1.2-3 m from the plane centre, all frames;
+    of the same pairs, ``distance_errors_m`` (estimated less true distance from the plane
+    centre, signed) and ``direction_errors_deg`` (angle between the two as seen from it):
+    shadows pin a light's direction far better than its distance, and these tell which one
+    a position error comes from.
     ``jitter_m``: per (static segment, light), the RMS distance of its matched positions to
     their mean. ``response_frames``: per change of a light (moved or switched), frames until
     the estimate followed it (within ``FOLLOW_M`` if on, no unmatched estimate near it if off);
@@ -73,6 +77,8 @@ class Evaluation:
     estimated_lights: int
     matched_lights: int
     position_errors_m: tuple[float, ...]
+    distance_errors_m: tuple[float, ...]
+    direction_errors_deg: tuple[float, ...]
     intensity_errors: tuple[float, ...]
     ambient_errors: tuple[float, ...]
     cct_errors_k: tuple[float, ...]
@@ -91,6 +97,19 @@ class Evaluation:
     @property
     def median_position_error_m(self) -> float:
         return _median(self.position_errors_m)
+
+    @property
+    def median_distance_error_m(self) -> float:
+        return _median([abs(e) for e in self.distance_errors_m])
+
+    @property
+    def distance_bias_m(self) -> float:
+        """Median signed distance error: below 0, lights are placed too near the scene."""
+        return _median(self.distance_errors_m)
+
+    @property
+    def median_direction_error_deg(self) -> float:
+        return _median(self.direction_errors_deg)
 
     @property
     def intensity_mae(self) -> float:
@@ -192,6 +211,8 @@ def evaluate(
     centre = truth.plane.centre
     matches = {index: match_frame(truth.frames[index], found[index], gate=gate) for index in order}
     positions: list[float] = []
+    distances: list[float] = []
+    directions: list[float] = []
     intensities: list[float] = []
     ambients: list[float] = []
     cct: list[float] = []
@@ -205,6 +226,9 @@ def evaluate(
             distance = float(np.linalg.norm(true_position - centre))
             if POSITION_RANGE_M[0] <= distance <= POSITION_RANGE_M[1]:
                 positions.append(float(np.linalg.norm(guess.position - true_position)))
+                away = guess.position - centre
+                distances.append(float(np.linalg.norm(away)) - distance)
+                directions.append(_angle_deg(away, true_position - centre))
             intensities.append(abs(guess.intensity - shares[t]))
             if light.cct_k is not None and math.isfinite(guess.cct_k):
                 cct.append(abs(guess.cct_k - light.cct_k))
@@ -214,6 +238,8 @@ def evaluate(
         estimated_lights=sum(matches[i].n_estimated for i in order),
         matched_lights=sum(len(matches[i].pairs) for i in order),
         position_errors_m=tuple(positions),
+        distance_errors_m=tuple(distances),
+        direction_errors_deg=tuple(directions),
         intensity_errors=tuple(intensities),
         ambient_errors=tuple(ambients),
         cct_errors_k=tuple(cct),
@@ -307,3 +333,11 @@ def _median(values: Sequence[float]) -> float:
 
 def _mean(values: Sequence[float]) -> float:
     return float(np.mean(values)) if len(values) else math.nan
+
+
+def _angle_deg(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> float:
+    """Angle (degrees) between two vectors (0 for a zero vector)."""
+    lengths = float(np.linalg.norm(a) * np.linalg.norm(b))
+    if lengths == 0.0:
+        return 0.0
+    return math.degrees(math.acos(min(1.0, max(-1.0, float(a @ b) / lengths))))

@@ -55,6 +55,7 @@ def test_exact_estimates_score_perfectly(truth) -> None:
     assert result.frames == len(truth.frames) - (stop - start)
     assert result.precision == result.recall == 1.0
     assert result.median_position_error_m == 0.0
+    assert result.median_distance_error_m == result.median_direction_error_deg == 0.0
     assert result.intensity_mae == pytest.approx(0.0, abs=1e-12)
     assert result.ambient_mae == pytest.approx(0.0, abs=1e-12)
     assert result.max_jitter_m == pytest.approx(0.0, abs=1e-12)
@@ -85,6 +86,33 @@ def test_position_offset_is_measured(truth) -> None:
     outside = evaluate(perfect_lines(truth, shift=(0.0, 0.6, 0.0)), truth)
     assert outside.recall == outside.precision == 0.0
     assert math.isnan(outside.median_position_error_m)
+
+
+def test_distance_and_direction_errors_split_the_position_error(truth) -> None:
+    centre = truth.plane.centre
+    # Every light 10 % farther along its own direction from the plane centre: a pure
+    # distance error, which the direction error does not see.
+    lines = perfect_lines(truth)
+    for line in lines:
+        for light in line["lights"]:
+            light["position"] = list(centre + 1.1 * (np.asarray(light["position"]) - centre))
+    farther = evaluate(lines, truth)
+    assert farther.distance_bias_m > 0.1
+    assert farther.median_distance_error_m == pytest.approx(farther.median_position_error_m)
+    assert farther.median_direction_error_deg == pytest.approx(0.0, abs=1e-5)
+    # A shift across the direction: mostly a direction error, of about shift / distance.
+    lines = perfect_lines(truth)
+    for line in lines:
+        for light in line["lights"]:
+            away = np.asarray(light["position"]) - centre
+            across = np.cross(away, truth.plane.normal)
+            light["position"] = list(centre + away + 0.05 * across / np.linalg.norm(across))
+    across = evaluate(lines, truth)
+    distance = np.median(
+        [np.linalg.norm(np.asarray(light.position) - centre) for light in truth.lights]
+    )
+    assert across.median_direction_error_deg == pytest.approx(np.degrees(0.05 / distance), rel=0.2)
+    assert across.median_distance_error_m < 0.002
 
 
 def test_missing_and_spurious_lights_count(truth) -> None:

@@ -70,6 +70,14 @@ ACCURACY = (
     ("CCT error, tinted lights (median)", "median_cct_error_k", "K", 300.0, False),
 )
 
+#: What the position error is made of (no targets): the same lights' distance from the
+#: plane centre (unsigned, then signed) and direction seen from it.
+POSITION_PARTS = (
+    ("position error: distance from centre (median)", "median_distance_error_m", "m"),
+    ("position error: distance bias (median signed)", "distance_bias_m", "m"),
+    ("position error: direction from centre (median)", "median_direction_error_deg", "deg"),
+)
+
 
 #: Per-frame stages reported with their medians (``timing_ms`` keys of an estimate).
 STAGES = ("ratio", "select", "refine", "intensities", "colour")
@@ -173,6 +181,11 @@ def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
             BenchRow("lights", name, summary[key], unit, target, higher)
             for name, key, unit, target, higher in ACCURACY
         ]
+        parts = [
+            BenchRow("lights", name, getattr(pooled, key), unit, None, False)
+            for name, key, unit in POSITION_PARTS
+        ]
+        accuracy[1:1] = parts
         timings = _timing_rows(f"{len(cases)} recordings", setups, frame_ms, stages, held)
         rows[:0] = [*accuracy, *timings]
         rows += _cost_rows(paths[0], Path(tmp))
