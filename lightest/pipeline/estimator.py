@@ -9,6 +9,7 @@ then intensities, distances and colours fitted to the shading, all vectorized.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple
@@ -22,6 +23,7 @@ from lightest.shadows import (
     block_pooling,
     candidate_lights,
     candidate_shadow_maps,
+    edge_band,
     occluder_mesh,
     plane_samples,
     simplify_mesh,
@@ -168,6 +170,7 @@ class LightEstimator:
             falloff=self._falloff,
             centre=centre,
             blocks=sample_blocks(self.pooling.mask),
+            edge_band=functools.partial(edge_band, self.pooling.mask),
             config=config.solver,
         )
         _lap(timing, "solver", clock)

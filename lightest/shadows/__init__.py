@@ -6,7 +6,13 @@ from lightest.shadows.candidates import candidate_lights, plane_axes
 from lightest.shadows.maps import ShadowMaps, candidate_shadow_maps, default_cache_dir
 from lightest.shadows.mesh import Mesh, occluder_mesh, simplify_mesh
 from lightest.shadows.render import ShadowRenderer
-from lightest.shadows.samples import BlockPooling, PlaneSamples, block_pooling, plane_samples
+from lightest.shadows.samples import (
+    BlockPooling,
+    PlaneSamples,
+    block_pooling,
+    edge_band,
+    plane_samples,
+)
 
 __all__ = [
     "BlockPooling",
@@ -18,6 +24,7 @@ __all__ = [
     "candidate_lights",
     "candidate_shadow_maps",
     "default_cache_dir",
+    "edge_band",
     "occluder_mesh",
     "plane_axes",
     "plane_samples",

@@ -6,6 +6,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import cv2
 import numpy as np
 
 from lightest.recordings.registration import pixel_rays
@@ -119,3 +120,14 @@ def block_pooling(mask: npt.NDArray[np.bool_], factor: int) -> BlockPooling:
     blocks = blocks.reshape(h, w, factor * factor)
     coarse = (blocks >= 0).all(axis=2)
     return BlockPooling(mask=coarse, members=blocks[coarse])
+
+
+def edge_band(
+    mask: npt.NDArray[np.bool_], shadow: npt.NDArray[np.bool_], width: int
+) -> npt.NDArray[np.bool_]:
+    """(N,) samples within ``width`` samples of the edge of an (N,) ``shadow`` over the True
+    pixels of the (h, w) ``mask`` (in row-major order), on either side of it."""
+    image = np.zeros(mask.shape, dtype=np.uint8)
+    image[mask] = shadow
+    kernel = np.ones((2 * width + 1, 2 * width + 1), dtype=np.uint8)
+    return (cv2.dilate(image, kernel) != cv2.erode(image, kernel))[mask]

@@ -9,9 +9,11 @@ around a tracked light say it moved by less than the grid resolves
 (:mod:`lightest.solve.drift`); a static light is re-chosen through its cached map at the
 cost of a few dot products. Picks that refined onto an already chosen light (the fringe
 of a shadow the occluder mesh does not quite reproduce) are remembered and not refined
-again while the lights stay put. While the ratio map has not changed since the last
-selection (:mod:`lightest.solve.hold`), the selection itself is skipped and the last
-frame's lights are kept, their intensities and colours fitted anew.
+again while the lights stay put. A new light's distance, which its shadow hardly fixes, is
+fitted last to the falloff of the measured shading, on maps whose edge pixels the frame
+itself decides (:mod:`lightest.solve.observed`). While the ratio map has not changed since
+the last selection (:mod:`lightest.solve.hold`), the selection itself is skipped and the
+last frame's lights are kept, their intensities and colours fitted anew.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from lightest.solve.intensities import (
     solve_channels,
     solve_intensities,
 )
+from lightest.solve.observed import ObservedConfig, observed_maps, turn_deg
 from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
 from lightest.solve.select import Pick, SelectConfig, select_lights, too_near
 from lightest.solve.track import TrackConfig, Tracker
@@ -51,6 +54,8 @@ if TYPE_CHECKING:
     #: Unshadowed irradiance (K, N) of (K, 3) unit lights relative to a reference point,
     #: on the given pixel indices only (all N if None).
     Falloff = Callable[[Array, npt.NDArray[np.intp] | None], Array]
+    #: (N,) pixels within a width (samples) of the edge of an (N,) shadow mask.
+    EdgeBand = Callable[[npt.NDArray[np.bool_], int], npt.NDArray[np.bool_]]
 
 
 @dataclass(frozen=True)
@@ -63,6 +68,7 @@ class SolverConfig:
     track: TrackConfig = field(default_factory=TrackConfig)
     drift: DriftConfig = field(default_factory=DriftConfig)
     hold: HoldConfig = field(default_factory=HoldConfig)
+    observed: ObservedConfig = field(default_factory=ObservedConfig)
 
 
 class LightSolver:
@@ -79,6 +85,9 @@ class LightSolver:
     :func:`~lightest.solve.select.too_near`). ``blocks``: (N,) index of each pixel's patch
     of the plane, over which a frame is compared with the last selection's to hold the
     lights of an unchanged scene (:mod:`lightest.solve.hold`); None compares pixels.
+    ``edge_band``: the pixels near a shadow's edge (they need the image layout); with it and
+    ``falloff`` each new light's distance is fitted last on maps whose edges the frame
+    decides (:mod:`lightest.solve.observed`).
     """
 
     def __init__(
@@ -89,10 +98,12 @@ class LightSolver:
         falloff: Falloff | None = None,
         centre: npt.ArrayLike | None = None,
         blocks: npt.NDArray[np.intp] | None = None,
+        edge_band: EdgeBand | None = None,
         config: SolverConfig | None = None,
     ) -> None:
         self.bank = bank
         self.blocks = blocks
+        self.edge_band = edge_band
         self.centre = None if centre is None else np.asarray(centre, dtype=np.float64)
         self.render = render
         self.falloff = falloff
@@ -152,6 +163,43 @@ class LightSolver:
         gain = falloff(result.position[None], None)[0]
         lit = np.where(gain > 0, result.visibility / np.where(gain > 0, gain, 1.0), 1.0)
         return pick._replace(position=result.position, visibility=np.rint(lit).astype(np.float32))
+
+    def _fit_distance(
+        self, pick: Pick, rest: Sequence[Pick], target: Array, falloff: Falloff
+    ) -> Pick:
+        """A polished light moved to fit the falloff model on maps whose edge pixels the
+        frame decides (:mod:`lightest.solve.observed`); unmoved if that turns it too far."""
+        config = self.config.observed
+        if not config.enabled or self.edge_band is None or self.render is None:
+            return pick
+        positions = np.stack([pick.position] + [p.position for p in rest])
+        maps = np.stack([pick.visibility] + [p.visibility for p in rest]).astype(np.float64)
+        gains = falloff(positions, None)
+        unsure = np.stack([self.edge_band(m < SHADOW_LEVEL, config.band) for m in maps])
+        seen = observed_maps(
+            maps,
+            gains,
+            target,
+            unsure,
+            outlier_sigmas=config.outlier_sigmas,
+            intensity=self.config.intensity,
+        )
+        objective = PartialCorrelation(
+            np.where(seen.excluded, np.nan, target), list(gains[1:] * seen.visibility[1:])
+        )
+        own = seen.visibility[:1].astype(np.float32)
+        result = refine_position(
+            lambda candidates: falloff(candidates, None) * own,
+            objective,
+            pick.position[None],
+            step=config.step,
+            config=self.config.refine,
+        )
+        centre = np.zeros(3) if self.centre is None else self.centre
+        if turn_deg(pick.position, result.position, centre) > config.max_turn_deg:
+            return pick
+        visibility = self.render(result.position[None])[0].astype(np.float32)
+        return pick._replace(position=result.position, visibility=visibility)
 
     def _follow_moves(
         self, picks: list[Pick], delta: npt.NDArray[np.float32], timing: dict[str, float]
@@ -318,8 +366,9 @@ class LightSolver:
         if falloff is not None and self.render is not None and fresh:
             begin = time.perf_counter()
             for i in sorted(fresh):
-                others = self._fit_maps(picks[:i] + picks[i + 1 :], falloff)
-                picks[i] = self._polish(picks[i], target, falloff, others)
+                rest = picks[:i] + picks[i + 1 :]
+                picks[i] = self._polish(picks[i], target, falloff, self._fit_maps(rest, falloff))
+                picks[i] = self._fit_distance(picks[i], rest, target, falloff)
             timing["refine"] += 1e3 * (time.perf_counter() - begin)
         kept = _separated(picks, self.config.select, self.centre)
         fresh = {k for k, i in enumerate(kept) if i in fresh}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -13,14 +14,15 @@ from lightest.evaluate import evaluate
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.pipeline.setup import prepare_scene
 from lightest.recordings import open_recording
+from lightest.solve.observed import ObservedConfig
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
-#: Bounds the default estimator meets on it (measured 0.147 m, 0.98, 1.00, 0.047, 0.041):
-#: both lights are found in every frame, both ~3 m away and 7-15 cm too near along their
-#: directions (issue 4: shadows pin a light's direction, its distance hardly). The shares
-#: are fitted to the measured shading with a free scale.
+#: Bounds the default estimator meets on it (measured 0.147 m, 0.98, 1.00, 0.045, 0.034):
+#: both lights are found in every frame, both ~3 m away and up to 15 cm too near along
+#: their directions (issue 4: shadows pin a light's direction, its distance hardly). The
+#: shares are fitted to the measured shading with a free scale.
 POSITION_BOUND_M = 0.18
 PRECISION_BOUND = 0.9
 RECALL_BOUND = 0.9
@@ -30,6 +32,19 @@ AMBIENT_BOUND = 0.06
 EASY = PRESETS["easy"].replace(
     scale=0.5,
     occluders=0,
+    reference_frames=3,
+    static_frames=3,
+    move_frames=0,
+    switch_frames=0,
+    dim_frames=0,
+)
+#: One white light over one occluder, static, for the distance fit.
+SINGLE = PRESETS["default"].replace(
+    scale=0.5,
+    lights=1,
+    occluders=1,
+    tint=False,
+    exposure_jitter=0.0,
     reference_frames=3,
     static_frames=3,
     move_frames=0,
@@ -122,3 +137,28 @@ def test_pooled_solver_finds_the_lights(tmp_path: Path, capsys: pytest.CaptureFi
     assert [line["frame"] for line in lines] == list(range(stop, stop + 6))
     result = evaluate(lines, truth)
     assert result.recall >= RECALL_BOUND and result.precision >= PRECISION_BOUND
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_distance_fitted_on_observed_maps_loses_the_mesh_bias(tmp_path: Path, seed: int) -> None:
+    # The completed occluder mesh casts shadows a little too wide; fitted to them, the
+    # falloff puts the light several cm too near (measured 9 and 6.5 cm on these scenes).
+    recording = write_synth(tmp_path, generate_scene(SINGLE, seed), fmt="folder", progress=False)
+    truth = load_truth(tmp_path)
+    errors = []
+    for enabled in (False, True):
+        config = EstimatorConfig(cache_dir=tmp_path / "cache")
+        solver = dataclasses.replace(config.solver, observed=ObservedConfig(enabled=enabled))
+        with open_recording(recording) as source:
+            scene = prepare_scene(source)
+            stop = scene.reference_frames[1]
+            with LightEstimator(
+                scene, source.color_intrinsics, config=dataclasses.replace(config, solver=solver)
+            ) as estimator:
+                estimates = [estimator.estimate(f) for f in source.frames(stop)]
+        result = evaluate(estimates, truth)
+        assert result.recall == 1.0
+        errors.append(result.median_distance_error_m)
+    mesh_fit, observed_fit = errors
+    assert observed_fit <= 0.02  # measured 1.4 and 0.3 cm
+    assert observed_fit < mesh_fit / 2

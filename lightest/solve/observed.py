@@ -1,0 +1,108 @@
+"""Shadow maps corrected by the frame itself near their edges, for the fit of light distances.
+
+The occluder mesh comes from one depth view, completed down to the plane, so its shadows run
+a sample or more wide where the completion overfills an object's hidden back (a sphere's
+lower half) and where depth is noisy along silhouettes. Selection hardly minds. The falloff
+fit of a light's distance does: each pixel the mesh calls shadowed that the frame shows lit
+is a large residual, and the fit trades distance against them, so lights come out several
+centimetres too near. With the true maps that fit puts the lights at their true distance.
+
+Near each map's shadow edge the lit or shadowed state of every light is therefore decided
+anew per pixel: the combination whose modelled shading ``s (L_a + sum_i L_i g_i O_i)``, at
+the frame's fitted intensities, is nearest the measured one. Pixels no combination explains
+(samples a shadow edge cuts, shadows of nothing modelled) are left out.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from lightest.solve.intensities import MAD_TO_SIGMA, solve_intensities
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+    from lightest.solve.intensities import IntensityConfig
+
+    Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ObservedConfig:
+    """Options of the distance fit on observed maps.
+
+    ``band``: samples either side of a map's shadow edge whose state is decided by the
+    shading; ``outlier_sigmas``: residual (robust sigmas of the fit) beyond which such a
+    pixel is left out; ``step`` (m): first probe distance of the search; ``max_turn_deg``:
+    a result seen from the scene centre more than this off the polished direction is not
+    taken: the shadow's shape pins the direction to about one sample of shadow edge seen
+    from the occluder (a 6 mm sample 0.3 m away: ~1 degree), and the falloff alone pins it
+    poorly where several lights' falloffs overlap. ``enabled``: off keeps the polished
+    positions.
+    """
+
+    band: int = 2
+    outlier_sigmas: float = 3.0
+    step: float = 0.05
+    max_turn_deg: float = 0.75
+    enabled: bool = True
+
+
+class ObservedMaps(NamedTuple):
+    """``visibility`` (P, N): the maps with their edge pixels decided by the shading;
+    ``excluded`` (N,): pixels no lit/shadowed combination explains."""
+
+    visibility: Array
+    excluded: npt.NDArray[np.bool_]
+
+
+def observed_maps(
+    maps: npt.ArrayLike,
+    gains: npt.ArrayLike,
+    shading: npt.ArrayLike,
+    unsure: npt.NDArray[np.bool_],
+    *,
+    outlier_sigmas: float = 3.0,
+    intensity: IntensityConfig | None = None,
+) -> ObservedMaps:
+    """Maps (P, N) in {0, 1} of P lights with the states in ``unsure`` (P, N) re-decided.
+
+    ``gains`` (P, N): each light's unshadowed falloff; ``shading`` (N,): measured irradiance,
+    NaN where unknown. The intensities and scale are fitted to the given maps first (robust,
+    :func:`~lightest.solve.intensities.solve_intensities`); each pixel that is unsure for
+    some light then takes, among the 2^P states that keep every sure light's state, the one
+    whose modelled shading is nearest. One (2^P, pixels) residual table, no per-pixel loop.
+    """
+    maps = np.asarray(maps, dtype=np.float64)
+    gains = np.asarray(gains, dtype=np.float64)
+    shading = np.asarray(shading, dtype=np.float64)
+    fit = solve_intensities(list(gains * maps), shading, config=intensity)
+    ambient, lights, scale = fit.values[0], fit.values[1:], fit.gain
+    pixels = np.flatnonzero(unsure.any(axis=0) & np.isfinite(shading))
+    states = np.array(list(itertools.product((0.0, 1.0), repeat=len(maps))))
+    modelled = scale * (ambient + (states * lights) @ gains[:, pixels])
+    cost = (modelled - shading[pixels]) ** 2
+    keeps = (states[:, :, None] == maps[None, :, pixels]) | unsure[None, :, pixels]
+    allowed = keeps.all(axis=1)
+    cost[~allowed] = np.inf
+    best = np.argmin(cost, axis=0)
+    visibility = maps.copy()
+    visibility[:, pixels] = states[best].T
+    residual = np.sqrt(cost[best, np.arange(len(pixels))])
+    fitted = scale * (ambient + np.einsum("p,pn->n", lights, gains * maps))
+    sigma = MAD_TO_SIGMA * float(np.nanmedian(np.abs(shading - fitted)))
+    excluded = np.zeros(len(shading), dtype=bool)
+    excluded[pixels[residual > outlier_sigmas * sigma]] = True
+    return ObservedMaps(visibility, excluded)
+
+
+def turn_deg(before: npt.ArrayLike, after: npt.ArrayLike, centre: npt.ArrayLike) -> float:
+    """Angle (degrees) between two positions seen from ``centre``."""
+    u = np.asarray(before, dtype=np.float64) - centre
+    v = np.asarray(after, dtype=np.float64) - centre
+    cosine = float(u @ v) / max(float(np.linalg.norm(u) * np.linalg.norm(v)), 1e-300)
+    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
