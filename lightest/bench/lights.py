@@ -1,11 +1,11 @@
 """Light-estimation accuracy and speed on synthetic recordings with exact truth (issue 4).
 
-Renders a fixed suite of short 640x480 recordings (seed, light count, occluders, tint and
-exposure wander varied), estimates every frame with the default :class:`LightEstimator`,
-and scores the pooled estimates with :func:`lightest.evaluate.evaluate`. Shadow maps are
-rendered into a fresh cache, so the set-up time includes them. Then set-up and per-frame
-cost against the number of candidate lights and the solver's resolution on the first
-recording.
+Renders a fixed suite of twelve short 640x480 recordings (light count, occluders, tint and
+exposure wander varied, each configuration with two seeds), estimates every frame with the
+default :class:`LightEstimator`, and scores the pooled estimates with
+:func:`lightest.evaluate.evaluate`. Shadow maps are rendered into a fresh cache, so the
+set-up time includes them. Then set-up and per-frame cost against the number of candidate
+lights and the solver's resolution on the first recording.
 """
 
 from __future__ import annotations
@@ -43,14 +43,20 @@ class Case:
         return f"seed {self.seed}" + (f" ({options})" if options else "")
 
 
+#: The suite's configurations, each rendered with two seeds (``seed`` and ``seed + 10``):
+#: estimates swing with small perturbations, and over six recordings alone the pooled
+#: median position error moved by 1-3 cm between equally sound variants.
+CONFIGURATIONS = (
+    (11, {"lights": 1, "occluders": 1, "tint": False, "exposure_jitter": 0.0}),
+    (12, {"lights": 2, "occluders": 3}),
+    (13, {"lights": 3, "occluders": 4}),
+    (14, {"lights": 2, "occluders": 2, "exposure_jitter": 0.4, "tint": False}),
+    (15, {"lights": 1, "occluders": 5}),
+    (16, {"lights": 3, "occluders": 3, "tint": False, "exposure_jitter": 0.1}),
+)
 #: Short recordings (every segment present), ~20 s each to render and estimate.
-CASES = (
-    Case(11, {"lights": 1, "occluders": 1, "tint": False, "exposure_jitter": 0.0}),
-    Case(12, {"lights": 2, "occluders": 3}),
-    Case(13, {"lights": 3, "occluders": 4}),
-    Case(14, {"lights": 2, "occluders": 2, "exposure_jitter": 0.4, "tint": False}),
-    Case(15, {"lights": 1, "occluders": 5}),
-    Case(16, {"lights": 3, "occluders": 3, "tint": False, "exposure_jitter": 0.1}),
+CASES = tuple(
+    Case(seed + offset, changes) for offset in (0, 10) for seed, changes in CONFIGURATIONS
 )
 
 #: Candidate counts of the cost sweep.
