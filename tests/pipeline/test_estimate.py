@@ -28,28 +28,20 @@ PRECISION_BOUND = 0.9
 RECALL_BOUND = 0.9
 INTENSITY_BOUND = 0.05
 AMBIENT_BOUND = 0.06
+#: Half-size recordings of three reference and three static frames, nothing changing.
+STATIC = {
+    "scale": 0.5,
+    "reference_frames": 3,
+    "static_frames": 3,
+    "move_frames": 0,
+    "switch_frames": 0,
+    "dim_frames": 0,
+}
 #: One white light over one box, for the no-occluder case.
-EASY = PRESETS["easy"].replace(
-    scale=0.5,
-    occluders=0,
-    reference_frames=3,
-    static_frames=3,
-    move_frames=0,
-    switch_frames=0,
-    dim_frames=0,
-)
-#: One white light over one occluder, static, for the distance fit.
+EASY = PRESETS["easy"].replace(occluders=0, **STATIC)
+#: One white light over one occluder, for the distance fit.
 SINGLE = PRESETS["default"].replace(
-    scale=0.5,
-    lights=1,
-    occluders=1,
-    tint=False,
-    exposure_jitter=0.0,
-    reference_frames=3,
-    static_frames=3,
-    move_frames=0,
-    switch_frames=0,
-    dim_frames=0,
+    lights=1, occluders=1, tint=False, exposure_jitter=0.0, **STATIC
 )
 
 
