@@ -31,6 +31,12 @@ if TYPE_CHECKING:
     Array = npt.NDArray[np.float64]
 
 
+#: Most lights decided jointly: each pixel's table has 2^P states.
+MAX_LIGHTS = 10
+#: Table entries (states x lights x pixels) per chunk of pixels, which bounds the memory.
+CHUNK_ENTRIES = 1 << 22
+
+
 @dataclass(frozen=True)
 class ObservedConfig:
     """Options of the distance fit on observed maps.
@@ -75,24 +81,33 @@ def observed_maps(
     NaN where unknown. The intensities and scale are fitted to the given maps first (robust,
     :func:`~lightest.solve.intensities.solve_intensities`); each pixel that is unsure for
     some light then takes, among the 2^P states that keep every sure light's state, the one
-    whose modelled shading is nearest. One (2^P, pixels) residual table, no per-pixel loop.
+    whose modelled shading is nearest: a (2^P, pixels) residual table, no per-pixel loop.
+    Raises ``ValueError`` for more than :data:`MAX_LIGHTS` lights.
     """
     maps = np.asarray(maps, dtype=np.float64)
+    if len(maps) > MAX_LIGHTS:
+        msg = f"at most {MAX_LIGHTS} lights are decided jointly, got {len(maps)}"
+        raise ValueError(msg)
     gains = np.asarray(gains, dtype=np.float64)
     shading = np.asarray(shading, dtype=np.float64)
     fit = solve_intensities(list(gains * maps), shading, config=intensity)
     ambient, lights, scale = fit.values[0], fit.values[1:], fit.gain
     pixels = np.flatnonzero(unsure.any(axis=0) & np.isfinite(shading))
     states = np.array(list(itertools.product((0.0, 1.0), repeat=len(maps))))
-    modelled = scale * (ambient + (states * lights) @ gains[:, pixels])
-    cost = (modelled - shading[pixels]) ** 2
-    keeps = (states[:, :, None] == maps[None, :, pixels]) | unsure[None, :, pixels]
-    allowed = keeps.all(axis=1)
-    cost[~allowed] = np.inf
-    best = np.argmin(cost, axis=0)
+    best = np.empty(len(pixels), dtype=np.intp)
+    residual = np.empty(len(pixels))
+    size = max(1, CHUNK_ENTRIES // (len(states) * len(maps)))
+    for start in range(0, len(pixels), size):
+        chunk = slice(start, start + size)
+        at = pixels[chunk]
+        modelled = scale * (ambient + (states * lights) @ gains[:, at])
+        cost = (modelled - shading[at]) ** 2
+        keeps = (states[:, :, None] == maps[None, :, at]) | unsure[None, :, at]
+        cost[~keeps.all(axis=1)] = np.inf
+        best[chunk] = np.argmin(cost, axis=0)
+        residual[chunk] = np.sqrt(cost[best[chunk], np.arange(len(at))])
     visibility = maps.copy()
     visibility[:, pixels] = states[best].T
-    residual = np.sqrt(cost[best, np.arange(len(pixels))])
     fitted = scale * (ambient + np.einsum("p,pn->n", lights, gains * maps))
     sigma = MAD_TO_SIGMA * float(np.nanmedian(np.abs(shading - fitted)))
     excluded = np.zeros(len(shading), dtype=bool)

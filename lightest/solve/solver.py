@@ -34,7 +34,7 @@ from lightest.solve.intensities import (
     solve_channels,
     solve_intensities,
 )
-from lightest.solve.observed import ObservedConfig, observed_maps, turn_deg
+from lightest.solve.observed import MAX_LIGHTS, ObservedConfig, observed_maps, turn_deg
 from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
 from lightest.solve.select import Pick, SelectConfig, select_lights, too_near
 from lightest.solve.track import TrackConfig, Tracker
@@ -168,9 +168,11 @@ class LightSolver:
         self, pick: Pick, rest: Sequence[Pick], target: Array, falloff: Falloff
     ) -> Pick:
         """A polished light moved to fit the falloff model on maps whose edge pixels the
-        frame decides (:mod:`lightest.solve.observed`); unmoved if that turns it too far."""
+        frame decides (:mod:`lightest.solve.observed`); unmoved if that turns it too far,
+        or among more lights than are decided jointly."""
         config = self.config.observed
-        if not config.enabled or self.edge_band is None or self.render is None:
+        usable = config.enabled and self.edge_band is not None and self.render is not None
+        if not usable or len(rest) + 1 > MAX_LIGHTS:
             return pick
         positions = np.stack([pick.position] + [p.position for p in rest])
         maps = np.stack([pick.visibility] + [p.visibility for p in rest]).astype(np.float64)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from lightest.shadows import edge_band
-from lightest.solve.observed import observed_maps, turn_deg
+from lightest.solve import observed
+from lightest.solve.observed import MAX_LIGHTS, observed_maps, turn_deg
 
 SIZE = 48
 
@@ -57,6 +58,22 @@ def test_pixels_no_state_explains_are_left_out() -> None:
     seen = observed_maps(mesh, gains, shading, unsure)
     assert seen.excluded[edge].all()
     assert seen.excluded.sum() <= len(edge) + 0.01 * shading.size
+
+
+def test_chunks_of_pixels_decide_alike(monkeypatch: pytest.MonkeyPatch) -> None:
+    mask, _, mesh, gains, shading = _scene(np.random.default_rng(2))
+    unsure = np.stack([edge_band(mask, m < 0.5, 2) for m in mesh])
+    whole = observed_maps(mesh, gains, shading, unsure)
+    monkeypatch.setattr(observed, "CHUNK_ENTRIES", 97)  # chunks of 12 pixels
+    chunked = observed_maps(mesh, gains, shading, unsure)
+    assert np.array_equal(chunked.visibility, whole.visibility)
+    assert np.array_equal(chunked.excluded, whole.excluded)
+
+
+def test_too_many_lights_are_refused() -> None:
+    maps = np.ones((MAX_LIGHTS + 1, 4))
+    with pytest.raises(ValueError, match="at most"):
+        observed_maps(maps, maps, np.ones(4), maps > 0)
 
 
 def test_edge_band_covers_both_sides_of_the_edge() -> None:
