@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from lightest.solve.observed import turn_deg
+
 if TYPE_CHECKING:
     from collections.abc import Iterable, Sequence
 
@@ -226,9 +228,8 @@ def evaluate(
             distance = float(np.linalg.norm(true_position - centre))
             if POSITION_RANGE_M[0] <= distance <= POSITION_RANGE_M[1]:
                 positions.append(float(np.linalg.norm(guess.position - true_position)))
-                away = guess.position - centre
-                distances.append(float(np.linalg.norm(away)) - distance)
-                directions.append(_angle_deg(away, true_position - centre))
+                distances.append(float(np.linalg.norm(guess.position - centre)) - distance)
+                directions.append(turn_deg(guess.position, true_position, centre))
             intensities.append(abs(guess.intensity - shares[t]))
             if light.cct_k is not None and math.isfinite(guess.cct_k):
                 cct.append(abs(guess.cct_k - light.cct_k))
@@ -333,11 +334,3 @@ def _median(values: Sequence[float]) -> float:
 
 def _mean(values: Sequence[float]) -> float:
     return float(np.mean(values)) if len(values) else math.nan
-
-
-def _angle_deg(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> float:
-    """Angle (degrees) between two vectors (0 for a zero vector)."""
-    lengths = float(np.linalg.norm(a) * np.linalg.norm(b))
-    if lengths == 0.0:
-        return 0.0
-    return math.degrees(math.acos(min(1.0, max(-1.0, float(a @ b) / lengths))))

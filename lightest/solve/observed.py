@@ -90,7 +90,8 @@ def observed_maps(
         raise ValueError(msg)
     gains = np.asarray(gains, dtype=np.float64)
     shading = np.asarray(shading, dtype=np.float64)
-    fit = solve_intensities(list(gains * maps), shading, config=intensity)
+    columns = gains * maps
+    fit = solve_intensities(list(columns), shading, config=intensity)
     ambient, lights, scale = fit.values[0], fit.values[1:], fit.gain
     pixels = np.flatnonzero(unsure.any(axis=0) & np.isfinite(shading))
     states = np.array(list(itertools.product((0.0, 1.0), repeat=len(maps))))
@@ -108,7 +109,7 @@ def observed_maps(
         residual[chunk] = np.sqrt(cost[best[chunk], np.arange(len(at))])
     visibility = maps.copy()
     visibility[:, pixels] = states[best].T
-    fitted = scale * (ambient + np.einsum("p,pn->n", lights, gains * maps))
+    fitted = scale * (ambient + np.einsum("p,pn->n", lights, columns))
     sigma = MAD_TO_SIGMA * float(np.nanmedian(np.abs(shading - fitted)))
     excluded = np.zeros(len(shading), dtype=bool)
     excluded[pixels[residual > outlier_sigmas * sigma]] = True
