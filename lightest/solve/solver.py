@@ -11,9 +11,11 @@ cost of a few dot products. Picks that refined onto an already chosen light (the
 of a shadow the occluder mesh does not quite reproduce) are remembered and not refined
 again while the lights stay put. A new light's distance, which its shadow hardly fixes, is
 fitted last to the falloff of the measured shading, on maps whose edge pixels the frame
-itself decides (:mod:`lightest.solve.observed`). While the ratio map has not changed since
-the last selection (:mod:`lightest.solve.hold`), the selection itself is skipped and the
-last frame's lights are kept, their intensities and colours fitted anew.
+itself decides (:mod:`lightest.solve.observed`); the lights kept from earlier frames are
+then fitted again beside the changed ones, as their last fit saw the old columns. While
+the ratio map has not changed since the last selection (:mod:`lightest.solve.hold`), the
+selection itself is skipped and the last frame's lights are kept, their intensities and
+colours fitted anew.
 """
 
 from __future__ import annotations
@@ -141,7 +143,7 @@ class LightSolver:
     def _polish(
         self, pick: Pick, target: Array, falloff: Falloff, others: Sequence[Array] = ()
     ) -> Pick:
-        """A new light moved to fit the falloff model, ``target = s (L_a + L g O + others)``.
+        """A light moved to fit the falloff model, ``target = s (L_a + L g O + others)``.
 
         Shadow shape pins a light's direction but hardly its distance; the irradiance's
         variation over the plane (its cosine / r² falloff) does. ``others``: the (N,) design
@@ -367,14 +369,18 @@ class LightSolver:
             self._anchor = delta.copy()  # the caller may reuse its buffer
         if falloff is not None and self.render is not None and fresh:
             begin = time.perf_counter()
-            for i in sorted(fresh):
+            # The new lights first; then the kept ones, fitted beside the old columns of the
+            # lights that changed (a light found during another's move keeps that error).
+            kept = [i for i in range(len(picks)) if i not in fresh]
+            for i in [*sorted(fresh), *kept]:
                 rest = picks[:i] + picks[i + 1 :]
                 picks[i] = self._polish(picks[i], target, falloff, self._fit_maps(rest, falloff))
                 picks[i] = self._fit_distance(picks[i], rest, target, falloff)
+            fresh.update(kept)
             timing["refine"] += 1e3 * (time.perf_counter() - begin)
-        kept = _separated(picks, self.config.select, self.centre)
-        fresh = {k for k, i in enumerate(kept) if i in fresh}
-        picks = [picks[i] for i in kept]
+        separated = _separated(picks, self.config.select, self.centre)
+        fresh = {k for k, i in enumerate(separated) if i in fresh}
+        picks = [picks[i] for i in separated]
         mark = time.perf_counter()
         timing["select"] = 1e3 * (mark - start) - timing["refine"]
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
@@ -177,3 +179,54 @@ def test_another_light_switching_leaves_a_static_light_alone(scene, truth) -> No
     assert len(positions) == len(estimates)
     assert np.ptp(positions, axis=0).max() == 0.0
     assert all(e.timing_ms["refine"] == 0.0 for e in estimates[1:])
+
+
+def _falloff(points: np.ndarray):
+    """Cosine / r² irradiance of unit lights over that at the origin (the plane is z = 0,
+    so the cosine is the height over r and the factor ``(r_origin / r)³``)."""
+
+    def falloff(positions: np.ndarray, pixels: np.ndarray | None = None) -> np.ndarray:
+        samples = points if pixels is None else points[pixels]
+        r2 = np.sum((positions[:, None] - samples[None]) ** 2, axis=2)
+        return (np.sum(positions**2, axis=1)[:, None] / r2) ** 1.5
+
+    return falloff
+
+
+def test_a_kept_light_is_refitted_when_another_changes(scene, truth) -> None:
+    # A light found while another moves is fitted beside that light's passing column, and
+    # its distance, which its shadow hardly fixes, can come out far off: measured 0.6 m on a
+    # synthetic recording, kept for good because a tracked light is re-chosen through its
+    # map. Here light b's track is put 30 % too far along its direction after the first
+    # frame; when light a moves, b's fit is redone with a's new column.
+    rng = np.random.default_rng(6)
+    a, moved, b = (
+        truth.light_at(2.0, 60, 30),
+        truth.light_at(2.0, 55, 45),
+        truth.light_at(2.5, 50, 200),
+    )
+    falloff = _falloff(scene.points)
+    solver = LightSolver(scene.bank, scene.render, falloff=falloff, centre=np.zeros(3))
+
+    def step(frame: int, lights: np.ndarray):
+        intensities = np.array([0.35, 0.3])
+        maps = scene.maps(lights)
+        delta = truth.ratio_map(maps, intensities, rng)
+        shading = 1 - intensities.sum() + intensities @ (falloff(lights) * maps)
+        shading *= 1 + rng.normal(0.0, 0.01, shading.shape)
+        return solver.step(delta, frame=frame, timestamp=frame / 30, shading=shading)
+
+    first = step(0, np.stack([a, b]))
+    id_b = next(x.id for x in first.lights if np.linalg.norm(x.position - b) < 0.05)
+    index = next(k for k, track in enumerate(solver.tracker.tracks) if track.id == id_b)
+    wrong = 1.3 * b
+    solver.tracker.tracks[index] = dataclasses.replace(
+        solver.tracker.tracks[index],
+        position=wrong,
+        fitted=wrong,
+        visibility=scene.render(wrong[None])[0].astype(np.float32),
+    )
+    for frame in range(1, 4):
+        estimate = step(frame, np.stack([moved, b]))
+        light_b = next(x for x in estimate.lights if x.id == id_b)
+        assert np.linalg.norm(light_b.position - b) < 0.05
