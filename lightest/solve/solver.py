@@ -12,10 +12,10 @@ of a shadow the occluder mesh does not quite reproduce) are remembered and not r
 again while the lights stay put. A new light's distance, which its shadow hardly fixes, is
 fitted last to the falloff of the measured shading, on maps whose edge pixels the frame
 itself decides (:mod:`lightest.solve.observed`); the lights kept from earlier frames are
-then fitted again beside the changed ones, as their last fit saw the old columns. While
-the ratio map has not changed since the last selection (:mod:`lightest.solve.hold`), the
-selection itself is skipped and the last frame's lights are kept, their intensities and
-colours fitted anew.
+then fitted again beside the changed ones, as their last fit saw the old columns, and moved
+if that explains the frame clearly better. While the ratio map has not changed since the
+last selection (:mod:`lightest.solve.hold`), the selection itself is skipped and the last
+frame's lights are kept, their intensities and colours fitted anew.
 """
 
 from __future__ import annotations
@@ -205,6 +205,29 @@ class LightSolver:
         visibility = self.render(result.position[None])[0].astype(np.float32)
         return pick._replace(position=result.position, visibility=visibility)
 
+    def _refit_kept(
+        self, picks: list[Pick], fresh: set[int], target: Array, falloff: Falloff
+    ) -> set[int]:
+        """Refit the picks kept from earlier frames beside the ones that changed, whose old
+        columns their last fit saw (a light found during another's move keeps that error);
+        a refit is taken only if it explains the frame clearly better. The indices moved."""
+        moved = set()
+        for i in range(len(picks)):
+            if i in fresh:
+                continue
+            rest = picks[:i] + picks[i + 1 :]
+            others = self._fit_maps(rest, falloff)
+            refit = self._fit_distance(
+                self._polish(picks[i], target, falloff, others), rest, target, falloff
+            )
+            columns = np.stack([picks[i].visibility, refit.visibility])
+            columns = falloff(np.stack([picks[i].position, refit.position]), None) * columns
+            before, after = PartialCorrelation(target, others)(columns)
+            if after - before >= self.config.refine.kept_gain:
+                picks[i] = refit
+                moved.add(i)
+        return moved
+
     def _follow_moves(
         self, picks: list[Pick], delta: npt.NDArray[np.float32], timing: dict[str, float]
     ) -> set[int]:
@@ -369,14 +392,11 @@ class LightSolver:
             self._anchor = delta.copy()  # the caller may reuse its buffer
         if falloff is not None and self.render is not None and fresh:
             begin = time.perf_counter()
-            # The new lights first; then the kept ones, fitted beside the old columns of the
-            # lights that changed (a light found during another's move keeps that error).
-            kept = [i for i in range(len(picks)) if i not in fresh]
-            for i in [*sorted(fresh), *kept]:
+            for i in sorted(fresh):
                 rest = picks[:i] + picks[i + 1 :]
                 picks[i] = self._polish(picks[i], target, falloff, self._fit_maps(rest, falloff))
                 picks[i] = self._fit_distance(picks[i], rest, target, falloff)
-            fresh.update(kept)
+            fresh |= self._refit_kept(picks, fresh, target, falloff)
             timing["refine"] += 1e3 * (time.perf_counter() - begin)
         separated = _separated(picks, self.config.select, self.centre)
         fresh = {k for k, i in enumerate(separated) if i in fresh}
