@@ -9,6 +9,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from lightest.solve import LightSolver, PartialCorrelation, SelectConfig, refine_position
+from lightest.solve.refine import RefineConfig
 from lightest.solve.solver import SolverConfig
 from lightest.synth.colorimetry import cct_to_rgb
 
@@ -193,20 +194,13 @@ def _falloff(points: np.ndarray):
     return falloff
 
 
-def test_a_kept_light_is_refitted_when_another_changes(scene, truth) -> None:
-    # A light found while another moves is fitted beside that light's passing column, and
-    # its distance, which its shadow hardly fixes, can come out far off: measured 0.6 m on a
-    # synthetic recording, kept for good because a tracked light is re-chosen through its
-    # map. Here light b's track is put 30 % too far along its direction after the first
-    # frame; when light a moves, b's fit is redone with a's new column.
-    rng = np.random.default_rng(6)
-    a, moved, b = (
-        truth.light_at(2.0, 60, 30),
-        truth.light_at(2.0, 55, 45),
-        truth.light_at(2.5, 50, 200),
-    )
+def _shaded_solver(scene, truth, rng: np.random.Generator, config: SolverConfig | None = None):
+    """A solver fitting the falloff model, and a step of it on (2, 3) lights of shares 0.35
+    and 0.3 (ratio map and 1 % noisy shading)."""
     falloff = _falloff(scene.points)
-    solver = LightSolver(scene.bank, scene.render, falloff=falloff, centre=np.zeros(3))
+    solver = LightSolver(
+        scene.bank, scene.render, falloff=falloff, centre=np.zeros(3), config=config
+    )
 
     def step(frame: int, lights: np.ndarray):
         intensities = np.array([0.35, 0.3])
@@ -216,17 +210,55 @@ def test_a_kept_light_is_refitted_when_another_changes(scene, truth) -> None:
         shading *= 1 + rng.normal(0.0, 0.01, shading.shape)
         return solver.step(delta, frame=frame, timestamp=frame / 30, shading=shading)
 
-    first = step(0, np.stack([a, b]))
-    id_b = next(x.id for x in first.lights if np.linalg.norm(x.position - b) < 0.05)
-    index = next(k for k, track in enumerate(solver.tracker.tracks) if track.id == id_b)
-    wrong = 1.3 * b
+    return solver, step
+
+
+def _misplace(solver: LightSolver, scene, estimate, light: np.ndarray, position: np.ndarray) -> int:
+    """Put the track of the estimated light nearest ``light`` at ``position``; its id."""
+    track_id = min(estimate.lights, key=lambda x: np.linalg.norm(x.position - light)).id
+    index = next(k for k, track in enumerate(solver.tracker.tracks) if track.id == track_id)
     solver.tracker.tracks[index] = dataclasses.replace(
         solver.tracker.tracks[index],
-        position=wrong,
-        fitted=wrong,
-        visibility=scene.render(wrong[None])[0].astype(np.float32),
+        position=position,
+        fitted=position,
+        visibility=scene.render(position[None])[0].astype(np.float32),
     )
+    return track_id
+
+
+def test_a_kept_light_is_refitted_when_another_changes(scene, truth) -> None:
+    # A light found while another moves is fitted beside that light's passing column, and
+    # its distance, which its shadow hardly fixes, can come out far off: measured 0.6 m on a
+    # synthetic recording, kept for good because a tracked light is re-chosen through its
+    # map. Here light b's track is put 30 % too far along its direction after the first
+    # frame; when light a moves, b's fit is redone with a's new column.
+    a, moved = truth.light_at(2.0, 60, 30), truth.light_at(2.0, 55, 45)
+    b = truth.light_at(2.5, 50, 200)
+    solver, step = _shaded_solver(scene, truth, np.random.default_rng(6))
+    first = step(0, np.stack([a, b]))
+    assert min(np.linalg.norm(x.position - b) for x in first.lights) < 0.05
+    id_b = _misplace(solver, scene, first, b, 1.3 * b)
     for frame in range(1, 4):
         estimate = step(frame, np.stack([moved, b]))
         light_b = next(x for x in estimate.lights if x.id == id_b)
         assert np.linalg.norm(light_b.position - b) < 0.05
+
+
+@pytest.mark.parametrize("kept_gain", [0.01, -np.inf])
+def test_a_kept_light_moves_only_for_a_clearly_better_fit(scene, truth, kept_gain) -> None:
+    # On real recordings the refit of a static light beside a moving one lands on a new
+    # optimum of each frame's noise and mesh error, which no exact scene reproduces: here
+    # light b's track is 4 cm off along its direction, a correction too small to tell from
+    # that noise. Only without the gate is it taken.
+    b = truth.light_at(2.5, 50, 200)
+    config = SolverConfig(refine=RefineConfig(kept_gain=kept_gain))
+    solver, step = _shaded_solver(scene, truth, np.random.default_rng(7), config)
+    first = step(0, np.stack([truth.light_at(2.0, 60, 30), b]))
+    off = b * (1 + 0.04 / np.linalg.norm(b))
+    id_b = _misplace(solver, scene, first, b, off)
+    estimate = step(1, np.stack([truth.light_at(2.0, 60, 40), b]))
+    light_b = next(x for x in estimate.lights if x.id == id_b)
+    if kept_gain > 0:
+        assert np.array_equal(light_b.position, off)
+    else:  # the refit moved it toward the truth (the tracker blends a change this small)
+        assert np.linalg.norm(light_b.position - b) < 0.03
