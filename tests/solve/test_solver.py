@@ -244,7 +244,7 @@ def test_a_kept_light_is_refitted_when_another_changes(scene, truth) -> None:
         assert np.linalg.norm(light_b.position - b) < 0.05
 
 
-@pytest.mark.parametrize("kept_gain", [0.01, -np.inf])
+@pytest.mark.parametrize("kept_gain", [RefineConfig().kept_gain, -np.inf])
 def test_a_kept_light_moves_only_for_a_clearly_better_fit(scene, truth, kept_gain) -> None:
     # On real recordings the refit of a static light beside a moving one lands on a new
     # optimum of each frame's noise and mesh error, which no exact scene reproduces: here
