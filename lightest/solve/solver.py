@@ -205,6 +205,16 @@ class LightSolver:
         visibility = self.render(result.position[None])[0].astype(np.float32)
         return pick._replace(position=result.position, visibility=visibility)
 
+    def _refit(
+        self, picks: Sequence[Pick], i: int, target: Array, falloff: Falloff
+    ) -> tuple[Pick, list[Array]]:
+        """The ``i``-th pick polished and its distance fitted beside the others, and the
+        others' design columns."""
+        rest = [*picks[:i], *picks[i + 1 :]]
+        others = self._fit_maps(rest, falloff)
+        polished = self._polish(picks[i], target, falloff, others)
+        return self._fit_distance(polished, rest, target, falloff), others
+
     def _refit_kept(
         self, picks: list[Pick], fresh: set[int], target: Array, falloff: Falloff
     ) -> set[int]:
@@ -215,11 +225,7 @@ class LightSolver:
         for i in range(len(picks)):
             if i in fresh:
                 continue
-            rest = picks[:i] + picks[i + 1 :]
-            others = self._fit_maps(rest, falloff)
-            refit = self._fit_distance(
-                self._polish(picks[i], target, falloff, others), rest, target, falloff
-            )
+            refit, others = self._refit(picks, i, target, falloff)
             columns = np.stack([picks[i].visibility, refit.visibility])
             columns = falloff(np.stack([picks[i].position, refit.position]), None) * columns
             before, after = PartialCorrelation(target, others)(columns)
@@ -393,9 +399,7 @@ class LightSolver:
         if falloff is not None and self.render is not None and fresh:
             begin = time.perf_counter()
             for i in sorted(fresh):
-                rest = picks[:i] + picks[i + 1 :]
-                picks[i] = self._polish(picks[i], target, falloff, self._fit_maps(rest, falloff))
-                picks[i] = self._fit_distance(picks[i], rest, target, falloff)
+                picks[i], _ = self._refit(picks, i, target, falloff)
             fresh |= self._refit_kept(picks, fresh, target, falloff)
             timing["refine"] += 1e3 * (time.perf_counter() - begin)
         separated = _separated(picks, self.config.select, self.centre)
