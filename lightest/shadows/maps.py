@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from lightest.shadows.samples import PlaneSamples
 
 #: Bumped whenever the meaning of a cached file changes.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -110,6 +110,7 @@ def _key(
     parts = (
         np.ascontiguousarray(mesh.vertices, np.float32),
         np.ascontiguousarray(mesh.faces, np.int32),
+        np.array([mesh.closed]),
         np.append(np.asarray(normal, np.float64).reshape(3), float(offset)),
         np.array([camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy]),
         np.packbits(samples.mask),

@@ -25,10 +25,13 @@ NOISE_COEFFICIENT = 0.003
 
 class Mesh(NamedTuple):
     """Triangles in the camera frame: ``vertices`` (V, 3) float32 metres, ``faces`` (F, 3)
-    int32 vertex indices (orientation not meaningful: shadows are two-sided)."""
+    int32 vertex indices. ``closed``: the faces are oriented alike and bound a solid but for
+    its base on the plane, so every shadow ray crosses a face turned toward the light and the
+    renderer may skip the others; otherwise shadows are two-sided."""
 
     vertices: npt.NDArray[np.float32]
     faces: npt.NDArray[np.int32]
+    closed: bool = False
 
 
 def occluder_mesh(
@@ -151,18 +154,24 @@ def _smooth(
 def _extrude(
     top: npt.NDArray[np.float64], faces: npt.NDArray[np.int64], n: npt.NDArray[np.float64], d: float
 ) -> Mesh:
-    """The surface plus walls from its boundary edges (used by one face) down to the plane."""
-    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    unique, counts = np.unique(edges, axis=0, return_counts=True)
-    boundary = unique[counts == 1]
+    """The surface plus walls from its boundary edges (used by one face) down to the plane.
+
+    Each wall runs along its edge against the face's direction, so the walls continue the
+    surface's orientation and the whole is closed but for its base on the plane.
+    """
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    _, first, counts = np.unique(
+        np.sort(directed, axis=1), axis=0, return_index=True, return_counts=True
+    )
+    boundary = directed[first[counts == 1]]
     rim, local = np.unique(boundary, return_inverse=True)
     local = local.reshape(-1, 2) + len(top)
     feet = top[rim] - (top[rim] @ n + d)[:, None] * n
     i, j = boundary[:, 0], boundary[:, 1]
     fi, fj = local[:, 0], local[:, 1]
-    walls = np.concatenate([np.stack([i, j, fj], axis=1), np.stack([i, fj, fi], axis=1)])
+    walls = np.concatenate([np.stack([j, i, fi], axis=1), np.stack([j, fi, fj], axis=1)])
     vertices = np.concatenate([top, feet]).astype(np.float32)
-    return Mesh(vertices, np.concatenate([faces, walls]).astype(np.int32))
+    return Mesh(vertices, np.concatenate([faces, walls]).astype(np.int32), closed=True)
 
 
 def simplify_mesh(mesh: Mesh, *, max_faces: int) -> Mesh:
@@ -170,7 +179,8 @@ def simplify_mesh(mesh: Mesh, *, max_faces: int) -> Mesh:
 
     Rendering cost grows with faces times lights, and the flat faces of typical objects need
     few triangles: on a CPU rasterizer this trades a little shadow-edge accuracy for speed.
-    Collapses keep vertices on the planes of their faces, so the walls' feet stay on the plane.
+    Collapses keep vertices on the planes of their faces, so the walls' feet stay on the plane,
+    and keep the faces' orientation, so a closed mesh stays closed (up to rare flipped faces).
     """
     if len(mesh.faces) <= max_faces:
         return mesh
@@ -179,4 +189,8 @@ def simplify_mesh(mesh: Mesh, *, max_faces: int) -> Mesh:
         o3d.utility.Vector3iVector(mesh.faces),
     )
     simple = legacy.simplify_quadric_decimation(max_faces, boundary_weight=1000.0)
-    return Mesh(np.asarray(simple.vertices, np.float32), np.asarray(simple.triangles, np.int32))
+    return Mesh(
+        np.asarray(simple.vertices, np.float32),
+        np.asarray(simple.triangles, np.int32),
+        closed=mesh.closed,
+    )

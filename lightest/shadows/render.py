@@ -7,12 +7,18 @@ camera image of the plane: one atlas tile per light at the working resolution, c
 shadow. The samples are the tiles' pixel centres, so the result is exact (up to the
 rasterizer's sub-pixel snapping, 1/256 pixel on llvmpipe), without the aliasing of depth
 shadow maps. Works on Mesa llvmpipe (CPU) and on GPUs alike.
+
+A closed mesh (:attr:`~lightest.shadows.mesh.Mesh.closed`) is drawn with the faces turned away
+from the light culled: a ray from a plane point to the light that meets the solid leaves it
+through a face turned toward the light, so the shadow is the same, and the rasterizer, which
+is most of the cost on a CPU, covers each shadow about half as often.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import moderngl
 import numpy as np
 
 from lightest.gl import build_program, create_context, shader_sources
@@ -20,7 +26,6 @@ from lightest.gl import build_program, create_context, shader_sources
 if TYPE_CHECKING:
     from types import TracebackType
 
-    import moderngl
     import numpy.typing as npt
 
     from lightest.shadows.mesh import Mesh
@@ -84,6 +89,7 @@ class ShadowRenderer:
             self._instances = self.ctx.buffer(reserve=self.batch * 6 * 4)
             self._buffers = [self._instances]
             self._vao = None if len(mesh.faces) == 0 else self._vertex_array(mesh)
+        self._cull = mesh.closed
 
     def render(self, lights: npt.ArrayLike) -> npt.NDArray[np.uint8]:
         """(M, N) uint8 visibility of the N samples from (M, 3) lights: 1 lit, 0 in shadow.
@@ -122,6 +128,13 @@ class ShadowRenderer:
         self._program["atlas_size"].value = (width, height)
         for i in range(_CLIP_DISTANCES):
             self.ctx.enable_direct(_CLIP_DISTANCE0 + i)
+        if self._cull:
+            # The projection through the light keeps the mesh's orientation: faces turned
+            # toward the light wind counter-clockwise in the atlas, as toward the camera.
+            self.ctx.front_face, self.ctx.cull_face = "ccw", "back"
+            self.ctx.enable(moderngl.CULL_FACE)
+        else:
+            self.ctx.disable(moderngl.CULL_FACE)
         self._vao.render(instances=count)
         atlas = np.frombuffer(
             fbo.read(viewport=(0, 0, width, height), components=1, dtype="f1"), dtype=np.uint8

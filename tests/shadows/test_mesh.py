@@ -31,6 +31,16 @@ def _edge_counts(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return np.unique(edges, axis=0, return_counts=True)
 
 
+def _unpaired_edges(mesh: Mesh) -> np.ndarray:
+    """Directed edges whose reverse no face runs along; a repeated direction counts twice."""
+    directed = mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    code = directed[:, 0] * len(mesh.vertices) + directed[:, 1]
+    reverse = directed[:, 1] * len(mesh.vertices) + directed[:, 0]
+    values, counts = np.unique(code, return_counts=True)
+    repeated = np.isin(code, values[counts > 1])
+    return directed[repeated | ~np.isin(reverse, code)]
+
+
 def test_flat_patch_becomes_a_box_open_at_the_bottom() -> None:
     depth = np.ones((16, 16))
     depth[4:12, 4:12] = 0.8  # an 8 x 8 pixel top 0.2 m above the table
@@ -115,6 +125,9 @@ def test_scene_mesh_is_closed_down_to_the_plane(scene: Scene) -> None:
     assert heights.min() > -1e-5
     edges, counts = _edge_counts(mesh)
     assert np.abs(heights[edges[counts == 1]]).max() < 1e-5
+    # Oriented alike: every edge off the plane is run once each way, by its two faces.
+    assert mesh.closed
+    assert np.abs(heights[_unpaired_edges(mesh)]).max() < 1e-5
     # The objects are 6-25 cm tall.
     assert 0.2 < heights.max() < 0.26
 

@@ -143,6 +143,29 @@ def test_scene_matches_the_oracle(scene: Scene, oracle: Callable[..., np.ndarray
     assert np.mean(bare == truth) < np.mean(visibility == truth) - 0.005
 
 
+def test_a_closed_mesh_culled_casts_the_two_sided_shadows(scene: Scene) -> None:
+    mesh = occluder_mesh(scene.points, scene.valid, scene.occluder_mask, scene.normal, scene.offset)
+    samples = plane_samples(
+        scene.plane_mask, scene.intrinsics, scene.normal, scene.offset, factor=2
+    )
+    lights = candidate_lights(scene.normal, scene.offset, scene.centroid, count=256)
+
+    def render(mesh: Mesh) -> np.ndarray:
+        with ShadowRenderer(mesh, scene.normal, scene.offset, samples) as renderer:
+            return renderer.render(lights)
+
+    two_sided = render(mesh._replace(closed=False))
+    assert np.array_equal(render(mesh), two_sided)
+    # Decimation keeps the orientation (up to rare flipped faces).
+    simple = simplify_mesh(mesh, max_faces=len(mesh.faces) // 4)
+    assert simple.closed
+    assert np.mean(render(simple) != render(simple._replace(closed=False))) < 1e-4
+    # The culling is real: with every other face turned over, the shadows break up.
+    mixed = mesh.faces.copy()
+    mixed[::2] = mixed[::2, ::-1]
+    assert np.mean(render(mesh._replace(faces=mixed)) == 0) < 0.9 * np.mean(two_sided == 0)
+
+
 def test_batches_and_few_lights_agree(scene: Scene) -> None:
     mesh = occluder_mesh(
         scene.points, scene.valid, scene.occluder_mask, scene.normal, scene.offset, step=4
