@@ -76,16 +76,24 @@ class PartialCorrelation:
         self.basis = q[:, np.abs(np.diag(r)) > 1e-9 * max(1.0, abs(r[0, 0]))]
         self.residual = d - self.basis @ (self.basis.T @ d)
         self.residual_norm = float(np.linalg.norm(self.residual))
+        # Basis and residual on all N pixels, zero where the ratio is unknown: a map is then
+        # projected by one product, without gathering its valid pixels first.
+        self._weights = np.zeros((len(delta), self.basis.shape[1] + 1))
+        self._weights[self.valid] = np.column_stack([self.basis, self.residual])
+        self._mask = None if self.valid.all() else self.valid.astype(np.float64)
 
     def __call__(self, visibility: npt.NDArray[np.floating]) -> Array:
         """Partial coefficients (K,) of (K, N) maps; 0 where a map is explained by the basis."""
-        # Select the pixels before widening the maps.
-        maps = np.asarray(visibility)[:, self.valid].astype(np.float64, copy=False)
-        projected = maps @ self.basis
+        if self._mask is None:
+            maps = np.asarray(visibility, dtype=np.float64)
+        else:
+            maps = np.multiply(visibility, self._mask, dtype=np.float64)
+        products = maps @ self._weights
+        projected, along = products[:, :-1], products[:, -1]
         spread = np.einsum("kn,kn->k", maps, maps) - np.einsum("kb,kb->k", projected, projected)
-        ok = spread > 1e-9 * maps.shape[1]
+        ok = spread > 1e-9 * np.count_nonzero(self.valid)
         scale = np.sqrt(np.where(ok, spread, 1.0)) * max(self.residual_norm, 1e-300)
-        return np.where(ok, maps @ self.residual / scale, 0.0)
+        return np.where(ok, along / scale, 0.0)
 
 
 def _quadratic_terms(s: Array) -> Array:
@@ -149,14 +157,14 @@ def refine_position(
     """
     config = RefineConfig() if config is None else config
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
-    maps = np.asarray(render(starts), dtype=np.float32)
+    maps = render(starts)
     scores = objective(maps)
     best = int(np.argmax(scores))
     position, visibility, score = starts[best], maps[best], float(scores[best])
     renders, proposal, metric = 1, np.zeros((0, 3)), np.eye(3)
     while renders < config.max_rounds and step >= config.min_step:
         probes = np.concatenate([position + step * STENCIL @ metric.T, proposal])
-        maps = np.asarray(render(probes), dtype=np.float32)
+        maps = render(probes)
         scores = objective(maps)
         renders += 1
         # The model of this round, in stencil units, proposes a point for the next one.
@@ -170,4 +178,4 @@ def refine_position(
             position, visibility, score = probes[best], maps[best], float(scores[best])
         else:
             step /= 2.0
-    return Refined(position, visibility, score, renders)
+    return Refined(position, visibility.astype(np.float32), score, renders)
