@@ -138,6 +138,7 @@ class LightEstimator:
                 scene.geometry.occluders,
                 plane.normal,
                 plane.offset,
+                camera=scene.geometry.intrinsics,
             ),
             max_faces=config.max_faces,
         )

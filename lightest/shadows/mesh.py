@@ -5,6 +5,12 @@ grid (broken where the depth jumps) and extruding it along -n to the plane turns
 into a solid whose shadows include those of its unseen back. The extrusion's bottom cap is not
 built: it lies on the plane, so it could shadow only its own footprint, and for any light above
 the plane a footprint point is inside the solid, already shadowed by the top or a wall.
+
+Where an object overhangs the table (a sphere's lower half), the vertical drop below its rim
+fills space the camera sees through to the table: a skirt that casts shadows nothing casts,
+and the light fits trade position against them. With the camera given, such a wall runs
+instead along the camera ray through its rim vertex, which bounds what the camera cannot see,
+as far as the object's footprint.
 """
 
 from __future__ import annotations
@@ -13,11 +19,18 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import open3d as o3d
-from scipy import sparse
+from scipy import ndimage, sparse
 from scipy.sparse.csgraph import connected_components
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     import numpy.typing as npt
+
+    from lightest.interfaces import Intrinsics
+
+    #: Whether the camera sees past each of (K, 3) points.
+    SeenThrough = Callable[[npt.NDArray[np.float64]], npt.NDArray[np.bool_]]
 
 #: R200 depth noise: sigma ~= NOISE_COEFFICIENT * z**2 metres (z in metres).
 NOISE_COEFFICIENT = 0.003
@@ -41,6 +54,7 @@ def occluder_mesh(
     normal: npt.ArrayLike,
     offset: float,
     *,
+    camera: Intrinsics | None = None,
     step: int = 2,
     max_slope: float = 6.0,
     noise: float = NOISE_COEFFICIENT,
@@ -57,6 +71,11 @@ def occluder_mesh(
     the depth difference (sigma = ``noise`` * z**2 per point). Points below the plane
     ``normal . x + offset = 0`` (normal toward the camera) are lifted onto it, then every
     boundary edge of the surface gets a wall down to the plane along -normal.
+
+    ``camera``: the intrinsics the points were seen with. With it, a rim vertex whose vertical
+    drop the camera sees past at half its height (the depth there lies ``sigmas`` noise sigmas
+    beyond) drops instead along its camera ray, until that leaves the footprint of the
+    surface on the plane.
 
     Pieces of fewer than ``min_faces`` connected triangles are dropped: flying pixels and
     depth specks at object edges, which the walls would turn into thin pillars as tall as
@@ -84,7 +103,14 @@ def occluder_mesh(
     top = top[used]
     height = top @ n + d
     top = top - np.minimum(height, 0.0)[:, None] * n
-    return _extrude(top, faces, n, d)
+    seen = None
+    if camera is not None:
+        depth = np.where(valid & np.isfinite(points[..., 2]), points[..., 2], np.nan)
+
+        def seen(queries: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+            return _seen_through(queries, depth, camera, noise * sigmas)
+
+    return _extrude(top, faces, n, d, seen)
 
 
 def _grid_faces(
@@ -151,10 +177,93 @@ def _smooth(
     return np.abs(along) <= max_slope * across + tolerance * z * z
 
 
+def _seen_through(
+    queries: npt.NDArray[np.float64],
+    depth: npt.NDArray[np.float64],
+    camera: Intrinsics,
+    margin: float,
+) -> npt.NDArray[np.bool_]:
+    """Whether the (H, W) ``depth`` observed along each of (K, 3) points' rays lies beyond the
+    point by more than ``margin`` * z² (its noise): the camera sees that space empty."""
+    z = queries[:, 2]
+    ahead = z > 0
+    safe = np.where(ahead, z, 1.0)
+    u = np.rint(camera.fx * queries[:, 0] / safe + camera.cx)
+    v = np.rint(camera.fy * queries[:, 1] / safe + camera.cy)
+    inside = ahead & (u >= 0) & (u < depth.shape[1]) & (v >= 0) & (v < depth.shape[0])
+    observed = np.full(len(z), np.nan)
+    observed[inside] = depth[v[inside].astype(np.intp), u[inside].astype(np.intp)]
+    with np.errstate(invalid="ignore"):
+        return observed - z > margin * observed**2
+
+
+def _footprint(
+    top: npt.NDArray[np.float64], faces: npt.NDArray[np.int64], n: npt.NDArray[np.float64]
+) -> Callable[[npt.NDArray[np.float64]], npt.NDArray[np.bool_]]:
+    """Whether (K, 3) points lie over the surface's shadow straight down onto the plane: its
+    vertices' cells on a grid of the median edge length, gaps of up to four cells closed."""
+    x = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    if np.linalg.norm(x) < 1e-6:  # plane seen edge-on along x
+        x = np.array([0.0, 1.0, 0.0]) - n[1] * n
+    x /= np.linalg.norm(x)
+    axes = np.stack([x, np.cross(n, x)], axis=1)
+    cell = float(np.median(np.linalg.norm(top[faces[:, 0]] - top[faces[:, 1]], axis=1)))
+    coordinates = top @ axes
+    corner = coordinates.min(axis=0) - 4 * cell
+    index = ((coordinates - corner) / cell).astype(np.intp)
+    grid = np.zeros(tuple(index.max(axis=0) + 5), dtype=bool)
+    grid[index[:, 0], index[:, 1]] = True
+    grid |= ndimage.binary_closing(grid, iterations=2)
+
+    def inside(points: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        at = np.floor((points @ axes - corner) / cell).astype(np.intp)
+        ok = np.all((at >= 0) & (at < grid.shape), axis=1)
+        out = np.zeros(len(points), dtype=bool)
+        out[ok] = grid[at[ok, 0], at[ok, 1]]
+        return out
+
+    return inside
+
+
+def _drawn_in(
+    top: npt.NDArray[np.float64],
+    faces: npt.NDArray[np.int64],
+    rim: npt.NDArray[np.intp],
+    feet: npt.NDArray[np.float64],
+    n: npt.NDArray[np.float64],
+    d: float,
+    seen_through: SeenThrough,
+    samples: int = 64,
+) -> npt.NDArray[np.float64]:
+    """``feet`` of the ``rim`` vertices, those whose vertical drop the camera sees through
+    moved along the camera ray's foot on the plane, as far as it stays over the footprint."""
+    corners = top[rim]
+    height = corners @ n + d
+    through = np.flatnonzero(seen_through(corners - 0.5 * height[:, None] * n))
+    if len(through) == 0:
+        return feet
+    # The camera sits at the origin: its ray through a vertex meets the plane at t * vertex.
+    ray = corners[through] * (-d / (corners[through] @ n))[:, None]
+    start = feet[through]
+    fractions = np.linspace(0.0, 1.0, samples + 1)
+    path = start[:, None] + fractions[None, :, None] * (ray - start)[:, None]
+    over = _footprint(top, faces, n)(path.reshape(-1, 3)).reshape(len(through), -1)
+    leaves = np.where(over.all(axis=1), samples + 1, np.argmax(~over, axis=1))
+    reach = fractions[np.maximum(leaves - 1, 0)]
+    out = feet.copy()
+    out[through] = start + reach[:, None] * (ray - start)
+    return out
+
+
 def _extrude(
-    top: npt.NDArray[np.float64], faces: npt.NDArray[np.int64], n: npt.NDArray[np.float64], d: float
+    top: npt.NDArray[np.float64],
+    faces: npt.NDArray[np.int64],
+    n: npt.NDArray[np.float64],
+    d: float,
+    seen_through: SeenThrough | None = None,
 ) -> Mesh:
-    """The surface plus walls from its boundary edges (used by one face) down to the plane.
+    """The surface plus walls from its boundary edges (used by one face) down to the plane,
+    drawn in where the camera sees through them (:func:`_drawn_in`) if ``seen_through``.
 
     Each wall runs along its edge against the face's direction, so the walls continue the
     surface's orientation and the whole is closed but for its base on the plane.
@@ -167,6 +276,8 @@ def _extrude(
     rim, local = np.unique(boundary, return_inverse=True)
     local = local.reshape(-1, 2) + len(top)
     feet = top[rim] - (top[rim] @ n + d)[:, None] * n
+    if seen_through is not None and len(rim):
+        feet = _drawn_in(top, faces, rim, feet, n, d, seen_through)
     i, j = boundary[:, 0], boundary[:, 1]
     fi, fj = local[:, 0], local[:, 1]
     walls = np.concatenate([np.stack([j, i, fi], axis=1), np.stack([j, fi, fj], axis=1)])

@@ -134,7 +134,8 @@ def test_pooled_solver_finds_the_lights(tmp_path: Path, capsys: pytest.CaptureFi
 @pytest.mark.parametrize("seed", [1, 2])
 def test_distance_fitted_on_observed_maps_loses_the_mesh_bias(tmp_path: Path, seed: int) -> None:
     # The completed occluder mesh casts shadows a little too wide; fitted to them, the
-    # falloff puts the light several cm too near (measured 9 and 6.5 cm on these scenes).
+    # falloff puts the light some cm too near (measured 2.7 and 6.5 cm on these scenes; 9
+    # and 6.5 before the walls the camera sees through were drawn in).
     recording = write_synth(tmp_path, generate_scene(SINGLE, seed), fmt="folder", progress=False)
     truth = load_truth(tmp_path)
     errors = []
@@ -152,5 +153,5 @@ def test_distance_fitted_on_observed_maps_loses_the_mesh_bias(tmp_path: Path, se
         assert result.recall == 1.0
         errors.append(result.median_distance_error_m)
     mesh_fit, observed_fit = errors
-    assert observed_fit <= 0.02  # measured 1.4 and 0.3 cm
-    assert observed_fit < mesh_fit / 2
+    assert observed_fit <= 0.02  # measured 1.6 and 0.3 cm
+    assert observed_fit < 0.75 * mesh_fit

@@ -57,6 +57,11 @@ def test_flat_patch_becomes_a_box_open_at_the_bottom() -> None:
     assert set(counts.tolist()) == {1, 2}
     # The only open edges are the feet of the walls, on the table.
     assert np.allclose(heights[edges[counts == 1]], 0.0, atol=1e-6)
+    # Seen from above, the camera sees none of the walls: they stay upright.
+    seen = occluder_mesh(
+        _points(depth), np.ones_like(mask), mask, NORMAL, OFFSET, camera=CAMERA, step=1
+    )
+    assert np.array_equal(seen.vertices, mesh.vertices)
 
 
 def test_no_triangle_across_a_depth_jump() -> None:
@@ -119,7 +124,14 @@ def test_invalid_points_below_plane_and_step() -> None:
 
 
 def test_scene_mesh_is_closed_down_to_the_plane(scene: Scene) -> None:
-    mesh = occluder_mesh(scene.points, scene.valid, scene.occluder_mask, scene.normal, scene.offset)
+    mesh = occluder_mesh(
+        scene.points,
+        scene.valid,
+        scene.occluder_mask,
+        scene.normal,
+        scene.offset,
+        camera=scene.intrinsics,
+    )
     assert mesh.vertices.dtype == np.float32 and mesh.faces.dtype == np.int32
     heights = mesh.vertices.astype(np.float64) @ scene.normal + scene.offset
     assert heights.min() > -1e-5

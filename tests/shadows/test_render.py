@@ -121,8 +121,14 @@ def test_random_triangles_match_the_oracle(oracle: Callable[..., np.ndarray]) ->
     assert np.count_nonzero(visibility != expected) <= 2
 
 
+def _scene_mesh(scene: Scene, **options: object) -> Mesh:
+    return occluder_mesh(
+        scene.points, scene.valid, scene.occluder_mask, scene.normal, scene.offset, **options
+    )
+
+
 def test_scene_matches_the_oracle(scene: Scene, oracle: Callable[..., np.ndarray]) -> None:
-    mesh = occluder_mesh(scene.points, scene.valid, scene.occluder_mask, scene.normal, scene.offset)
+    mesh = _scene_mesh(scene, camera=scene.intrinsics)
     samples = plane_samples(
         scene.plane_mask, scene.intrinsics, scene.normal, scene.offset, factor=2
     )
@@ -143,8 +149,31 @@ def test_scene_matches_the_oracle(scene: Scene, oracle: Callable[..., np.ndarray
     assert np.mean(bare == truth) < np.mean(visibility == truth) - 0.005
 
 
+def test_walls_the_camera_sees_through_overfill_less(
+    scene: Scene, oracle: Callable[..., np.ndarray]
+) -> None:
+    samples = plane_samples(
+        scene.plane_mask, scene.intrinsics, scene.normal, scene.offset, factor=2
+    )
+    lights = candidate_lights(scene.normal, scene.offset, scene.centroid, count=512)[::4]
+    truth = oracle(scene.objects, scene.normal, samples.points, lights)
+
+    def errors(mesh: Mesh) -> tuple[float, float]:
+        """Shares of (light, sample) pairs shadowed wrongly and lit wrongly."""
+        with ShadowRenderer(mesh, scene.normal, scene.offset, samples) as renderer:
+            shadowed = renderer.render(lights) == 0
+        return float(np.mean(shadowed & (truth == 1))), float(np.mean(~shadowed & (truth == 0)))
+
+    # The camera sees the table under the sphere's lower half: walls dropped straight down
+    # from its rim overfill there; along the camera rays they keep to what it cannot see.
+    over_vertical, under_vertical = errors(_scene_mesh(scene))
+    over, under = errors(_scene_mesh(scene, camera=scene.intrinsics))
+    assert over < 0.5 * over_vertical
+    assert under < under_vertical + 1e-4
+
+
 def test_a_closed_mesh_culled_casts_the_two_sided_shadows(scene: Scene) -> None:
-    mesh = occluder_mesh(scene.points, scene.valid, scene.occluder_mask, scene.normal, scene.offset)
+    mesh = _scene_mesh(scene, camera=scene.intrinsics)
     samples = plane_samples(
         scene.plane_mask, scene.intrinsics, scene.normal, scene.offset, factor=2
     )
