@@ -24,12 +24,19 @@ if TYPE_CHECKING:
 
 
 def average_depth(
-    depths: Iterable[npt.NDArray[np.floating]], *, method: str = "median"
+    depths: Iterable[npt.NDArray[np.floating]],
+    *,
+    method: str = "median",
+    min_share: float = 0.5,
 ) -> npt.NDArray[np.float32]:
     """Per-pixel nan-aware ``median`` or ``mean`` of (H, W) depths in metres (0/NaN invalid).
 
     Averaging several frames suppresses the per-frame noise and holes of the sensor before
-    the one-time geometry. Returns (H, W) float32, NaN where no frame has depth.
+    the one-time geometry. Returns (H, W) float32, NaN where fewer than ``min_share`` of the
+    frames have depth: flying pixels at a depth edge land, frame after frame, on other color
+    pixels of the space the depth camera cannot see behind the edge, and where they are all
+    a pixel ever gets, their median is a point in mid-air (a halo beside tall objects, whose
+    walls would cast shadows nothing casts).
     """
     stack = [np.where(np.asarray(d) > 0, d, np.nan).astype(np.float32) for d in depths]
     if not stack:
@@ -40,7 +47,7 @@ def average_depth(
         msg = f"depth frames must share one (H, W) shape, got {sorted(shapes)}"
         raise GeometryError(msg)
     cube = np.stack(stack)
-    valid = np.isfinite(cube).any(axis=0)
+    valid = np.isfinite(cube).sum(axis=0) >= max(1.0, min_share * len(cube))
     out = np.full(cube.shape[1:], np.nan, dtype=np.float32)
     if method == "median":
         out[valid] = np.nanmedian(cube[:, valid], axis=0)

@@ -25,7 +25,9 @@ def test_average_depth_median_ignores_holes_and_outliers() -> None:
     frames[1][0, 0] = np.nan
     frames[2][1, 1] = np.nan
     median = average_depth(frames)
-    np.testing.assert_allclose(median, [[9.0, 1.1], [1.1, 1.05]], rtol=1e-6)
+    # (0, 0) has depth in one frame of three: a flying pixel's landing, not a surface.
+    np.testing.assert_allclose(median, [[np.nan, 1.1], [1.1, 1.05]], rtol=1e-6)
+    np.testing.assert_allclose(average_depth(frames, min_share=0.3)[0, 0], 9.0)
     mean = average_depth(frames, method="mean")
     assert mean[0, 1] == pytest.approx(11.1 / 3, rel=1e-6)
     assert np.isnan(average_depth([np.zeros((2, 2), np.float32)])).all()
