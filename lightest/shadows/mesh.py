@@ -22,6 +22,8 @@ import open3d as o3d
 from scipy import ndimage, sparse
 from scipy.sparse.csgraph import connected_components
 
+from lightest.recordings.registration import project
+
 if TYPE_CHECKING:
     from collections.abc import Callable
 
@@ -187,9 +189,8 @@ def _seen_through(
     point by more than ``margin`` * z² (its noise): the camera sees that space empty."""
     z = queries[:, 2]
     ahead = z > 0
-    safe = np.where(ahead, z, 1.0)
-    u = np.rint(camera.fx * queries[:, 0] / safe + camera.cx)
-    v = np.rint(camera.fy * queries[:, 1] / safe + camera.cy)
+    u, v = project(np.where(ahead[:, None], queries, 1.0), camera)
+    u, v = np.rint(u), np.rint(v)
     inside = ahead & (u >= 0) & (u < depth.shape[1]) & (v >= 0) & (v < depth.shape[0])
     observed = np.full(len(z), np.nan)
     observed[inside] = depth[v[inside].astype(np.intp), u[inside].astype(np.intp)]
