@@ -86,7 +86,11 @@ class IntensityConfig:
     (ratio units) so exact data does not divide by zero; ``tol`` ends on a smaller change;
     ``max_pixels``: the fit runs on a regular subsample of at most this many pixels (a few
     unknowns need thousands of pixels, not the full map; None for all); ``free_scale``: the
-    ratio's scale is fitted too (see the module docstring), else it is taken as exact."""
+    ratio's scale is fitted too (see the module docstring), else it is taken as exact.
+    ``min_reported``: a light whose fitted share is below this stays tracked (and in the fit)
+    but is not reported: a shadow that faint is the residue of mesh and sensor errors, which
+    the selection's correlation cannot tell from a light (bench lights have shares >= 0.08;
+    such residue fits 0.006-0.011)."""
 
     iterations: int = 8
     tukey_c: float = TUKEY_C
@@ -95,6 +99,7 @@ class IntensityConfig:
     tol: float = 1e-4
     max_pixels: int | None = 8192
     free_scale: bool = True
+    min_reported: float = 0.02
 
 
 class IntensityFit(NamedTuple):

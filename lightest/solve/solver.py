@@ -15,7 +15,8 @@ itself decides (:mod:`lightest.solve.observed`); the lights kept from earlier fr
 then fitted again beside the changed ones, as their last fit saw the old columns, and moved
 if that explains the frame clearly better. While the ratio map has not changed since the
 last selection (:mod:`lightest.solve.hold`), the selection itself is skipped and the last
-frame's lights are kept, their intensities and colours fitted anew.
+frame's lights are kept, their intensities and colours fitted anew. Lights fitted fainter
+than ``IntensityConfig.min_reported`` stay tracked and in the fit but are not reported.
 """
 
 from __future__ import annotations
@@ -440,6 +441,7 @@ class LightSolver:
                 pick.correlation,
             )
             for i, (track, pick) in enumerate(zip(tracks, picks, strict=True))
+            if fit.values[i + 1] >= self.config.intensity.min_reported
         )
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return LightEstimate(

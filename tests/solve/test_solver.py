@@ -9,6 +9,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from lightest.solve import LightSolver, PartialCorrelation, SelectConfig, refine_position
+from lightest.solve.intensities import IntensityConfig
 from lightest.solve.refine import RefineConfig
 from lightest.solve.solver import SolverConfig
 from lightest.synth.colorimetry import cct_to_rgb
@@ -262,3 +263,22 @@ def test_a_kept_light_moves_only_for_a_clearly_better_fit(scene, truth, kept_gai
         assert np.array_equal(light_b.position, off)
     else:  # the refit moved it toward the truth (the tracker blends a change this small)
         assert np.linalg.norm(light_b.position - b) < 0.03
+
+
+def test_a_faint_shadow_is_tracked_but_not_reported(scene, truth) -> None:
+    rng = np.random.default_rng(5)
+    lights = np.stack([truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)])
+    delta = truth.ratio_map(
+        scene.maps(lights), np.array([0.4, 0.012]), rng, noise=0.002, outliers=0.0
+    )
+    estimates, tracked = [], []
+    for floor in (IntensityConfig().min_reported, 0.0):
+        config = SolverConfig(intensity=IntensityConfig(min_reported=floor))
+        solver = LightSolver(scene.bank, scene.render, config=config)
+        estimates.append(solver.step(delta, frame=0, timestamp=0.0))
+        tracked.append(len(solver.tracker.tracks))
+    shown, everything = estimates
+    assert tracked == [2, 2]
+    assert len(shown.lights) == 1 and shown.lights[0].intensity == pytest.approx(0.4, abs=0.01)
+    faint = [light for light in everything.lights if light.intensity < 0.02]
+    assert len(faint) == 1 and np.linalg.norm(faint[0].position - lights[1]) < 0.5
