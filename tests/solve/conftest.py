@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
+from lightest.shadows import edge_band
 from lightest.solve import ShadowBank
 
 if TYPE_CHECKING:
@@ -79,8 +80,9 @@ def visibility(points: Array, lights: npt.ArrayLike) -> npt.NDArray[np.uint8]:
     return out
 
 
-def plane_points(n_x: int = 164, n_y: int = 123) -> Array:
-    """(N, 3) grid samples of the plane outside the occluders' footprints (N ~ 20k)."""
+def _plane_grid(n_x: int, n_y: int) -> tuple[Array, npt.NDArray[np.bool_]]:
+    """(n_y * n_x, 3) grid points of the plane, row-major, and (n_y, n_x) which lie outside
+    the occluders' footprints."""
     x, y = np.meshgrid(np.linspace(-HALF_X, HALF_X, n_x), np.linspace(-HALF_Y, HALF_Y, n_y))
     points = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
     outside = np.ones(len(points), dtype=bool)
@@ -90,7 +92,13 @@ def plane_points(n_x: int = 164, n_y: int = 123) -> Array:
         else:
             inside = np.linalg.norm(points[:, :2] - occ.centre[:2], axis=1) < occ.radius
         outside &= ~inside
-    return points[outside]
+    return points, outside.reshape(n_y, n_x)
+
+
+def plane_points(n_x: int = 164, n_y: int = 123) -> Array:
+    """(N, 3) grid samples of the plane outside the occluders' footprints (N ~ 20k)."""
+    points, outside = _plane_grid(n_x, n_y)
+    return points[outside.ravel()]
 
 
 def candidates(shells: int, directions: int) -> Array:
@@ -159,10 +167,13 @@ def ratio_map_rgb(
 
 @dataclass(frozen=True)
 class Scene:
-    """Plane samples, a candidate bank over them, and a render callable for refinement."""
+    """Plane samples, a candidate bank over them, and a render callable for refinement.
+
+    ``layout``: (h, w) the samples' places on their grid (row-major), for edge bands."""
 
     points: Array
     bank: ShadowBank
+    layout: npt.NDArray[np.bool_]
 
     def render(self, lights: Array) -> npt.NDArray[np.uint8]:
         return visibility(self.points, lights)
@@ -170,11 +181,16 @@ class Scene:
     def maps(self, lights: npt.ArrayLike) -> npt.NDArray[np.uint8]:
         return visibility(self.points, lights)
 
+    def edge_band(self, shadow: npt.NDArray[np.bool_], width: int) -> npt.NDArray[np.bool_]:
+        return edge_band(self.layout, shadow, width)
+
 
 def make_scene(shells: int, directions: int) -> Scene:
-    points = plane_points()
+    points, layout = _plane_grid(164, 123)
+    points = points[layout.ravel()]
     positions = candidates(shells, directions)
-    return Scene(points, ShadowBank.from_visibility(positions, visibility(points, positions)))
+    bank = ShadowBank.from_visibility(positions, visibility(points, positions))
+    return Scene(points, bank, layout)
 
 
 @pytest.fixture(scope="session")

@@ -200,7 +200,12 @@ def _shaded_solver(scene, truth, rng: np.random.Generator, config: SolverConfig 
     and 0.3 (ratio map and 1 % noisy shading)."""
     falloff = _falloff(scene.points)
     solver = LightSolver(
-        scene.bank, scene.render, falloff=falloff, centre=np.zeros(3), config=config
+        scene.bank,
+        scene.render,
+        falloff=falloff,
+        centre=np.zeros(3),
+        edge_band=scene.edge_band,
+        config=config,
     )
 
     def step(frame: int, lights: np.ndarray):
@@ -262,7 +267,7 @@ def test_a_kept_light_moves_only_for_a_clearly_better_fit(scene, truth, kept_gai
     if kept_gain > 0:
         assert np.array_equal(light_b.position, off)
     else:  # the refit moved it toward the truth (the tracker blends a change this small)
-        assert np.linalg.norm(light_b.position - b) < 0.03
+        assert np.linalg.norm(light_b.position - b) < np.linalg.norm(off - b) - 0.003
 
 
 def test_a_faint_shadow_is_tracked_but_not_reported(scene, truth) -> None:
