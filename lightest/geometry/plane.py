@@ -30,6 +30,16 @@ if TYPE_CHECKING:
 NOISE_COEFFICIENT = 0.003
 
 
+def plane_axes(normal: npt.NDArray[np.float64]) -> tuple[np.ndarray, np.ndarray]:
+    """Unit axes x, y on the plane of unit ``normal``, with x cross y = normal: x is the camera
+    x projected onto the plane (the camera y for a plane seen edge-on along x)."""
+    x = np.array([1.0, 0.0, 0.0]) - normal[0] * normal
+    if np.linalg.norm(x) < 1e-6:
+        x = np.array([0.0, 1.0, 0.0]) - normal[1] * normal
+    x /= np.linalg.norm(x)
+    return x, np.cross(normal, x)
+
+
 @dataclass(frozen=True)
 class Plane:
     """A plane ``normal . x + offset = 0`` in the color camera optical frame (metres).
@@ -55,13 +65,7 @@ class Plane:
     @property
     def frame(self) -> Extrinsics:
         """Plane frame to camera: origin the centroid, z the normal, x the camera x on the plane."""
-        z = self.normal
-        x = np.array([1.0, 0.0, 0.0]) - z[0] * z
-        if np.linalg.norm(x) < 1e-6:  # plane seen edge-on along x: use camera y instead
-            x = np.array([0.0, 1.0, 0.0]) - z[1] * z
-        x /= np.linalg.norm(x)
-        y = np.cross(z, x)
-        return Extrinsics(np.stack([x, y, z], axis=1), self.centroid)
+        return Extrinsics(np.column_stack([*plane_axes(self.normal), self.normal]), self.centroid)
 
     def signed_distance(self, points: npt.NDArray[np.floating]) -> npt.NDArray[np.float64]:
         """Distance (...,) in metres of (..., 3) points, positive on the camera side."""

@@ -22,6 +22,7 @@ import open3d as o3d
 from scipy import ndimage, sparse
 from scipy.sparse.csgraph import connected_components
 
+from lightest.geometry.plane import plane_axes
 from lightest.recordings.registration import project
 
 if TYPE_CHECKING:
@@ -203,11 +204,7 @@ def _footprint(
 ) -> Callable[[npt.NDArray[np.float64]], npt.NDArray[np.bool_]]:
     """Whether (K, 3) points lie over the surface's shadow straight down onto the plane: its
     vertices' cells on a grid of the median edge length, gaps of up to four cells closed."""
-    x = np.array([1.0, 0.0, 0.0]) - n[0] * n
-    if np.linalg.norm(x) < 1e-6:  # plane seen edge-on along x
-        x = np.array([0.0, 1.0, 0.0]) - n[1] * n
-    x /= np.linalg.norm(x)
-    axes = np.stack([x, np.cross(n, x)], axis=1)
+    axes = np.column_stack(plane_axes(n))
     cell = float(np.median(np.linalg.norm(top[faces[:, 0]] - top[faces[:, 1]], axis=1)))
     coordinates = top @ axes
     corner = coordinates.min(axis=0) - 4 * cell
@@ -239,12 +236,12 @@ def _drawn_in(
     """``feet`` of the ``rim`` vertices, those whose vertical drop the camera sees through
     moved along the camera ray's foot on the plane, as far as it stays over the footprint."""
     corners = top[rim]
-    height = corners @ n + d
-    through = np.flatnonzero(seen_through(corners - 0.5 * height[:, None] * n))
+    along = corners @ n
+    through = np.flatnonzero(seen_through(corners - 0.5 * (along + d)[:, None] * n))
     if len(through) == 0:
         return feet
     # The camera sits at the origin: its ray through a vertex meets the plane at t * vertex.
-    ray = corners[through] * (-d / (corners[through] @ n))[:, None]
+    ray = corners[through] * (-d / along[through])[:, None]
     start = feet[through]
     fractions = np.linspace(0.0, 1.0, samples + 1)
     path = start[:, None] + fractions[None, :, None] * (ray - start)[:, None]
