@@ -34,11 +34,13 @@ class DriftConfig:
     """``lateral`` (m): probe offsets across the direction from the scene centre, where
     shadows resolve a move best; ``radial`` (m): along it, where they resolve it least;
     ``margin``: relative gain of a probe's coefficient on the light's own, over its
-    baseline, that counts as a move."""
+    baseline, that counts as a move; ``clearance`` (samples): how far from the edges of the
+    other lights' shadows the coefficients are taken."""
 
     lateral: float = 0.08
     radial: float = 0.25
     margin: float = 0.015
+    clearance: int = 4
 
 
 class Probes(NamedTuple):

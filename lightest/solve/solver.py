@@ -250,7 +250,7 @@ class LightSolver:
             probes = self._probes.get(self.tracker.tracks[pick.track].id)
             if probes is None:
                 continue
-            toward = moved(probes, delta, _lit_by_others(picks, i), self.config.drift)
+            toward = moved(probes, delta, self._lit_by_others(picks, i), self.config.drift)
             if toward is None:
                 continue
             begin = time.perf_counter()
@@ -272,6 +272,19 @@ class LightSolver:
             timing["refine"] += 1e3 * (time.perf_counter() - begin)
         return refitted
 
+    def _lit_by_others(self, picks: Sequence[Pick], i: int) -> npt.NDArray[np.bool_] | None:
+        """(N,) pixels no pick but the ``i``-th shadows, nor comes within
+        ``config.drift.clearance`` samples of its shadow's edge (the real shadow of a moving
+        light overruns its map there, and would read as a move); None without other picks."""
+        others = [p.visibility < SHADOW_LEVEL for j, p in enumerate(picks) if j != i]
+        if not others:
+            return None
+        shadowed = np.logical_or.reduce(others)
+        clearance = self.config.drift.clearance
+        if self.edge_band is not None and clearance > 0:
+            shadowed |= self.edge_band(shadowed, clearance)
+        return ~shadowed
+
     def _update_probes(
         self,
         tracks: Sequence[Track],
@@ -289,7 +302,7 @@ class LightSolver:
                 picks[i].visibility,
                 delta,
                 self.render,
-                others_lit=_lit_by_others(picks, i),
+                others_lit=self._lit_by_others(picks, i),
                 centre=self.centre,
                 config=self.config.drift,
             )
@@ -449,12 +462,6 @@ class LightSolver:
         return LightEstimate(
             frame, timestamp, lights, fit.values[0], colours[0], timing, held=held is not None
         )
-
-
-def _lit_by_others(picks: Sequence[Pick], i: int) -> npt.NDArray[np.bool_] | None:
-    """(N,) pixels no pick but the ``i``-th shadows; None without other picks."""
-    others = [p.visibility >= SHADOW_LEVEL for j, p in enumerate(picks) if j != i]
-    return np.logical_and.reduce(others) if others else None
 
 
 def _separated(picks: list[Pick], config: SelectConfig, centre: Array | None) -> list[int]:

@@ -9,8 +9,10 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from lightest.solve import LightSolver, PartialCorrelation, SelectConfig, refine_position
+from lightest.solve.drift import DriftConfig
 from lightest.solve.intensities import IntensityConfig
 from lightest.solve.refine import RefineConfig
+from lightest.solve.select import Pick
 from lightest.solve.solver import SolverConfig
 from lightest.synth.colorimetry import cct_to_rgb
 
@@ -287,3 +289,22 @@ def test_a_faint_shadow_is_tracked_but_not_reported(scene, truth) -> None:
     assert len(shown.lights) == 1 and shown.lights[0].intensity == pytest.approx(0.4, abs=0.01)
     faint = [light for light in everything.lights if light.intensity < 0.02]
     assert len(faint) == 1 and np.linalg.norm(faint[0].position - lights[1]) < 0.5
+
+
+def test_drift_is_read_clear_of_the_other_lights_shadow_edges(scene, truth) -> None:
+    # A real shadow overruns its map by a sample or two where the occluder mesh falls short;
+    # next to a moving light's shadow that reads as a move of the static light's probes
+    # (the default recording lost its static light so). Those pixels are left out.
+    a, b = truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)
+    maps = scene.maps(np.stack([a, b])).astype(np.float32)
+    picks = [Pick(None, None, 0.9, light, m) for light, m in zip((a, b), maps, strict=True)]
+    shadow_a = maps[0] < 0.5
+    for clearance in (0, 4):
+        config = SolverConfig(drift=DriftConfig(clearance=clearance))
+        solver = LightSolver(scene.bank, scene.render, edge_band=scene.edge_band, config=config)
+        lit = solver._lit_by_others(picks, 1)
+        assert not lit[shadow_a].any()
+        near_edge = ~shadow_a & scene.edge_band(shadow_a, clearance or 1)
+        assert lit[near_edge].any() == (clearance == 0)
+        assert lit[~shadow_a & ~scene.edge_band(shadow_a, 5)].all()
+    assert LightSolver(scene.bank, scene.render)._lit_by_others(picks[:1], 0) is None
