@@ -113,7 +113,7 @@ def _timing_rows(
 ) -> list[BenchRow]:
     """Per-frame median and p99, set-up, then each stage's median, how often the costly
     refinement ran (a new, moved or switched light: the p99 is those frames) and how often
-    an unchanged scene skipped the selection."""
+    a scene unchanged but in the depth of its shadows skipped the selection."""
     median, p99 = np.median(frame_ms), np.percentile(frame_ms, 99)
     rows = [
         BenchRow("lights", f"{case} per-frame median", median, "ms", 16.0, False),

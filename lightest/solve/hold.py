@@ -6,7 +6,11 @@ those changes moves the ratio map itself, coherently over a patch of the plane: 
 selection could take covers dozens of samples. Noise and isolated outliers (speckle, vote
 flips) move a few samples of a block, not most of them. So while no block has most of its
 samples moved since the lights were last selected, the lights are held; gradual changes add
-up against that anchor until they count.
+up against that anchor until they count. Changes of samples in shadow both then and now do
+not count: that is a light dimming or brightening, which the intensities, fitted every frame,
+follow. A light that goes out leaves its shadow lit, one that appears shadows lit samples,
+and one that moves does both along its shadow's edge. (A new light whose whole shadow falls
+in shadows already there goes unnoticed until something else changes.)
 """
 
 from __future__ import annotations
@@ -45,11 +49,13 @@ def unchanged(
     anchor: npt.ArrayLike,
     blocks: npt.NDArray[np.intp] | None = None,
     config: HoldConfig | None = None,
+    explained: npt.NDArray[np.bool_] | None = None,
 ) -> bool:
     """Whether the (N,) ratio map ``delta`` is the (N,) ``anchor`` up to noise: no more
     than ``config.max_changed`` of the blocks (``blocks`` (N,): each sample's block index;
     None: every sample its own) have most of their samples moved by ``config.change``.
-    Samples unknown in either map do not count."""
+    Samples unknown in either map, and moves of the (N,) ``explained`` samples, do not
+    count."""
     config = HoldConfig() if config is None else config
     if not config.enabled:
         return False
@@ -61,6 +67,8 @@ def unchanged(
     # Most samples did not move: the median shift is the noise's (a subsample is as good).
     noise = MAD_TO_SIGMA * float(np.median(shift[:: max(1, len(shift) // NOISE_SAMPLES)]))
     moved = shift > max(config.change, config.noise_sigmas * noise)
+    if explained is not None:
+        moved &= ~explained[known]
     if blocks is not None:
         members = blocks[known]
         counts = np.bincount(members)

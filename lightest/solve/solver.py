@@ -356,14 +356,17 @@ class LightSolver:
 
     def _held(self, delta: npt.NDArray[np.float32]) -> list[Pick] | None:
         """The last frame's lights, as tracked picks in its order, if the ratio map has not
-        changed since they were selected (:mod:`lightest.solve.hold`) and each still
-        correlates as selection would keep it; None otherwise."""
+        changed since they were selected but in the depth of shadows it had then and has
+        now (:mod:`lightest.solve.hold`), and each still correlates as selection would keep
+        it; None otherwise."""
         if self._anchor is None or not self._last_ids:
-            return None
-        if not unchanged(delta, self._anchor, self.blocks, self.config.hold):
             return None
         index = {track.id: k for k, track in enumerate(self.tracker.tracks)}
         if any(i not in index for i in self._last_ids):
+            return None
+        shaded = 1.0 - self.config.hold.change
+        still_in_shadow = (delta < shaded) & (self._anchor < shaded)
+        if not unchanged(delta, self._anchor, self.blocks, self.config.hold, still_in_shadow):
             return None
         tracks = [index[i] for i in self._last_ids]
         maps = np.stack([self.tracker.tracks[k].visibility for k in tracks])

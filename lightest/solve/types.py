@@ -56,8 +56,9 @@ class Light:
 class LightEstimate:
     """The lighting of one frame: point lights plus ambient, with per-stage timings (ms).
 
-    ``held``: the scene had not changed since the last selection, so the lights are those of
-    the previous frame (intensities and colours fitted anew).
+    ``held``: the scene had not changed since the last selection but in the depth of its
+    shadows (lights dimming), so the lights are those of the previous frame (intensities and
+    colours fitted anew).
     """
 
     frame: int

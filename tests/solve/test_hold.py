@@ -58,3 +58,26 @@ def test_held_frames_give_the_lights_of_a_full_selection(scene, truth, blocks):
             assert x.intensity == pytest.approx(y.intensity, abs=1e-9)
             assert x.correlation == pytest.approx(y.correlation, abs=1e-4)  # float32 sums
     assert len(held[8].lights) == 2
+
+
+def test_a_dimming_light_is_held_and_one_going_out_is_not(scene, truth, blocks):
+    a, b = truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)
+    maps = scene.maps(np.stack([a, b]))
+    solver = LightSolver(scene.bank, scene.render, blocks=blocks)
+    dims = [0.3, 0.3, 0.25, 0.2, 0.15, 0.1, 0.15]
+    estimates = []
+    for frame, share in enumerate(dims):
+        delta = truth.ratio_map(maps, [0.4, share], np.random.default_rng(frame))
+        estimates.append(solver.step(delta, frame=frame, timestamp=frame / 30))
+    # Only the dimming shadow changed: no new selection, the intensities follow.
+    assert [e.held for e in estimates] == [False] + [True] * (len(dims) - 1)
+    for estimate, share in zip(estimates, dims, strict=True):
+        assert [x.id for x in estimate.lights] == [x.id for x in estimates[0].lights]
+        by_distance = sorted(estimate.lights, key=lambda x: np.linalg.norm(x.position - b))
+        assert by_distance[0].intensity == pytest.approx(share, abs=0.03)
+    # Gone out: its shadow no longer correlates, so the lights are selected anew.
+    delta = truth.ratio_map(maps[:1], [0.4], np.random.default_rng(len(dims)))
+    out = solver.step(delta, frame=len(dims), timestamp=len(dims) / 30)
+    assert not out.held
+    assert len(out.lights) == 1
+    assert np.linalg.norm(out.lights[0].position - a) < 0.3
