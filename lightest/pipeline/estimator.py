@@ -24,6 +24,7 @@ from lightest.shadows import (
     candidate_lights,
     candidate_shadow_maps,
     edge_band,
+    finite_mean,
     occluder_mesh,
     plane_samples,
     simplify_mesh,
@@ -50,6 +51,9 @@ MIN_LIT_SAMPLES = 64
 #: Refits of the lit level, and how far below it (log shading) a sample leaves the fit.
 LEVEL_ITERATIONS = 3
 LEVEL_SHADOW_LOG = 0.06
+#: The lit level (six coefficients) is fitted on every LEVEL_STRIDE-th sample, and only those
+#: are voted on: the soft ratio needs the votes for nothing else (4x cheaper, as accurate).
+LEVEL_STRIDE = 4
 #: Lowest height above the plane (m) at which refinement may probe a light.
 MIN_LIGHT_HEIGHT = 0.05
 #: Farthest a light may be refined from the plane centre, over the outermost candidate shell:
@@ -122,8 +126,17 @@ class LightEstimator:
         self.ratio = RatioEstimator(scene.geometry, scene.reference, config=config.ratio)
         clock = _lap(timing, "pair_table", clock)
         self.pooling = block_pooling(self.ratio.work_plane, config.pool)
-        self._basis_terms = _quadratic_terms(self.pooling.mask)
-        self._basis_normal = self._basis_terms @ self._basis_terms.T
+        terms = _quadratic_terms(self.pooling.mask)
+        self._level_terms = terms.astype(np.float32)
+        # The soft ratio votes on the lit level's samples alone; the votes' ratio on all.
+        blocks = len(self.pooling.members)
+        self._fit_blocks = np.arange(0, blocks, LEVEL_STRIDE if config.soft_ratio else 1)
+        self._fit_table = self.ratio.table.subset(self.pooling.members[self._fit_blocks].ravel())
+        self._fit_terms = terms[:, self._fit_blocks]
+        self._fit_normal = self._fit_terms @ self._fit_terms.T
+        self._matched = np.isfinite(
+            self.pooling.mean(np.where(self.ratio.table.matched, 1.0, np.nan))
+        )
         self.samples: PlaneSamples = plane_samples(
             plane.inliers,
             intrinsics,
@@ -229,26 +242,34 @@ class LightEstimator:
         """The ratios and shading of a frame's samples (see :class:`FrameRatios`).
 
         A sample's shading is its linear value over the near-ambient reference (the albedo
-        cancels). The votes decide which samples have a ratio and which are fully lit; the
-        lit shading varies smoothly over the table (point-light falloff), so a quadratic
-        fitted to it robustly is the lit level, and shading over that level is the ratio:
-        soft, free of the falloff, and it keeps the shadows of weak lights that are shallower
-        than the vote's eps_L step. ``soft_ratio=False`` keeps the votes' own ratio.
+        cancels); samples with no partner of their albedo have no ratio. The votes decide
+        which samples are fully lit; the lit shading varies smoothly over the table
+        (point-light falloff), so a quadratic fitted to it robustly is the lit level, and
+        shading over that level is the ratio: soft, free of the falloff, and it keeps the
+        shadows of weak lights that are shallower than the vote's eps_L step. Six
+        coefficients need few samples, so only every ``LEVEL_STRIDE``-th is voted on.
+        ``soft_ratio=False`` keeps the votes' own ratio, on every sample.
         """
         linear = self.ratio.sample_linear(color)
-        delta = self.pooling.mean(self.ratio.ratios(linear))
         with np.errstate(divide="ignore", invalid="ignore"):
             shading_rgb = self.pooling.mean(linear / self.ratio.reference_linear)
         shading = shading_rgb @ LUMINANCE_WEIGHTS.astype(np.float32)
-        known = np.isfinite(delta) & np.isfinite(shading) & (shading > 0)
-        lit = known & (delta >= LIT_RATIO)
+        known = self._matched & np.isfinite(shading) & (shading > 0)
+        fit = self._fit_blocks
+        votes = self.ratio.ratios(linear, self._fit_table).reshape(len(fit), -1)
+        fit_delta = finite_mean(votes)
+        lit = known[fit] & (fit_delta >= LIT_RATIO)
         if lit.sum() < MIN_LIT_SAMPLES:
+            delta = self.pooling.mean(self.ratio.ratios(linear))
             return FrameRatios(delta, None, None, np.ones(3, dtype=np.float32))
-        level = self._lit_level(np.log(np.where(known, shading, 1.0)), lit, known, delta)
+        log_shading = np.log(np.where(known[fit], shading[fit], np.float32(1.0)))
+        level = np.exp(self._lit_level(log_shading, lit, known[fit], fit_delta))
         if self.config.soft_ratio:
             delta = np.where(known, np.minimum(shading / level, 1.0), np.nan).astype(np.float32)
+        else:
+            delta = fit_delta
         # A regular subsample of the lit samples is as robust and several times cheaper.
-        lit_samples = np.flatnonzero(lit)[:: max(1, int(lit.sum()) // LIT_COLOUR_SAMPLES)]
+        lit_samples = fit[np.flatnonzero(lit)[:: max(1, int(lit.sum()) // LIT_COLOUR_SAMPLES)]]
         lit_rgb = np.median(shading_rgb[lit_samples] / level[lit_samples, None], axis=0).astype(
             np.float32
         )
@@ -264,27 +285,27 @@ class LightEstimator:
         lit: npt.NDArray[np.bool_],
         known: npt.NDArray[np.bool_],
         delta: npt.NDArray[np.float32],
-    ) -> npt.NDArray[np.float64]:
-        """Lit shading level per sample: a quadratic in image coordinates fitted to log
-        shading, refitted without the samples well below it (shadows the votes missed)."""
-        # Terms-major (6, N) normal equations, kept up to date by the samples whose weight
-        # changes (a few thousand a refit) instead of summed over all of them each time.
-        terms = self._basis_terms
+    ) -> npt.NDArray[np.float32]:
+        """Log lit shading level of every sample: a quadratic in image coordinates fitted to
+        the log shading of the fit samples, refitted without those well below it (shadows
+        the votes missed). Arguments are (F,) over the fit samples."""
+        # Terms-major (6, F) normal equations, kept up to date by the samples whose weight
+        # changes (a few hundred a refit) instead of summed over all of them each time.
+        terms = self._fit_terms
         usable = known & (delta >= 0.5)
         kept = lit
         # Most samples are lit: all samples' normal matrix less the few that are not.
-        normal = self._basis_normal - _normal_sums(terms, log_shading, ~kept)[0]
+        normal = self._fit_normal - _normal_sums(terms, log_shading, ~kept)[0]
         rhs = terms @ np.where(kept, log_shading, 0.0)
         regularizer = 1e-9 * np.eye(len(terms))
-        for iteration in range(LEVEL_ITERATIONS):
+        for _ in range(LEVEL_ITERATIONS - 1):
             log_level = np.linalg.solve(normal + regularizer, rhs) @ terms
-            if iteration == LEVEL_ITERATIONS - 1:
-                break
             refit = usable & (log_shading - log_level > -LEVEL_SHADOW_LOG)
             added, add_rhs = _normal_sums(terms, log_shading, refit & ~kept)
             removed, remove_rhs = _normal_sums(terms, log_shading, kept & ~refit)
             normal, rhs, kept = normal + added - removed, rhs + add_rhs - remove_rhs, refit
-        return np.exp(log_level)
+        coefficients = np.linalg.solve(normal + regularizer, rhs).astype(np.float32)
+        return coefficients @ self._level_terms
 
     def estimate(self, frame: RGBDFrame) -> LightEstimate:
         start = time.perf_counter()

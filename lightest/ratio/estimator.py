@@ -32,6 +32,7 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from lightest.geometry import SceneGeometry
+    from lightest.ratio.pairs import PairTable
 
 #: ``paper``: eqs. 2-3 verbatim on the frame's L*; ``gain``: the same votes on L* of the
 #: frame divided by its robust gain to the reference, ratios in linear luminance (the
@@ -169,10 +170,15 @@ class RatioEstimator:
         """(N,) float32 illumination ratios of the plane samples (NaN: no estimate)."""
         return self.ratios(self.sample_linear(color))
 
-    def ratios(self, linear: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+    def ratios(
+        self, linear: npt.NDArray[np.float32], table: PairTable | None = None
+    ) -> npt.NDArray[np.float32]:
         """Ratios of the samples' (N, 3) linear RGB (:meth:`sample_linear`), for callers
-        that also need the colours, so a frame is reduced once."""
+        that also need the colours, so a frame is reduced once. ``table``: a
+        :meth:`~lightest.ratio.pairs.PairTable.subset` of :attr:`table`, to vote on its
+        samples alone (the ratios of its columns)."""
         cfg = self.config
+        table = self.table if table is None else table
         y = (linear @ LUMINANCE_WEIGHTS.astype(np.float32)).astype(np.float32)
         if cfg.variant == "ratio":
             reference = self.reference_luminance
@@ -180,21 +186,23 @@ class RatioEstimator:
                 shading = np.where(reference > 1e-3, y / reference, np.nan).astype(np.float32)
             delta, _ = ratio_of_ratios_votes(
                 shading,
-                self.table,
+                table,
                 threshold=cfg.threshold,
                 confidence=cfg.confidence,
             )
             return delta
         if cfg.variant == "paper":
             value = lightness(y)
-            threshold = value + np.float32(cfg.eps_l)
+            threshold = table.own(value) + np.float32(cfg.eps_l)
         else:
             # eps_L applies at the reference's exposure; the ratio stays in linear light.
             gain = np.float32(exposure_gain(y, self.reference_luminance))
             value = y
-            threshold = gain * luminance_of_lightness(lightness(y / gain) + np.float32(cfg.eps_l))
+            threshold = gain * luminance_of_lightness(
+                lightness(table.own(y) / gain) + np.float32(cfg.eps_l)
+            )
         return brighter_partner_votes(
-            value, threshold, self.table, min_vote_fraction=cfg.min_vote_fraction
+            value, threshold, table, min_vote_fraction=cfg.min_vote_fraction
         )
 
     def to_map(

@@ -23,14 +23,32 @@ _CHUNK = 4096
 
 @dataclass(frozen=True)
 class PairTable:
-    """``partners``: (K, N) sample indices; ``counts``: (N,) int32 real partners per sample."""
+    """``partners``: (K, M) sample indices; ``counts``: (M,) int32 real partners per sample.
+
+    ``owners``: (M,) the samples the columns belong to, for a table of some of the N samples
+    (:meth:`subset`); None when column ``i`` is sample ``i`` (M = N).
+    """
 
     partners: npt.NDArray[np.intp]
     counts: npt.NDArray[np.int32]
+    owners: npt.NDArray[np.intp] | None = None
 
     @property
     def matched(self) -> npt.NDArray[np.bool_]:
         return self.counts > 0
+
+    def own(self, values: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
+        """The (M, ...) values of the columns' own samples, of (N, ...) ``values``."""
+        return values if self.owners is None else values[self.owners]
+
+    def subset(self, samples: npt.NDArray[np.intp]) -> PairTable:
+        """The columns of ``samples`` alone, still partnered with all N samples: voting on
+        them costs a fraction of the whole table's."""
+        samples = np.asarray(samples, dtype=np.intp)
+        owners = samples if self.owners is None else self.owners[samples]
+        return PairTable(
+            np.ascontiguousarray(self.partners[:, samples]), self.counts[samples], owners
+        )
 
 
 def albedo_pairs(

@@ -27,12 +27,13 @@ def brighter_partner_votes(
     *,
     min_vote_fraction: float = 0.5,
 ) -> npt.NDArray[np.float32]:
-    """Illumination ratios (N,) float32 by eqs. 2-3 of Jiddi et al.; NaN where unmatched.
+    """Illumination ratios (M,) float32 by eqs. 2-3 of Jiddi et al.; NaN where unmatched.
 
-    A partner ``q`` of ``p`` votes when ``value[q] >= threshold[p]`` (the paper: value L*,
-    threshold L* + eps_L); the ratio is ``value[p]`` over the voters' mean value. A pixel
-    is shadowed when at least ``min_vote_fraction`` of its partners vote; otherwise it is
-    fully lit (ratio 1). One gather of (K, N) values per frame.
+    ``value`` (N,) of every sample, ``threshold`` (M,) of the table's columns. A partner
+    ``q`` of ``p`` votes when ``value[q] >= threshold[p]`` (the paper: value L*, threshold
+    L* + eps_L); the ratio is ``value[p]`` over the voters' mean value. A pixel is shadowed
+    when at least ``min_vote_fraction`` of its partners vote; otherwise it is fully lit
+    (ratio 1). One gather of (K, M) values per frame.
     """
     partner_value = np.take(value, table.partners)
     votes = partner_value >= threshold
@@ -41,8 +42,9 @@ def brighter_partner_votes(
     total = partner_value.sum(axis=0)
     needed = np.maximum(1, np.ceil(min_vote_fraction * table.counts))
     significant = (count >= needed) & (total > 0)
-    delta = np.ones(len(value), dtype=np.float32)
-    delta[significant] = value[significant] * count[significant] / total[significant]
+    delta = np.ones(len(table.counts), dtype=np.float32)
+    own = table.own(value)
+    delta[significant] = own[significant] * count[significant] / total[significant]
     delta[~table.matched] = np.nan
     return delta
 
@@ -55,7 +57,8 @@ def ratio_of_ratios_votes(
     confidence: float = 0.25,
     min_votes: int = 2,
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-    """Illumination ratios and shadow scores (N,) by Wehrwein et al.'s voting.
+    """Illumination ratios and shadow scores (M,) of the table's columns by Wehrwein et
+    al.'s voting.
 
     ``shading``: (N,) frame / reference luminance of each sample (any exposure). A partner
     ``q`` votes ``p`` lit when ``R = s_p / s_q > threshold``, shadowed when ``R < 1 /
@@ -67,6 +70,7 @@ def ratio_of_ratios_votes(
     """
     t = np.float32(threshold)
     s_q = np.take(shading, table.partners)
+    shading = table.own(shading)
     lit = (t * s_q < shading).sum(axis=0, dtype=np.int32)
     shadow_votes = s_q > t * shading
     shadowed = shadow_votes.sum(axis=0, dtype=np.int32)

@@ -11,6 +11,7 @@ from lightest.shadows.samples import (
     PlaneSamples,
     block_pooling,
     edge_band,
+    finite_mean,
     plane_samples,
 )
 
@@ -25,6 +26,7 @@ __all__ = [
     "candidate_shadow_maps",
     "default_cache_dir",
     "edge_band",
+    "finite_mean",
     "occluder_mesh",
     "plane_axes",
     "plane_samples",

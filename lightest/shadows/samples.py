@@ -97,14 +97,22 @@ class BlockPooling:
 
     def mean(self, values: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
         """Per block, the mean of its members' finite ``values`` (N,) or (N, C); NaN if none."""
+        values = np.asarray(values, dtype=np.float32)
         if self.members.shape[1] == 1:  # factor 1: every sample is its own block, in order
-            return np.asarray(values, dtype=np.float32)
-        block = np.asarray(values, dtype=np.float32)[self.members]
-        known = np.isfinite(block)
-        count = known.sum(axis=1)
-        total = np.where(known, block, np.float32(0.0)).sum(axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(count > 0, total / count, np.float32(np.nan)).astype(np.float32)
+            return values
+        return finite_mean(values[self.members])
+
+
+def finite_mean(blocks: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
+    """Mean over axis 1 of the finite values of (n, m) or (n, m, C) ``blocks``; NaN if none."""
+    blocks = np.asarray(blocks, dtype=np.float32)
+    if blocks.shape[1] == 1:
+        return blocks[:, 0]
+    known = np.isfinite(blocks)
+    count = known.sum(axis=1)
+    total = np.where(known, blocks, np.float32(0.0)).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(count > 0, total / count, np.float32(np.nan)).astype(np.float32)
 
 
 def block_pooling(mask: npt.NDArray[np.bool_], factor: int) -> BlockPooling:

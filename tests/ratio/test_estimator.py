@@ -46,6 +46,28 @@ def test_linear_variants_measure_the_irradiance_ratio_at_any_exposure(
         assert np.nanmedian(delta[umbra]) == pytest.approx(scene.ambient, abs=0.03)
 
 
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_votes_on_a_subset_of_the_table_are_those_samples_votes(
+    make_shadow_scene, variant: str
+) -> None:
+    scene = make_shadow_scene(160, ambient=0.25)
+    rng = np.random.default_rng(3)
+    estimator = RatioEstimator(
+        scene.geometry, scene.reference(rng=rng), config=RatioConfig(variant=variant)
+    )
+    linear = estimator.sample_linear(scene.frame(0.8, rng=rng))
+    every = estimator.ratios(linear)
+    picked = rng.choice(len(every), size=len(every) // 5, replace=False)
+    table = estimator.table.subset(picked)
+    np.testing.assert_array_equal(estimator.ratios(linear, table), every[picked])
+    # A subset of a subset still names the samples of the whole table.
+    inner = np.arange(0, len(picked), 3)
+    np.testing.assert_array_equal(
+        estimator.ratios(linear, table.subset(inner)), every[picked][inner]
+    )
+    assert (every[picked] < 1).any() and np.isnan(every).sum() < len(every)
+
+
 def test_paper_ratio_is_a_lightness_ratio(make_shadow_scene) -> None:
     scene = make_shadow_scene(160, ambient=0.25)
     rng = np.random.default_rng(2)
