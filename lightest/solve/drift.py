@@ -35,12 +35,15 @@ class DriftConfig:
     shadows resolve a move best; ``radial`` (m): along it, where they resolve it least;
     ``margin``: relative gain of a probe's coefficient on the light's own, over its
     baseline, that counts as a move; ``clearance`` (samples): how far from the edges of the
-    other lights' shadows the coefficients are taken."""
+    other lights' shadows the coefficients are taken; ``min_correlation``: the light's own
+    coefficient below which its probes say nothing (a light gone out leaves only noise,
+    whose ratios read as moves)."""
 
     lateral: float = 0.08
     radial: float = 0.25
     margin: float = 0.015
     clearance: int = 4
+    min_correlation: float = 0.15
 
 
 class Probes(NamedTuple):
@@ -105,7 +108,10 @@ def moved(
     now = _only(delta, others_lit)
     now[np.isnan(probes.delta)] = np.nan
     then = np.where(np.isnan(now), np.float32(np.nan), probes.delta)
-    gain = _gains(probes, now) - _gains(probes, then)
+    coefficients = _coefficients(probes, now)
+    if coefficients[0] < config.min_correlation:
+        return None
+    gain = _gains(coefficients) - _gains(_coefficients(probes, then))
     best = int(np.argmax(gain))
     return best if gain[best] > config.margin else None
 
@@ -118,13 +124,18 @@ def _only(delta: npt.ArrayLike, pixels: npt.NDArray[np.bool_] | None) -> npt.NDA
     return out
 
 
-def _gains(probes: Probes, delta: npt.NDArray[np.float32]) -> Array:
-    """Coefficient of each probe over that of the light's own map on the finite pixels of
-    (N,) ``delta``, minus 1: a dimmer light or more noise lowers all nearly in proportion."""
+def _coefficients(probes: Probes, delta: npt.NDArray[np.float32]) -> Array:
+    """Pearson coefficients (P + 1,) of the light's own map and its probes on the finite
+    pixels of (N,) ``delta``."""
     sums = RatioSums(delta, np.isfinite(delta))
     local = delta[probes.pixels]
     local_active = np.isfinite(local)
     c, e = (probes.shadows @ np.stack([local_active, np.where(local_active, local, 0)], 1)).T
     q = np.einsum("kn,kn->k", probes.shadows, probes.shadows * local_active)
-    r = sums.pearson(c, e, q)
-    return r[1:] / max(float(r[0]), 1e-6) - 1.0
+    return sums.pearson(c, e, q)
+
+
+def _gains(coefficients: Array) -> Array:
+    """Coefficient of each probe over that of the light's own map, minus 1: a dimmer light
+    or more noise lowers all nearly in proportion."""
+    return coefficients[1:] / max(float(coefficients[0]), 1e-6) - 1.0

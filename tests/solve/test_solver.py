@@ -9,7 +9,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from lightest.solve import LightSolver, PartialCorrelation, SelectConfig, refine_position
-from lightest.solve.drift import DriftConfig
+from lightest.solve.drift import DriftConfig, make_probes, moved
 from lightest.solve.intensities import IntensityConfig
 from lightest.solve.refine import RefineConfig
 from lightest.solve.select import Pick
@@ -308,3 +308,17 @@ def test_drift_is_read_clear_of_the_other_lights_shadow_edges(scene, truth) -> N
         assert lit[near_edge].any() == (clearance == 0)
         assert lit[~shadow_a & ~scene.edge_band(shadow_a, 5)].all()
     assert LightSolver(scene.bank, scene.render)._lit_by_others(picks[:1], 0) is None
+
+
+def test_the_probes_of_a_light_gone_out_say_nothing(scene, truth) -> None:
+    # Gone out, a light leaves only noise where its shadow was, and ratios of coefficients
+    # near zero read as moves: seed 23 refitted a light that was off, and moved another.
+    light = truth.light_at(2.0, 60, 30)
+    rng = np.random.default_rng(8)
+    visibility = scene.maps(light[None])
+    delta = truth.ratio_map(visibility, [0.4], rng)
+    probes = make_probes(light, visibility[0], delta, scene.render)
+    frames = [truth.ratio_map(np.ones_like(visibility), [0.0], rng) for _ in range(8)]
+    assert [moved(probes, frame) for frame in frames] == [None] * 8
+    anything = DriftConfig(min_correlation=-np.inf)
+    assert any(moved(probes, frame, config=anything) is not None for frame in frames)
