@@ -270,14 +270,15 @@ class LightEstimator:
             delta = fit_delta
         # A regular subsample of the lit samples is as robust and several times cheaper.
         lit_samples = fit[np.flatnonzero(lit)[:: max(1, int(lit.sum()) // LIT_COLOUR_SAMPLES)]]
-        lit_rgb = np.median(shading_rgb[lit_samples] / level[lit_samples, None], axis=0).astype(
-            np.float32
-        )
+        # Channels-major, so each channel's median is one partition of a contiguous row.
+        lit_colours = np.ascontiguousarray((shading_rgb[lit_samples] / level[lit_samples, None]).T)
+        middle = lit_colours.shape[1] // 2
+        lit_rgb = np.partition(lit_colours, middle, axis=1)[:, middle].astype(np.float32)
         centre = level[self._centre_sample]
-        shading = np.where(known, shading / centre, np.nan).astype(np.float32)
-        shading_rgb = shading_rgb / (centre * np.maximum(lit_rgb, 1e-6))
+        shading = np.where(known, shading / centre, np.float32(np.nan))
+        shading_rgb *= 1.0 / (centre * np.maximum(lit_rgb, 1e-6))
         shading_rgb[~known] = np.nan
-        return FrameRatios(delta, shading, shading_rgb.astype(np.float32), lit_rgb)
+        return FrameRatios(delta, shading, shading_rgb, lit_rgb)
 
     def _lit_level(
         self,
