@@ -12,13 +12,19 @@ from lightest.geometry import GeometryError
 from lightest.ratio import VARIANTS, RatioConfig, RatioEstimator
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
-def test_cast_shadow_found_on_textured_plane(make_shadow_scene, variant: str) -> None:
+def _estimator(make_shadow_scene, variant: str, *, seed: int):
+    """A textured shadow scene, the rng that drew its reference, and its ratio estimator."""
     scene = make_shadow_scene(160, ambient=0.25)
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     estimator = RatioEstimator(
         scene.geometry, scene.reference(rng=rng), config=RatioConfig(variant=variant)
     )
+    return scene, rng, estimator
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_cast_shadow_found_on_textured_plane(make_shadow_scene, variant: str) -> None:
+    scene, rng, estimator = _estimator(make_shadow_scene, variant, seed=0)
     ratio = estimator(scene.frame(1.0, rng=rng))
     plane = scene.geometry.plane.inliers
     assert ratio.delta.dtype == np.float32 and ratio.delta.shape == plane.shape
@@ -35,11 +41,7 @@ def test_cast_shadow_found_on_textured_plane(make_shadow_scene, variant: str) ->
 def test_linear_variants_measure_the_irradiance_ratio_at_any_exposure(
     make_shadow_scene, variant: str
 ) -> None:
-    scene = make_shadow_scene(160, ambient=0.25)
-    rng = np.random.default_rng(1)
-    estimator = RatioEstimator(
-        scene.geometry, scene.reference(rng=rng), config=RatioConfig(variant=variant)
-    )
+    scene, rng, estimator = _estimator(make_shadow_scene, variant, seed=1)
     umbra = scene.shadow & scene.geometry.plane.inliers
     for gain in (0.45, 1.0, 1.7):
         delta = estimator(scene.frame(gain, rng=rng)).delta
@@ -50,11 +52,7 @@ def test_linear_variants_measure_the_irradiance_ratio_at_any_exposure(
 def test_votes_on_a_subset_of_the_table_are_those_samples_votes(
     make_shadow_scene, variant: str
 ) -> None:
-    scene = make_shadow_scene(160, ambient=0.25)
-    rng = np.random.default_rng(3)
-    estimator = RatioEstimator(
-        scene.geometry, scene.reference(rng=rng), config=RatioConfig(variant=variant)
-    )
+    scene, rng, estimator = _estimator(make_shadow_scene, variant, seed=3)
     linear = estimator.sample_linear(scene.frame(0.8, rng=rng))
     every = estimator.ratios(linear)
     picked = rng.choice(len(every), size=len(every) // 5, replace=False)
@@ -69,11 +67,7 @@ def test_votes_on_a_subset_of_the_table_are_those_samples_votes(
 
 
 def test_paper_ratio_is_a_lightness_ratio(make_shadow_scene) -> None:
-    scene = make_shadow_scene(160, ambient=0.25)
-    rng = np.random.default_rng(2)
-    estimator = RatioEstimator(
-        scene.geometry, scene.reference(rng=rng), config=RatioConfig(variant="paper")
-    )
+    scene, rng, estimator = _estimator(make_shadow_scene, "paper", seed=2)
     delta = estimator(scene.frame(1.0, rng=rng)).delta
     # L* compresses: a quarter of the light is far more than a quarter of the lightness.
     assert 0.4 < np.nanmedian(delta[scene.shadow]) < 0.7
