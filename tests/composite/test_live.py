@@ -138,16 +138,27 @@ def test_live_compositor_renders_ignores_junk_and_resumes(tmp_path: Path) -> Non
         process = _start(endpoint, scene, out, tmp_path / "first.log")
         try:
             frame = _feed_until(session, 0, out, jpeg, 3, time.monotonic() + 30)
-            # Junk on every topic, then good frames: it keeps running and rendering.
-            session.put("lightest/t/lights", b"{not json")
-            session.put("lightest/t/lights", json.dumps({"schema": "lightest/lights/1"}).encode())
-            session.put("lightest/t/plane", b"[1, 2]")
-            session.put(
-                "lightest/t/frame",
-                b"x" * (17 * 1024 * 1024),
-                attachment=json.dumps({"frame": 10**6, "timestamp": 0}).encode(),
-            )
-            session.put("lightest/t/frame", b"not a jpeg", attachment=b"{}")
+            # Junk on every topic, then good frames: it keeps running and rendering. Put
+            # with blocking congestion control: by default zenoh drops what follows the
+            # 17 MB frame while that is still in transit, and the junk would not arrive.
+            junk = [
+                ("lights", b"{not json", None),
+                ("lights", json.dumps({"schema": "lightest/lights/1"}).encode(), None),
+                ("plane", b"[1, 2]", None),
+                (
+                    "frame",
+                    b"x" * (17 * 1024 * 1024),
+                    json.dumps({"frame": 10**6, "timestamp": 0}).encode(),
+                ),
+                ("frame", b"not a jpeg", b"{}"),
+            ]
+            for topic, payload, attachment in junk:
+                session.put(
+                    f"lightest/t/{topic}",
+                    payload,
+                    attachment=attachment,
+                    congestion_control=zenoh.CongestionControl.BLOCK,
+                )
             frame = _feed_until(session, frame, out, jpeg, 3, time.monotonic() + 20)
             assert process.poll() is None
         finally:
@@ -156,7 +167,7 @@ def test_live_compositor_renders_ignores_junk_and_resumes(tmp_path: Path) -> Non
         first_log = (tmp_path / "first.log").read_text()
         assert code == 0, first_log
         assert "Traceback" not in first_log
-        assert first_log.count("WARNING app.compositor: ignored") >= 4, first_log
+        assert first_log.count("WARNING app.compositor: ignored") == len(junk), first_log
         # A restart mid-stream gets camera and plane by query and resumes.
         process = _start(endpoint, scene, out, tmp_path / "second.log")
         try:
