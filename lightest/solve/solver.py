@@ -14,8 +14,9 @@ fitted last to the falloff of the measured shading, on maps whose edge pixels th
 itself decides (:mod:`lightest.solve.observed`); the distances of the lights kept from
 earlier frames are then fitted again beside the changed ones, as their last fit saw the old
 columns, and moved if that explains the frame clearly better. While the ratio map has not
-changed since the last selection (:mod:`lightest.solve.hold`), the selection itself is
-skipped and the last frame's lights are kept, their intensities and colours fitted anew.
+changed since the last selection but in the depth of its shadows (:mod:`lightest.solve.hold`),
+the selection itself is skipped and the last frame's lights are kept, their intensities and
+colours fitted anew.
 Lights fitted fainter than ``IntensityConfig.min_reported`` stay tracked and in the fit but
 are not reported.
 """
@@ -273,9 +274,10 @@ class LightSolver:
         return refitted
 
     def _lit_by_others(self, picks: Sequence[Pick], i: int) -> npt.NDArray[np.bool_] | None:
-        """(N,) pixels no pick but the ``i``-th shadows, nor comes within
-        ``config.drift.clearance`` samples of its shadow's edge (the real shadow of a moving
-        light overruns its map there, and would read as a move); None without other picks."""
+        """(N,) pixels that no pick but the ``i``-th shadows, and that lie more than
+        ``config.drift.clearance`` samples from the edges of those shadows (the real shadow of
+        a moving light overruns its map there, and would read as a move); None without other
+        picks."""
         others = [p.visibility < SHADOW_LEVEL for j, p in enumerate(picks) if j != i]
         if not others:
             return None
