@@ -20,6 +20,8 @@ if TYPE_CHECKING:
 
     from conftest import Scene
 
+    from lightest.shadows import PlaneSamples
+
 # Camera looking straight down at a table 1 m away (n toward the camera); on the table pixel
 # (u, v) of a 16 x 16 image is x = (u - 7.5) / 16, y = (v - 7.5) / 16.
 NORMAL = np.array([0.0, 0.0, -1.0])
@@ -127,11 +129,21 @@ def _scene_mesh(scene: Scene, **options: object) -> Mesh:
     )
 
 
+def _scene_samples(scene: Scene, factor: int = 2) -> PlaneSamples:
+    return plane_samples(
+        scene.plane_mask, scene.intrinsics, scene.normal, scene.offset, factor=factor
+    )
+
+
+def _render(mesh: Mesh, scene: Scene, samples: PlaneSamples, lights: np.ndarray) -> np.ndarray:
+    """Visibility of ``samples`` from ``lights`` through a renderer opened for this call."""
+    with ShadowRenderer(mesh, scene.normal, scene.offset, samples) as renderer:
+        return renderer.render(lights)
+
+
 def test_scene_matches_the_oracle(scene: Scene, oracle: Callable[..., np.ndarray]) -> None:
     mesh = _scene_mesh(scene, camera=scene.intrinsics)
-    samples = plane_samples(
-        scene.plane_mask, scene.intrinsics, scene.normal, scene.offset, factor=2
-    )
+    samples = _scene_samples(scene)
     lights = candidate_lights(scene.normal, scene.offset, scene.centroid, count=512)[::4]
     with ShadowRenderer(mesh, scene.normal, scene.offset, samples) as renderer:
         visibility = renderer.render(lights)
@@ -144,24 +156,20 @@ def test_scene_matches_the_oracle(scene: Scene, oracle: Callable[..., np.ndarray
     truth = oracle(scene.objects, scene.normal, samples.points, lights)
     assert np.mean(visibility == truth) >= 0.99
     top = mesh.faces[np.all(mesh.vertices[mesh.faces] @ scene.normal + scene.offset > 1e-4, 1)]
-    with ShadowRenderer(Mesh(mesh.vertices, top), scene.normal, scene.offset, samples) as renderer:
-        bare = renderer.render(lights)
+    bare = _render(Mesh(mesh.vertices, top), scene, samples, lights)
     assert np.mean(bare == truth) < np.mean(visibility == truth) - 0.005
 
 
 def test_walls_the_camera_sees_through_overfill_less(
     scene: Scene, oracle: Callable[..., np.ndarray]
 ) -> None:
-    samples = plane_samples(
-        scene.plane_mask, scene.intrinsics, scene.normal, scene.offset, factor=2
-    )
+    samples = _scene_samples(scene)
     lights = candidate_lights(scene.normal, scene.offset, scene.centroid, count=512)[::4]
     truth = oracle(scene.objects, scene.normal, samples.points, lights)
 
     def errors(mesh: Mesh) -> tuple[float, float]:
         """Shares of (light, sample) pairs shadowed wrongly and lit wrongly."""
-        with ShadowRenderer(mesh, scene.normal, scene.offset, samples) as renderer:
-            shadowed = renderer.render(lights) == 0
+        shadowed = _render(mesh, scene, samples, lights) == 0
         return float(np.mean(shadowed & (truth == 1))), float(np.mean(~shadowed & (truth == 0)))
 
     # The camera sees the table under the sphere's lower half: walls dropped straight down
@@ -174,14 +182,11 @@ def test_walls_the_camera_sees_through_overfill_less(
 
 def test_a_closed_mesh_culled_casts_the_two_sided_shadows(scene: Scene) -> None:
     mesh = _scene_mesh(scene, camera=scene.intrinsics)
-    samples = plane_samples(
-        scene.plane_mask, scene.intrinsics, scene.normal, scene.offset, factor=2
-    )
+    samples = _scene_samples(scene)
     lights = candidate_lights(scene.normal, scene.offset, scene.centroid, count=256)
 
     def render(mesh: Mesh) -> np.ndarray:
-        with ShadowRenderer(mesh, scene.normal, scene.offset, samples) as renderer:
-            return renderer.render(lights)
+        return _render(mesh, scene, samples, lights)
 
     two_sided = render(mesh._replace(closed=False))
     assert np.array_equal(render(mesh), two_sided)
@@ -196,12 +201,8 @@ def test_a_closed_mesh_culled_casts_the_two_sided_shadows(scene: Scene) -> None:
 
 
 def test_batches_and_few_lights_agree(scene: Scene) -> None:
-    mesh = occluder_mesh(
-        scene.points, scene.valid, scene.occluder_mask, scene.normal, scene.offset, step=4
-    )
-    samples = plane_samples(
-        scene.plane_mask, scene.intrinsics, scene.normal, scene.offset, factor=4
-    )
+    mesh = _scene_mesh(scene, step=4)
+    samples = _scene_samples(scene, factor=4)
     lights = candidate_lights(scene.normal, scene.offset, scene.centroid, count=300)
     with ShadowRenderer(mesh, scene.normal, scene.offset, samples) as renderer:
         all_at_once = renderer.render(lights)
@@ -224,7 +225,7 @@ def test_lights_below_the_plane_and_empty_mesh() -> None:
 
 
 def test_simplified_mesh_keeps_the_shadows(scene: Scene) -> None:
-    mesh = occluder_mesh(scene.points, scene.valid, scene.occluder_mask, scene.normal, scene.offset)
+    mesh = _scene_mesh(scene)
     simple = simplify_mesh(mesh, max_faces=len(mesh.faces) // 4)
     assert len(simple.faces) <= len(mesh.faces) // 4
     assert simplify_mesh(simple, max_faces=len(simple.faces)) is simple
@@ -232,11 +233,7 @@ def test_simplified_mesh_keeps_the_shadows(scene: Scene) -> None:
     edges = np.sort(simple.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
     unique, counts = np.unique(edges, axis=0, return_counts=True)
     assert np.abs(heights[unique[counts == 1]]).max() < 1e-5
-    samples = plane_samples(
-        scene.plane_mask, scene.intrinsics, scene.normal, scene.offset, factor=2
-    )
+    samples = _scene_samples(scene)
     lights = candidate_lights(scene.normal, scene.offset, scene.centroid, count=128)
-    with ShadowRenderer(mesh, scene.normal, scene.offset, samples) as renderer:
-        full = renderer.render(lights)
-    with ShadowRenderer(simple, scene.normal, scene.offset, samples) as renderer:
-        assert np.mean(renderer.render(lights) == full) >= 0.995
+    full = _render(mesh, scene, samples, lights)
+    assert np.mean(_render(simple, scene, samples, lights) == full) >= 0.995
