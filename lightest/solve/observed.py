@@ -3,10 +3,10 @@
 The occluder mesh comes from one depth view, completed down to the plane, so its shadows run
 a sample or more wide where the completion overfills an object's hidden back (behind a
 sphere's lower half, where the camera cannot see the table) and where depth is noisy along
-silhouettes. Selection hardly minds. The falloff
-fit of a light's distance does: each pixel the mesh calls shadowed that the frame shows lit
-is a large residual, and the fit trades distance against them, so lights come out several
-centimetres too near. With the true maps that fit puts the lights at their true distance.
+silhouettes. Selection hardly minds. The falloff fit of a light's distance does: each pixel
+the mesh calls shadowed that the frame shows lit is a large residual, and the fit trades
+distance against them, so lights come out several centimetres too near. With the true maps
+that fit puts the lights at their true distance.
 
 Near each map's shadow edge the lit or shadowed state of every light is therefore decided
 anew per pixel: the combination whose modelled shading ``s (L_a + sum_i L_i g_i O_i)``, at
