@@ -43,8 +43,11 @@ class PairTable:
 
     def subset(self, samples: npt.NDArray[np.intp]) -> PairTable:
         """The columns of ``samples`` alone, still partnered with all N samples: voting on
-        them costs a fraction of the whole table's."""
+        them costs a fraction of the whole table's. All columns in order are the table
+        itself, not a copy of it."""
         samples = np.asarray(samples, dtype=np.intp)
+        if np.array_equal(samples, np.arange(self.partners.shape[1])):
+            return self
         owners = samples if self.owners is None else self.owners[samples]
         return PairTable(
             np.ascontiguousarray(self.partners[:, samples]), self.counts[samples], owners

@@ -64,6 +64,8 @@ def test_votes_on_a_subset_of_the_table_are_those_samples_votes(
         estimator.ratios(linear, table.subset(inner)), every[picked][inner]
     )
     assert (every[picked] < 1).any() and np.isnan(every).sum() < len(every)
+    # Every column in order is the table itself: no copy to keep beside it.
+    assert estimator.table.subset(np.arange(len(every))) is estimator.table
 
 
 def test_paper_ratio_is_a_lightness_ratio(make_shadow_scene) -> None:
