@@ -5,6 +5,8 @@ the best coefficient falls below a threshold or enough lights are chosen. Beside
 candidates, the pool holds the maps of lights tracked from earlier frames (at their refined
 positions); those win ties within a margin and stay while above a lower threshold, which is
 the hysteresis that keeps a static light from flickering or being re-estimated every frame.
+A tracked light whose shadow an earlier pick of the frame covers (a moving light passing over
+it) is judged on the whole map, as too few of its pixels are left to judge it on.
 """
 
 from __future__ import annotations
@@ -157,7 +159,16 @@ def select_lights(
             break
         best, grid_r = _best_candidate(bank, matching, taken, config)
         pool_r, pool_c = matching.correlate(pool_maps)
-        pool_r[~open_pool | (pool_c < config.min_shadow_fraction)] = -np.inf
+        if not picks:
+            whole_r, whole_c = pool_r, pool_c
+        # A tracked shadow that this frame's picks cover leaves too few pixels to judge it
+        # on: it keeps the coefficient it had on the whole map, before any was dropped,
+        # unless it lies by one of those picks (the same light, seen where it was).
+        covered = (pool_c < config.min_shadow_fraction) & (whole_c >= config.min_shadow_fraction)
+        for pick in picks:
+            covered &= ~too_near(pool, pick.position, config, centre)
+        pool_r = np.where(covered, whole_r, pool_r)
+        pool_r[~open_pool | ((pool_c < config.min_shadow_fraction) & ~covered)] = -np.inf
         tracked = int(np.argmax(pool_r)) if len(pool) else -1
         if (
             tracked >= 0

@@ -188,3 +188,28 @@ def test_a_known_fringe_is_passed_over_without_refining_it(scene, truth) -> None
     assert [p.candidate for p in again] == [p.candidate for p in picks]
     # Only the light itself is refined again, none of the fringe already passed over.
     assert refined[0] == picks[0].candidate and not set(refined) & known
+
+
+def test_a_tracked_light_whose_shadow_a_new_one_covers_is_kept(scene, truth) -> None:
+    # A low light's long shadow covers nearly all of a high light's: once it is dropped,
+    # too few of the tracked light's pixels are left to judge it by, and it keeps the
+    # coefficient it has on the whole map.
+    rng = np.random.default_rng(9)
+    low, high = truth.light_at(1.4, 35, 80), truth.light_at(2.5, 60, 80)
+    maps = scene.maps(np.stack([low, high]))
+    shadow_low, shadow_high = maps == 0
+    least = SelectConfig().min_shadow_fraction
+    assert (shadow_high & ~shadow_low).mean() < least <= shadow_high.mean()
+    delta = truth.ratio_map(maps, [0.4, 0.3], rng)
+    centre = np.zeros(3)
+    assert [p.track for p in select_lights(scene.bank, delta, centre=centre)] == [None]
+    new = select_lights(scene.bank, delta, centre=centre)[0]
+    # A track of the new light itself, where it was (along its ray, beyond merging), whose
+    # shadow the new one covers too: that is the same light, not kept beside it.
+    stale_shadow = (new.visibility < 0.5) & (np.arange(len(delta)) % 2 == 0)
+    stale = new.position * (1.0 + 0.6 / np.linalg.norm(new.position))
+    pool = np.stack([stale, high])
+    pool_maps = np.stack([1.0 - stale_shadow, maps[1]]).astype(np.float32)
+    picks = select_lights(scene.bank, delta, pool=pool, pool_maps=pool_maps, centre=centre)
+    assert [p.track for p in picks] == [None, 1]
+    assert np.array_equal(picks[1].position, high)
