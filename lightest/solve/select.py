@@ -132,6 +132,7 @@ def select_lights(
     refine: Refiner | None = None,
     centre: npt.ArrayLike | None = None,
     fringe: set[int] | None = None,
+    pool_seen: npt.NDArray[np.bool_] | None = None,
 ) -> list[Pick]:
     """Lights explaining the (N,) ratio map ``delta`` (NaN = unknown), best first.
 
@@ -140,6 +141,9 @@ def select_lights(
     ``centre``: the scene centre, which the lights' directions are seen from.
     ``fringe``: grid candidates known to refine onto a chosen light, passed over without
     refining them again (which is what a rejection costs); this frame's rejections are added.
+    ``pool_seen``: (K,) the tracked lights chosen in the last frame (all if None); only those
+    keep their coefficient on the whole map when this frame's picks cover their shadows (an
+    older track there is where a moving light was).
     """
     config = SelectConfig() if config is None else config
     matching = Matching(bank, delta)
@@ -148,6 +152,7 @@ def select_lights(
         np.ones(0) if pool_maps is None else pool_maps, dtype=np.float32
     ).reshape(len(pool), bank.n_pixels)
     open_pool = np.ones(len(pool), dtype=bool)
+    seen = np.ones(len(pool), dtype=bool) if pool_seen is None else np.asarray(pool_seen)
     taken = np.zeros(bank.n_candidates, dtype=bool)
     fringe = set() if fringe is None else fringe
     picks: list[Pick] = []
@@ -164,11 +169,12 @@ def select_lights(
         # A tracked shadow that this frame's picks cover leaves too few pixels to judge it
         # on: it keeps the coefficient it had on the whole map, before any was dropped,
         # unless it lies by one of those picks (the same light, seen where it was).
-        covered = (pool_c < config.min_shadow_fraction) & (whole_c >= config.min_shadow_fraction)
+        least = config.min_shadow_fraction
+        covered = seen & (pool_c < least) & (whole_c >= least)
         for pick in picks:
             covered &= ~too_near(pool, pick.position, config, centre)
         pool_r = np.where(covered, whole_r, pool_r)
-        pool_r[~open_pool | ((pool_c < config.min_shadow_fraction) & ~covered)] = -np.inf
+        pool_r[~open_pool | ((pool_c < least) & ~covered)] = -np.inf
         tracked = int(np.argmax(pool_r)) if len(pool) else -1
         if (
             tracked >= 0

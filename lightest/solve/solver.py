@@ -339,6 +339,7 @@ class LightSolver:
                 return result.position, result.visibility
 
         pool, pool_maps = self.tracker.pool()
+        seen = np.array([track.missed == 0 for track in self.tracker.tracks], dtype=bool)
         known_fringe = set(self._fringe)
         picks = select_lights(
             self.bank,
@@ -349,6 +350,7 @@ class LightSolver:
             refine=refine,
             centre=self.centre,
             fringe=self._fringe,
+            pool_seen=seen,
         )
         fresh = {i for i, pick in enumerate(picks) if pick.track is None}
         if fresh:

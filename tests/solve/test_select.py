@@ -213,3 +213,9 @@ def test_a_tracked_light_whose_shadow_a_new_one_covers_is_kept(scene, truth) -> 
     picks = select_lights(scene.bank, delta, pool=pool, pool_maps=pool_maps, centre=centre)
     assert [p.track for p in picks] == [None, 1]
     assert np.array_equal(picks[1].position, high)
+    # A track not chosen in the last frame is not kept so: most are where a moving light was.
+    unseen = np.array([True, False])
+    picks = select_lights(
+        scene.bank, delta, pool=pool, pool_maps=pool_maps, centre=centre, pool_seen=unseen
+    )
+    assert [p.track for p in picks] == [None]
