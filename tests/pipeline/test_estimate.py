@@ -19,8 +19,8 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
-#: Bounds the default estimator meets on it (measured 0.147 m, 0.98, 1.00, 0.045, 0.034):
-#: both lights are found in every frame, both ~3 m away and up to 15 cm too near along
+#: Bounds the default estimator meets on it (measured 0.137 m, 1.00, 1.00, 0.045, 0.034):
+#: both lights are found in every frame, both ~3 m away and up to 17 cm too near along
 #: their directions (issue 4: shadows pin a light's direction, its distance hardly). The
 #: shares are fitted to the measured shading with a free scale.
 POSITION_BOUND_M = 0.18
