@@ -202,8 +202,9 @@ def test_a_tracked_light_whose_shadow_a_new_one_covers_is_kept(scene, truth) -> 
     assert (shadow_high & ~shadow_low).mean() < least <= shadow_high.mean()
     delta = truth.ratio_map(maps, [0.4, 0.3], rng)
     centre = np.zeros(3)
-    assert [p.track for p in select_lights(scene.bank, delta, centre=centre)] == [None]
-    new = select_lights(scene.bank, delta, centre=centre)[0]
+    alone = select_lights(scene.bank, delta, centre=centre)
+    assert [p.track for p in alone] == [None]
+    new = alone[0]
     # A track of the new light itself, where it was (along its ray, beyond merging), whose
     # shadow the new one covers too: that is the same light, not kept beside it.
     stale_shadow = (new.visibility < 0.5) & (np.arange(len(delta)) % 2 == 0)
