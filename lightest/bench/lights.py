@@ -27,7 +27,10 @@ from lightest.recordings import open_recording
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:
+    from collections.abc import Iterable
+
     from lightest.evaluate import Evaluation
+    from lightest.interfaces import RGBDFrame
 
 
 @dataclass(frozen=True)
@@ -90,17 +93,25 @@ STAGES = ("ratio", "select", "refine", "intensities", "colour")
 
 
 def estimate_case(
-    recording: Path, *, config: EstimatorConfig
+    recording: Path, *, config: EstimatorConfig, decode_ahead: bool = True
 ) -> tuple[list[Any], float, list[float]]:
-    """Estimates of every non-reference frame, set-up seconds and per-frame ms."""
+    """Estimates of every non-reference frame, set-up seconds and per-frame ms.
+
+    ``decode_ahead``: every frame is decoded before the first estimate, as a camera delivers
+    decoded frames. Replay decodes on the other core while the estimator runs, and on this
+    2-core machine that slows the estimate itself, memory and caches being shared: the 90th
+    percentile of the held frames of three suite recordings took 21-26 ms so, 14-21 ms
+    decoded ahead (four runs each). False measures it that way.
+    """
     with open_recording(recording) as source:
         scene = prepare_scene(source)
+        frames: Iterable[RGBDFrame] = source.frames(depth=False)
+        if decode_ahead:
+            frames = [f for f in frames if f.index not in scene.skipped]
         start = time.perf_counter()
         with LightEstimator(scene, source.color_intrinsics, config=config) as estimator:
             setup_s = time.perf_counter() - start
-            skip = scene.skipped
-            frames = source.frames(depth=False)
-            estimates = [estimator.estimate(f) for f in frames if f.index not in skip]
+            estimates = [estimator.estimate(f) for f in frames if f.index not in scene.skipped]
     return estimates, setup_s, [e.timing_ms["total"] for e in estimates]
 
 
@@ -131,7 +142,8 @@ def _timing_rows(
 
 def _cost_rows(recording: Path, tmp: Path) -> list[BenchRow]:
     """Set-up and per-frame median of ``recording`` over the candidate and resolution sweeps
-    (a configuration in both, the default, is measured once)."""
+    (a configuration in both, the default, is measured once), and the default's per-frame
+    median with the recording decoded beside it."""
     scale = EstimatorConfig().ratio.scale
     sweep = [(f"{count} candidates", EstimatorConfig(candidates=count)) for count in CANDIDATES]
     sweep += [
@@ -148,6 +160,11 @@ def _cost_rows(recording: Path, tmp: Path) -> list[BenchRow]:
         setup_s, median_ms = measured[config]
         rows.append(BenchRow("lights", f"{label}: set-up", setup_s, "s", None, False))
         rows.append(BenchRow("lights", f"{label}: per-frame median", median_ms, "ms", None, False))
+    # The default again, with the recording decoded beside the estimates (see estimate_case).
+    cached = EstimatorConfig(cache_dir=tmp / "replay")
+    _, _, ms = estimate_case(recording, config=cached, decode_ahead=False)
+    label = f"{EstimatorConfig().candidates} candidates, replay decoding beside"
+    rows.append(BenchRow("lights", f"{label}: per-frame median", np.median(ms), "ms", None, False))
     return rows
 
 
