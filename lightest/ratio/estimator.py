@@ -158,7 +158,8 @@ class RatioEstimator:
     def sample_linear(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
         """(N, 3) float32 linear RGB of the plane samples in a frame (per-channel ratios)."""
         linear = cv2.LUT(self._small(color), SRGB_TABLE.reshape(1, 256, 1))
-        return linear.reshape(-1, 3)[self.samples]
+        # take() copies whole rows, several times faster than fancy indexing here.
+        return np.take(linear.reshape(-1, 3), self.samples, axis=0)
 
     def _small(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
         if color.shape != (*self.shape, 3):

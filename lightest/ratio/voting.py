@@ -97,10 +97,10 @@ def exposure_gain(
     Most of the plane is lit, so the median is the lit level of the frame relative to the
     reference, whatever the auto-exposure did.
     """
-    usable = reference > floor
-    if not usable.any():
+    usable = np.flatnonzero(reference > floor)
+    if not usable.size:
         return 1.0
-    ratios = frame[usable] / reference[usable]
     # A regular subsample is as robust and four times cheaper than the full median.
-    gain = float(np.median(ratios[:: max(1, ratios.size // 16384)]))
+    usable = usable[:: max(1, usable.size // 16384)]
+    gain = float(np.median(frame[usable] / reference[usable]))
     return gain if math.isfinite(gain) and gain > 0 else 1.0
