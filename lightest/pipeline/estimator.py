@@ -271,7 +271,9 @@ class LightEstimator:
         # A regular subsample of the lit samples is as robust and several times cheaper.
         lit_samples = fit[np.flatnonzero(lit)[:: max(1, int(lit.sum()) // LIT_COLOUR_SAMPLES)]]
         # Channels-major, so each channel's median is one partition of a contiguous row.
-        lit_colours = np.ascontiguousarray((shading_rgb[lit_samples] / level[lit_samples, None]).T)
+        lit_colours = np.ascontiguousarray(
+            (np.take(shading_rgb, lit_samples, axis=0) / level[lit_samples, None]).T
+        )
         middle = lit_colours.shape[1] // 2
         lit_rgb = np.partition(lit_colours, middle, axis=1)[:, middle].astype(np.float32)
         centre = level[self._centre_sample]

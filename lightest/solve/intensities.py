@@ -176,13 +176,14 @@ def solve_intensities(
         u = residual / (config.tukey_c * scale)
         w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
         kept = w >= config.drop_weight
-        at, d, w, index = at[:, kept], d[kept], w[kept], index[kept]
+        if not kept.all():
+            at, d, w, index = at[:, kept], d[kept], w[kept], index[kept]
         previous, values = values, _weighted_fit(at, d, w, simplex=simplex)
         if np.abs(values - previous).max() < config.tol:
             break
     weights[index] = w
     shares, gain = _shares(values)
-    return IntensityFit(shares, weights, scale, gain)
+    return IntensityFit(shares, weights, scale, gain if config.free_scale else 1.0)
 
 
 def solve_channels(
@@ -198,5 +199,8 @@ def solve_channels(
     if not mask.any():
         return np.tile(np.eye(len(visibility) + 1)[0], (3, 1))
     at, w = _design(visibility, mask), np.asarray(weights, dtype=np.float64)[mask]
-    fits = [_weighted_fit(at, delta_rgb[mask, ch], w, simplex=False) for ch in range(3)]
+    # One normal matrix serves the three channels.
+    atw = at * w
+    hessian, linear = atw @ at.T, atw @ delta_rgb[mask]
+    fits = [simplex_qp(hessian, linear[:, ch], simplex=False) for ch in range(3)]
     return np.stack([_shares(values)[0] for values in fits])

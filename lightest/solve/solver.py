@@ -23,6 +23,7 @@ are not reported.
 
 from __future__ import annotations
 
+import operator
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -44,6 +45,9 @@ from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_posit
 from lightest.solve.select import Pick, SelectConfig, select_lights, too_near
 from lightest.solve.track import TrackConfig, Tracker
 from lightest.solve.types import Light, LightEstimate
+
+#: How many of the latest pixel sets lit by all picks but one are kept for reuse.
+REMEMBERED_OTHERS_LIT = 8
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -121,6 +125,11 @@ class LightSolver:
         # The ratio map the lights were last selected or refitted on, and their track ids.
         self._anchor: npt.NDArray[np.float32] | None = None
         self._last_ids: list[int] = []
+        # The last fit's light positions, pixels and falloff there.
+        self._last_gains: tuple[Array, npt.NDArray[np.intp], Array] | None = None
+        # The latest (other picks' maps, the pixels they leave lit), to spare held frames the
+        # dilations (the maps are the tracks' own arrays while held).
+        self._others_lit: list[tuple[list[np.ndarray], npt.NDArray[np.bool_]]] = []
 
     def reset(self) -> None:
         """Forget the tracks (a cut in the recording)."""
@@ -129,6 +138,25 @@ class LightSolver:
         self._probes = {}
         self._anchor = None
         self._last_ids = []
+        self._last_gains = None
+        self._others_lit = []
+
+    def _fit_gains(self, positions: Array, pixels: npt.NDArray[np.intp] | None) -> Array:
+        """``falloff`` of the lights of the intensity fit, the last one's again while the
+        lights and the pixels are the same (every held frame)."""
+        assert self.falloff is not None
+        last = self._last_gains
+        if pixels is None:
+            return self.falloff(positions, None)
+        if (
+            last is not None
+            and np.array_equal(last[0], positions)
+            and np.array_equal(last[1], pixels)
+        ):
+            return last[2]
+        gains = self.falloff(positions, pixels)
+        self._last_gains = (positions, pixels, gains)
+        return gains
 
     @staticmethod
     def _fit_maps(
@@ -278,14 +306,18 @@ class LightSolver:
         ``config.drift.clearance`` samples from the edges of those shadows (the real shadow of
         a moving light overruns its map there, and would read as a move); None without other
         picks."""
-        others = [p.visibility < SHADOW_LEVEL for j, p in enumerate(picks) if j != i]
+        others = [p.visibility for j, p in enumerate(picks) if j != i]
         if not others:
             return None
-        shadowed = np.logical_or.reduce(others)
+        for maps, lit in self._others_lit:
+            if len(maps) == len(others) and all(map(operator.is_, maps, others)):
+                return lit
+        shadowed = np.logical_or.reduce([v < SHADOW_LEVEL for v in others])
         clearance = self.config.drift.clearance
         if self.edge_band is not None and clearance > 0:
             shadowed |= self.edge_band(shadowed, clearance)
-        return ~shadowed
+        self._others_lit = [*self._others_lit[-REMEMBERED_OTHERS_LIT + 1 :], (others, ~shadowed)]
+        return self._others_lit[-1][1]
 
     def _update_probes(
         self,
@@ -373,13 +405,14 @@ class LightSolver:
         if not unchanged(delta, self._anchor, self.blocks, self.config.hold, still_in_shadow):
             return None
         tracks = [index[i] for i in self._last_ids]
-        maps = np.stack([self.tracker.tracks[k].visibility for k in tracks])
-        correlations = sequential_correlations(maps, delta)
+        held = [self.tracker.tracks[k] for k in tracks]
+        correlations = sequential_correlations(np.stack([t.visibility for t in held]), delta)
         if (correlations < self.config.select.keep_threshold).any():
             return None
+        # The tracks' own maps, which stay the same arrays while the lights are held.
         return [
-            Pick(k, None, float(r), self.tracker.tracks[k].fitted, maps[j])
-            for j, (k, r) in enumerate(zip(tracks, correlations, strict=True))
+            Pick(k, None, float(r), track.fitted, track.visibility)
+            for k, track, r in zip(tracks, held, correlations, strict=True)
         ]
 
     def step(
@@ -433,7 +466,7 @@ class LightSolver:
 
         # The fits run on a subsample of the pixels: build their columns there alone.
         pixels = fit_pixels(target, self.config.intensity.max_pixels)
-        maps = self._fit_maps(picks, falloff, pixels)
+        maps = self._fit_maps(picks, None if falloff is None else self._fit_gains, pixels)
         fit = solve_intensities(maps, target[pixels], config=self.config.intensity)
         timing["intensities"] = 1e3 * (time.perf_counter() - mark)
 
@@ -442,7 +475,7 @@ class LightSolver:
             colours = np.ones((len(picks) + 1, 3))
             kelvin = np.full(len(picks) + 1, np.nan)
         else:
-            channels = solve_channels(maps, np.asarray(delta_rgb)[pixels], fit.weights)
+            channels = solve_channels(maps, np.take(delta_rgb, pixels, axis=0), fit.weights)
             colours = light_colours(channels, lit_rgb)
             kelvin = rgb_to_cct(colours)
         timing["colour"] = 1e3 * (time.perf_counter() - mark)
