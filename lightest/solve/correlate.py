@@ -249,6 +249,8 @@ class Matching:
         # Where each pixel sits on the coarse level (-1 off it).
         self.slot = np.full(bank.n_pixels, -1)
         self.slot[bank.coarse_pixels] = np.arange(len(bank.coarse_pixels))
+        # (N, 2) float64 [active, delta] for exact rescoring, built on first use.
+        self._columns: Array | None = None
 
     @property
     def n(self) -> float:
@@ -262,7 +264,9 @@ class Matching:
     def rescore(self, candidates: npt.NDArray[np.intp]) -> tuple[Array, Array]:
         """Exact Pearson coefficients and shadowed fractions (K,) of bank ``candidates``."""
         shadows = self.bank.by_light[candidates]
-        columns = np.stack([self.active, self.delta], axis=1).astype(np.float64)
+        if self._columns is None:
+            self._columns = np.stack([self.active, self.delta], axis=1).astype(np.float64)
+        columns = self._columns
         c, e = (shadows @ columns).T
         q = c if self.bank.binary else shadows.multiply(shadows) @ columns[:, 0]
         return self.sums.pearson(c, e, q), c / self.sums.n
@@ -291,3 +295,5 @@ class Matching:
             self.q = self.q - np.bincount(candidates, weights=shadow**2, minlength=m)
         self.active[rows] = False
         self.delta[rows] = 0.0
+        if self._columns is not None:
+            self._columns[rows] = 0.0

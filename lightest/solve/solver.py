@@ -384,6 +384,13 @@ class LightSolver:
             fringe=self._fringe,
             pool_seen=seen,
         )
+        # Tracked picks carry their tracks' own maps (the same values), which the pixels
+        # lit by the other picks are remembered by.
+        tracks = self.tracker.tracks
+        picks = [
+            p if p.track is None else p._replace(visibility=tracks[p.track].visibility)
+            for p in picks
+        ]
         fresh = {i for i, pick in enumerate(picks) if pick.track is None}
         if fresh:
             # The lights changed: only what was passed over given this frame's still holds.
