@@ -1,7 +1,9 @@
 """Light colours from per-channel intensities, and their correlated colour temperature.
 
 Per-channel ratio maps give each light's share of the lit irradiance *in that channel*; the
-irradiance colour of fully lit pixels (``lit_rgb``, up to scale) turns shares into colours.
+irradiance colour of fully lit pixels (``lit_rgb``, up to scale) turns shares into colours,
+and the colours turn the grey fit's shares of the luminance into shares of ``intensity ×
+color`` (:func:`colour_shares`).
 Without it the lit irradiance is taken to be white (a white-balanced camera, or a grey plane
 in a scene whose lights average to white).
 
@@ -97,3 +99,20 @@ def light_colours(shares: npt.ArrayLike, lit_rgb: npt.ArrayLike | None = None) -
     peak = absolute.max(axis=1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(peak > 1e-9, absolute / np.where(peak > 1e-9, peak, 1.0), np.nan)
+
+
+def colour_shares(shares: npt.ArrayLike, colours: npt.ArrayLike) -> Array:
+    """Shares (k+1,) of ambient and lights in which ``share × colour`` is each one's
+    irradiance, from their (k+1,) shares of the luminance and (k+1, 3) colours (largest
+    channel 1).
+
+    The grey fit shares out luminance, but a tinted source's luminance is below its largest
+    channel's (a 2700 K light's is about half), so its luminance share understates the
+    ``intensity × color`` that renderers and the synthetic truth use. A source of unknown
+    colour (NaN) keeps the scale of its luminance share.
+    """
+    shares = np.asarray(shares, dtype=np.float64)
+    luminance = np.asarray(colours, dtype=np.float64) @ RGB_TO_XYZ[1]
+    scaled = shares / np.where(np.isfinite(luminance) & (luminance > 0), luminance, 1.0)
+    total = float(scaled.sum())
+    return scaled / total if total > 0 else shares

@@ -2,8 +2,9 @@
 
 ``LightSolver.step`` runs, on one ratio map: the greedy selection over grid candidates and
 tracked maps (new or moved lights are refined off the grid with the render callable), the
-robust constrained intensities, per-channel colours when an RGB ratio map is given, and the
-tracker that assigns ids. Refinement is the costly stage, and it runs only when a grid
+robust constrained intensities, per-channel colours when an RGB ratio map is given (which
+make the intensities shares of ``intensity × color``, not of luminance), and the tracker that
+assigns ids. Refinement is the costly stage, and it runs only when a grid
 candidate beats every tracked map (a light appears or moves), or when the maps rendered
 around a tracked light say it moved by less than the grid resolves
 (:mod:`lightest.solve.drift`); a static light is re-chosen through its cached map at the
@@ -30,7 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lightest.solve.colour import light_colours, rgb_to_cct
+from lightest.solve.colour import colour_shares, light_colours, rgb_to_cct
 from lightest.solve.correlate import SHADOW_LEVEL, sequential_correlations
 from lightest.solve.drift import DriftConfig, Probes, make_probes, moved
 from lightest.solve.hold import HoldConfig, unchanged
@@ -481,10 +482,12 @@ class LightSolver:
         if delta_rgb is None:
             colours = np.ones((len(picks) + 1, 3))
             kelvin = np.full(len(picks) + 1, np.nan)
+            shares = fit.values
         else:
             channels = solve_channels(maps, np.take(delta_rgb, pixels, axis=0), fit.weights)
             colours = light_colours(channels, lit_rgb)
             kelvin = rgb_to_cct(colours)
+            shares = colour_shares(fit.values, colours)
         timing["colour"] = 1e3 * (time.perf_counter() - mark)
 
         mark = time.perf_counter()
@@ -497,7 +500,7 @@ class LightSolver:
             Light(
                 track.id,
                 track.position,
-                fit.values[i + 1],
+                shares[i + 1],
                 colours[i + 1],
                 kelvin[i + 1],
                 pick.correlation,
@@ -507,7 +510,7 @@ class LightSolver:
         )
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return LightEstimate(
-            frame, timestamp, lights, fit.values[0], colours[0], timing, held=held is not None
+            frame, timestamp, lights, shares[0], colours[0], timing, held=held is not None
         )
 
 

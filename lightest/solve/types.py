@@ -23,8 +23,9 @@ class Light:
 
     ``id``: stable across frames while the light is tracked. ``position``: (3,) metres, in the
     frame of the candidate positions. ``intensity``: share of the fully lit irradiance, in
-    [0, 1] (with the ambient the shares sum to 1). ``color``: (3,) linear RGB, largest channel
-    1. ``cct_k``: correlated colour temperature in kelvin (NaN without colour data).
+    [0, 1] (with the ambient the shares sum to 1), ``intensity * color`` being its RGB
+    irradiance. ``color``: (3,) linear RGB, largest channel 1. ``cct_k``: correlated colour
+    temperature in kelvin (NaN without colour data).
     ``correlation``: Pearson coefficient of its shadow map with the illumination ratio map.
     """
 

@@ -19,15 +19,16 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
-#: Bounds the default estimator meets on it (measured 0.137 m, 1.00, 1.00, 0.045, 0.034):
+#: Bounds the default estimator meets on it (measured 0.137 m, 1.00, 1.00, 0.011, 0.014):
 #: both lights are found in every frame, both ~3 m away and up to 17 cm too near along
 #: their directions (issue 4: shadows pin a light's direction, its distance hardly). The
-#: shares are fitted to the measured shading with a free scale.
+#: shares are fitted to the measured shading with a free scale, then made shares of
+#: intensity x colour (as luminance shares, the tinted lights' were 0.045 and 0.034 off).
 POSITION_BOUND_M = 0.18
 PRECISION_BOUND = 0.9
 RECALL_BOUND = 0.9
-INTENSITY_BOUND = 0.05
-AMBIENT_BOUND = 0.06
+INTENSITY_BOUND = 0.03
+AMBIENT_BOUND = 0.03
 #: Half-size recordings of three reference and three static frames, nothing changing.
 STATIC = {
     "scale": 0.5,

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
+from lightest.ratio.color import LUMINANCE_WEIGHTS
 from lightest.solve import LightSolver, PartialCorrelation, SelectConfig, refine_position
 from lightest.solve.drift import DriftConfig, make_probes, moved
 from lightest.solve.intensities import IntensityConfig
@@ -79,14 +80,16 @@ def test_tinted_light_colours(scene, truth) -> None:
         colours = np.stack([cct_to_rgb(warm), cct_to_rgb(cool)])
         maps = scene.maps(lights)
         delta_rgb, lit = truth.ratio_map_rgb(maps, intensities, colours, cct_to_rgb(6500), rng)
+        # The grey ratio is the luminance's, as the pipeline's.
+        grey = (delta_rgb * lit) @ LUMINANCE_WEIGHTS / (lit @ LUMINANCE_WEIGHTS)
         solver = LightSolver(scene.bank, scene.render)
-        estimate = solver.step(
-            delta_rgb.mean(axis=1), delta_rgb, frame=0, timestamp=0.0, lit_rgb=lit
-        )
+        estimate = solver.step(grey, delta_rgb, frame=0, timestamp=0.0, lit_rgb=lit)
         rows, cols = _match(estimate, lights)
         assert len(rows) == 2
         for r, c in zip(rows, cols, strict=True):
             errors.append(abs(estimate.lights[r].cct_k - (warm, cool)[c]))
+            # Shares of intensity x colour, whatever the tint does to the luminance.
+            assert estimate.lights[r].intensity == pytest.approx(intensities[c], abs=0.03)
         assert estimate.ambient_color == pytest.approx(cct_to_rgb(6500), abs=0.05)
     assert np.median(errors) <= 300
 
