@@ -2,10 +2,10 @@
 
 Renders a fixed suite of twelve short 640x480 recordings (light count, occluders, tint and
 exposure wander varied, each configuration with two seeds), estimates every frame with the
-default :class:`LightEstimator`, and scores the pooled estimates with
-:func:`lightest.evaluate.evaluate`. Shadow maps are rendered into a fresh cache, so the
-set-up time includes them. Then set-up and per-frame cost against the number of candidate
-lights and the solver's resolution on the first recording.
+default :class:`LightEstimator` (frames decoded ahead, see :func:`estimate_case`), and scores
+the pooled estimates with :func:`lightest.evaluate.evaluate`. Shadow maps are rendered into a
+fresh cache, so the set-up time includes them. Then set-up and per-frame cost against the
+number of candidate lights and the solver's resolution on the first recording.
 """
 
 from __future__ import annotations

@@ -165,15 +165,18 @@ def _dense_shadow_sums(
     active: npt.NDArray[np.bool_],
     delta: npt.NDArray[np.float32],
     sums: RatioSums,
+    columns: npt.NDArray[np.float32] | None = None,
 ) -> tuple[Array, Array, Array]:
     """Shadow sums ``c, e, q`` (K,) of dense (K, N) maps over the ``active`` pixels, from
-    one product with the lit sums (``s = 1 - o``; ``delta`` is 0 off the active pixels)."""
+    one product with the lit sums (``s = 1 - o``; ``delta`` is 0 off the active pixels).
+    ``columns``: (N, 2) float32 ``[active, delta]`` if the caller keeps them."""
     maps = np.asarray(visibility, dtype=np.float32).reshape(-1, len(active))
-    weights = active.astype(np.float32)
-    lit = maps @ np.stack([weights, delta], axis=1)
+    if columns is None:
+        columns = np.stack([active.astype(np.float32), delta], axis=1)
+    lit = maps @ columns
     c = sums.n - lit[:, 0].astype(np.float64)
     e = sums.d_sum - lit[:, 1].astype(np.float64)
-    q = c + (np.square(maps) @ weights - lit[:, 0]).astype(np.float64)
+    q = c + (np.square(maps) @ columns[:, 0] - lit[:, 0]).astype(np.float64)
     return c, e, q
 
 
@@ -185,14 +188,17 @@ def sequential_correlations(visibility: npt.NDArray[np.floating], delta: npt.Arr
     active = np.isfinite(delta)
     delta = np.where(active, delta, np.float32(0.0))
     sums = RatioSums(delta, active)
+    columns = np.stack([active.astype(np.float32), delta], axis=1)
     out = np.zeros(len(visibility))
     for k, visibility_k in enumerate(visibility):
-        out[k] = sums.pearson(*_dense_shadow_sums(visibility_k[None], active, delta, sums))[0]
+        shadow_sums = _dense_shadow_sums(visibility_k[None], active, delta, sums, columns)
+        out[k] = sums.pearson(*shadow_sums)[0]
         # Drop the map's shadow as Matching.drop does: its pixels leave the sums.
         rows = np.flatnonzero(active & (visibility_k < SHADOW_LEVEL))
         sums.remove(delta[rows].astype(np.float64))
         active[rows] = False
         delta[rows] = 0.0
+        columns[rows] = 0.0
     return out
 
 
