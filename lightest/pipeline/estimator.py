@@ -271,14 +271,15 @@ class LightEstimator:
         # A regular subsample of the lit samples is as robust and several times cheaper.
         lit_samples = fit[np.flatnonzero(lit)[:: max(1, int(lit.sum()) // LIT_COLOUR_SAMPLES)]]
         # Channels-major, so each channel's median is one partition of a contiguous row.
-        lit_colours = np.ascontiguousarray(
-            (np.take(shading_rgb, lit_samples, axis=0) / level[lit_samples, None]).T
-        )
+        lit_colours = np.ascontiguousarray(np.take(shading_rgb, lit_samples, axis=0).T)
+        lit_colours /= level[lit_samples]
         middle = lit_colours.shape[1] // 2
         lit_rgb = np.partition(lit_colours, middle, axis=1)[:, middle].astype(np.float32)
         centre = level[self._centre_sample]
         shading = np.where(known, shading / centre, np.float32(np.nan))
-        shading_rgb *= 1.0 / (centre * np.maximum(lit_rgb, 1e-6))
+        # Channel by channel: numpy broadcasts a (3,) factor over (N, 3) three times slower.
+        for channel, factor in enumerate(1.0 / (centre * np.maximum(lit_rgb, 1e-6))):
+            shading_rgb[:, channel] *= factor
         shading_rgb[~known] = np.nan
         return FrameRatios(delta, shading, shading_rgb, lit_rgb)
 

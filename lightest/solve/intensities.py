@@ -51,17 +51,23 @@ def simplex_qp(
     rows = int(simplex)
     for _ in range(4 * n + 8):
         free = np.flatnonzero(~fixed)
-        kkt = np.zeros((len(free) + rows, len(free) + rows))
-        kkt[: len(free), : len(free)] = h[np.ix_(free, free)]
-        rhs = g[free]
-        if simplex:
-            kkt[:-1, -1] = kkt[-1, :-1] = 1.0
-            rhs = np.append(rhs, 1.0)
+        if len(free) == n and not simplex:
+            # Most fits' first and only step: no bound active, no sum row: H is the system.
+            kkt, rhs = h, g
+        else:
+            kkt = np.zeros((len(free) + rows, len(free) + rows))
+            kkt[: len(free), : len(free)] = h[np.ix_(free, free)]
+            rhs = g[free]
+            if simplex:
+                kkt[:-1, -1] = kkt[-1, :-1] = 1.0
+                rhs = np.append(rhs, 1.0)
         solution = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
         target = np.zeros(n)
         target[free] = solution[: len(free)]
         if np.all(target[free] >= -tol):
             x = np.clip(target, 0.0, None)
+            if not fixed.any():
+                break  # no bound to release
             multipliers = h @ x - g + (solution[-1] if simplex else 0.0)
             multipliers[~fixed] = np.inf
             release = int(np.argmin(multipliers))
@@ -195,7 +201,10 @@ def solve_channels(
     robust ``weights`` (those of the grey fit), each channel's shares summing to 1 (each
     channel's scale fitted, as the grey fit's)."""
     delta_rgb = np.asarray(delta_rgb, dtype=np.float64)
-    mask = np.all(np.isfinite(delta_rgb), axis=1) & (np.asarray(weights) > 0)
+    # Per channel: a reduction over a length-3 axis is slow in numpy.
+    mask = np.asarray(weights) > 0
+    for channel in delta_rgb.T:
+        mask &= np.isfinite(channel)
     if not mask.any():
         return np.tile(np.eye(len(visibility) + 1)[0], (3, 1))
     at, w = _design(visibility, mask), np.asarray(weights, dtype=np.float64)[mask]
