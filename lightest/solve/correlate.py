@@ -246,8 +246,11 @@ class Matching:
         coarse_active = self.active[bank.coarse_pixels]
         coarse_delta = self.delta[bank.coarse_pixels]
         self.coarse_sums = RatioSums(coarse_delta, coarse_active)
-        sums = bank.coarse_by_light @ np.stack([coarse_active, coarse_delta], axis=1)
-        self.c, self.e = sums[:, 0].astype(np.float64), sums[:, 1].astype(np.float64)
+        # One product per vector: scipy's single-vector kernel is about twice as fast as its
+        # multi-vector one here, for the same sums.
+        weights = coarse_active.astype(np.float32)
+        self.c = (bank.coarse_by_light @ weights).astype(np.float64)
+        self.e = (bank.coarse_by_light @ coarse_delta).astype(np.float64)
         self.q = self.c
         if not bank.binary:
             squares = bank.coarse_by_light.multiply(bank.coarse_by_light)
