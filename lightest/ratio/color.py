@@ -14,7 +14,7 @@ import numpy as np
 if TYPE_CHECKING:
     import numpy.typing as npt
 
-#: Linear sRGB (Rec. 709 primaries) to CIE XYZ, and the D65 white point.
+#: Linear sRGB (Rec. 709 primaries, D65) to CIE XYZ (IEC 61966-2-1), and the D65 white point.
 RGB_TO_XYZ = np.array(
     [
         [0.4124564, 0.3575761, 0.1804375],

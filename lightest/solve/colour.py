@@ -20,21 +20,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lightest.ratio.color import LUMINANCE_WEIGHTS, RGB_TO_XYZ
 from lightest.synth.colorimetry import CCT_RANGE_K, planckian_xy
 
 if TYPE_CHECKING:
     import numpy.typing as npt
 
     Array = npt.NDArray[np.float64]
-
-#: Linear sRGB (Rec. 709 primaries, D65) to CIE XYZ (IEC 61966-2-1).
-RGB_TO_XYZ = np.array(
-    [
-        [0.4124564, 0.3575761, 0.1804375],
-        [0.2126729, 0.7151522, 0.0721750],
-        [0.0193339, 0.1191920, 0.9503041],
-    ]
-)
 
 #: Locus sampling step in mired (1e6 / K): 1 mired is ~40 K at 6500 K.
 _MIRED_STEP = 0.5
@@ -112,7 +104,7 @@ def colour_shares(shares: npt.ArrayLike, colours: npt.ArrayLike) -> Array:
     colour (NaN) keeps the scale of its luminance share.
     """
     shares = np.asarray(shares, dtype=np.float64)
-    luminance = np.asarray(colours, dtype=np.float64) @ RGB_TO_XYZ[1]
+    luminance = np.asarray(colours, dtype=np.float64) @ LUMINANCE_WEIGHTS
     scaled = shares / np.where(np.isfinite(luminance) & (luminance > 0), luminance, 1.0)
     total = float(scaled.sum())
     return scaled / total if total > 0 else shares
