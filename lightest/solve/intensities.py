@@ -126,9 +126,14 @@ def _design(visibility: Sequence[npt.ArrayLike], mask: npt.NDArray[np.bool_]) ->
     return np.stack(rows)
 
 
-def _weighted_fit(at: Array, d: Array, w: Array, *, simplex: bool = True) -> Array:
+def _normal_equations(at: Array, d: Array, w: Array) -> tuple[Array, Array]:
+    """``A^T W A`` and ``A^T W d`` of a weighted fit; ``d`` (P,) or (P, C) for C targets."""
     atw = at * w
-    return simplex_qp(atw @ at.T, atw @ d, simplex=simplex)
+    return atw @ at.T, atw @ d
+
+
+def _weighted_fit(at: Array, d: Array, w: Array, *, simplex: bool = True) -> Array:
+    return simplex_qp(*_normal_equations(at, d, w), simplex=simplex)
 
 
 def _shares(values: Array) -> tuple[Array, float]:
@@ -209,7 +214,6 @@ def solve_channels(
         return np.tile(np.eye(len(visibility) + 1)[0], (3, 1))
     at, w = _design(visibility, mask), np.asarray(weights, dtype=np.float64)[mask]
     # One normal matrix serves the three channels.
-    atw = at * w
-    hessian, linear = atw @ at.T, atw @ delta_rgb[mask]
+    hessian, linear = _normal_equations(at, delta_rgb[mask], w)
     fits = [simplex_qp(hessian, linear[:, ch], simplex=False) for ch in range(3)]
     return np.stack([_shares(values)[0] for values in fits])
