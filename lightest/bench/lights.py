@@ -105,13 +105,15 @@ def estimate_case(
     """
     with open_recording(recording) as source:
         scene = prepare_scene(source)
-        frames: Iterable[RGBDFrame] = source.frames(depth=False)
+        frames: Iterable[RGBDFrame] = (
+            f for f in source.frames(depth=False) if f.index not in scene.skipped
+        )
         if decode_ahead:
-            frames = [f for f in frames if f.index not in scene.skipped]
+            frames = list(frames)
         start = time.perf_counter()
         with LightEstimator(scene, source.color_intrinsics, config=config) as estimator:
             setup_s = time.perf_counter() - start
-            estimates = [estimator.estimate(f) for f in frames if f.index not in scene.skipped]
+            estimates = [estimator.estimate(f) for f in frames]
     return estimates, setup_s, [e.timing_ms["total"] for e in estimates]
 
 
@@ -150,20 +152,25 @@ def _cost_rows(recording: Path, tmp: Path) -> list[BenchRow]:
         (f"1/{round(pool / scale)} resolution (pool {pool})", EstimatorConfig(pool=pool))
         for pool in POOLS
     ]
-    measured: dict[EstimatorConfig, tuple[float, float]] = {}
+    # Each configuration's cache directory, set-up seconds and per-frame median.
+    measured: dict[EstimatorConfig, tuple[Path, float, float]] = {}
     rows = []
     for label, config in sweep:
         if config not in measured:
-            cached = dataclasses.replace(config, cache_dir=tmp / f"sweep{len(measured)}")
-            _, setup_s, ms = estimate_case(recording, config=cached)
-            measured[config] = (setup_s, float(np.median(ms)))
-        setup_s, median_ms = measured[config]
+            cache = tmp / f"sweep{len(measured)}"
+            _, setup_s, ms = estimate_case(
+                recording, config=dataclasses.replace(config, cache_dir=cache)
+            )
+            measured[config] = (cache, setup_s, float(np.median(ms)))
+        _, setup_s, median_ms = measured[config]
         rows.append(BenchRow("lights", f"{label}: set-up", setup_s, "s", None, False))
         rows.append(BenchRow("lights", f"{label}: per-frame median", median_ms, "ms", None, False))
-    # The default again, with the recording decoded beside the estimates (see estimate_case).
-    cached = EstimatorConfig(cache_dir=tmp / "replay")
+    # The default again, from its cached maps, with the recording decoded beside the
+    # estimates (see estimate_case).
+    default = EstimatorConfig()
+    cached = dataclasses.replace(default, cache_dir=measured[default][0])
     _, _, ms = estimate_case(recording, config=cached, decode_ahead=False)
-    label = f"{EstimatorConfig().candidates} candidates, replay decoding beside"
+    label = f"{default.candidates} candidates, replay decoding beside"
     rows.append(BenchRow("lights", f"{label}: per-frame median", np.median(ms), "ms", None, False))
     return rows
 
