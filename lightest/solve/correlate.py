@@ -161,18 +161,11 @@ def pearson(
 
 
 def _dense_shadow_sums(
-    visibility: npt.NDArray[np.floating],
-    active: npt.NDArray[np.bool_],
-    delta: npt.NDArray[np.float32],
-    sums: RatioSums,
-    columns: npt.NDArray[np.float32] | None = None,
+    visibility: npt.NDArray[np.floating], columns: npt.NDArray[np.float32], sums: RatioSums
 ) -> tuple[Array, Array, Array]:
-    """Shadow sums ``c, e, q`` (K,) of dense (K, N) maps over the ``active`` pixels, from
-    one product with the lit sums (``s = 1 - o``; ``delta`` is 0 off the active pixels).
-    ``columns``: (N, 2) float32 ``[active, delta]`` if the caller keeps them."""
-    maps = np.asarray(visibility, dtype=np.float32).reshape(-1, len(active))
-    if columns is None:
-        columns = np.stack([active.astype(np.float32), delta], axis=1)
+    """Shadow sums ``c, e, q`` (K,) of dense (K, N) maps over a pixel set, from one product
+    with its (N, 2) ``[active, delta]`` columns (zero off the set; ``s = 1 - o``)."""
+    maps = np.asarray(visibility, dtype=np.float32).reshape(-1, len(columns))
     lit = maps @ columns
     c = sums.n - lit[:, 0].astype(np.float64)
     e = sums.d_sum - lit[:, 1].astype(np.float64)
@@ -184,21 +177,11 @@ def sequential_correlations(visibility: npt.NDArray[np.floating], delta: npt.Arr
     """Pearson coefficients (K,) of dense (K, N) maps with the (N,) ratio, each over the
     known pixels no earlier map shadows: the coefficients the greedy selection gives the
     same maps chosen in this order."""
-    delta = np.asarray(delta, dtype=np.float32)
-    active = np.isfinite(delta)
-    delta = np.where(active, delta, np.float32(0.0))
-    sums = RatioSums(delta, active)
-    columns = np.stack([active.astype(np.float32), delta], axis=1)
+    pixels = PixelSet(delta)
     out = np.zeros(len(visibility))
     for k, visibility_k in enumerate(visibility):
-        shadow_sums = _dense_shadow_sums(visibility_k[None], active, delta, sums, columns)
-        out[k] = sums.pearson(*shadow_sums)[0]
-        # Drop the map's shadow as Matching.drop does: its pixels leave the sums.
-        rows = np.flatnonzero(active & (visibility_k < SHADOW_LEVEL))
-        sums.remove(delta[rows].astype(np.float64))
-        active[rows] = False
-        delta[rows] = 0.0
-        columns[rows] = 0.0
+        out[k] = pixels.correlate(visibility_k[None])[0][0]
+        pixels.drop(visibility_k < SHADOW_LEVEL)
     return out
 
 
@@ -227,22 +210,54 @@ class RatioSums:
         return pearson(c, e, q, self.n, self.d_sum, self.d_squares)
 
 
-class Matching:
-    """Shadow sums over a shrinking set of pixels of one ratio map: kept up to date for the
-    coarse level, computed exactly on demand for any candidates or maps.
+class PixelSet:
+    """The known pixels of one ratio map that no chosen map explains yet: exact Pearson
+    coefficients of dense maps over them, and the pixels a chosen map shadows dropped.
 
     ``delta``: (N,) illumination ratio, NaN where unknown; NaN pixels never count.
     """
+
+    def __init__(self, delta: npt.ArrayLike) -> None:
+        delta = np.asarray(delta, dtype=np.float32)
+        self.active = np.isfinite(delta)
+        self.delta = np.where(self.active, delta, np.float32(0.0))
+        self.sums = RatioSums(self.delta, self.active)
+        # (N, 2) float32 [active, delta] of the dense products, zeroed as pixels leave.
+        self._dense_columns = np.stack([self.active.astype(np.float32), self.delta], axis=1)
+
+    @property
+    def n(self) -> float:
+        """Pixels left in the set."""
+        return self.sums.n
+
+    def correlate(self, visibility: npt.NDArray[np.floating]) -> tuple[Array, Array]:
+        """Exact Pearson coefficients and shadowed fractions (K,) of dense (K, N) maps."""
+        c, e, q = _dense_shadow_sums(visibility, self._dense_columns, self.sums)
+        return self.sums.pearson(c, e, q), c / self.sums.n
+
+    def drop(self, pixels: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.intp], Array]:
+        """Remove (N,) bool ``pixels`` from the set; the indices that left it and their
+        ratios."""
+        rows = np.flatnonzero(pixels & self.active)
+        d = self.delta[rows].astype(np.float64)
+        self.sums.remove(d)
+        self.active[rows] = False
+        self.delta[rows] = 0.0
+        self._dense_columns[rows] = 0.0
+        return rows, d
+
+
+class Matching(PixelSet):
+    """A :class:`PixelSet` whose shadow sums are also kept up to date for the bank's coarse
+    level, and computed exactly on demand for any of its candidates."""
 
     def __init__(self, bank: ShadowBank, delta: npt.ArrayLike) -> None:
         delta = np.asarray(delta, dtype=np.float32)
         if delta.shape != (bank.n_pixels,):
             msg = f"ratio map of shape {delta.shape}, expected ({bank.n_pixels},)"
             raise ValueError(msg)
+        super().__init__(delta)
         self.bank = bank
-        self.active = np.isfinite(delta)
-        self.delta = np.where(self.active, delta, np.float32(0.0))
-        self.sums = RatioSums(self.delta, self.active)
         coarse_active = self.active[bank.coarse_pixels]
         coarse_delta = self.delta[bank.coarse_pixels]
         self.coarse_sums = RatioSums(coarse_delta, coarse_active)
@@ -261,11 +276,6 @@ class Matching:
         # (N, 2) float64 [active, delta] for exact rescoring, built on first use.
         self._columns: Array | None = None
 
-    @property
-    def n(self) -> float:
-        """Pixels left in the set."""
-        return self.sums.n
-
     def coarse_correlations(self) -> tuple[Array, Array]:
         """Coarse-level Pearson coefficients and shadowed fractions (Mc,) of the set."""
         return self.coarse_sums.pearson(self.c, self.e, self.q), self.c / self.coarse_sums.n
@@ -280,18 +290,13 @@ class Matching:
         q = c if self.bank.binary else shadows.multiply(shadows) @ columns[:, 0]
         return self.sums.pearson(c, e, q), c / self.sums.n
 
-    def correlate(self, visibility: npt.NDArray[np.floating]) -> tuple[Array, Array]:
-        """Exact Pearson coefficients and shadowed fractions (K,) of dense (K, N) maps."""
-        c, e, q = _dense_shadow_sums(visibility, self.active, self.delta, self.sums)
-        return self.sums.pearson(c, e, q), c / self.sums.n
-
-    def drop(self, pixels: npt.NDArray[np.bool_]) -> None:
-        """Remove (N,) bool ``pixels`` from the set, updating the coarse level's sums."""
-        rows = np.flatnonzero(pixels & self.active)
-        self.sums.remove(self.delta[rows].astype(np.float64))
+    def drop(self, pixels: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.intp], Array]:
+        """Remove (N,) bool ``pixels`` from the set, updating the coarse level's sums; the
+        indices that left it and their ratios."""
+        rows, ratios = super().drop(pixels)
         slots = self.slot[rows]
-        slots = slots[slots >= 0]
-        d = self.delta[self.bank.coarse_pixels[slots]].astype(np.float64)
+        on_coarse = slots >= 0
+        slots, d = slots[on_coarse], ratios[on_coarse]
         self.coarse_sums.remove(d)
         owner, candidates, shadow = _gather(self.bank.coarse_by_pixel, slots)
         m = len(self.c)
@@ -302,7 +307,6 @@ class Matching:
             self.q = self.c
         else:
             self.q = self.q - np.bincount(candidates, weights=shadow**2, minlength=m)
-        self.active[rows] = False
-        self.delta[rows] = 0.0
         if self._columns is not None:
             self._columns[rows] = 0.0
+        return rows, ratios
