@@ -1,7 +1,7 @@
 """Light-estimation accuracy and speed on synthetic recordings with exact truth (issue 4).
 
-Renders a fixed suite of twelve short 640x480 recordings (light count, occluders, tint and
-exposure wander varied, each configuration with two seeds), estimates every frame with the
+Renders a fixed suite of 24 short 640x480 recordings (light count, occluders, tint and
+exposure wander varied, each configuration with four seeds), estimates every frame with the
 default :class:`LightEstimator` (frames decoded ahead, see :func:`estimate_case`), and scores
 the pooled estimates with :func:`lightest.evaluate.evaluate`. Shadow maps are rendered into a
 fresh cache, so the set-up time includes them. Then set-up and per-frame cost against the
@@ -46,9 +46,11 @@ class Case:
         return f"seed {self.seed}" + (f" ({options})" if options else "")
 
 
-#: The suite's configurations, each rendered with two seeds (``seed`` and ``seed + 10``):
-#: estimates swing with small perturbations, and over six recordings alone the pooled
-#: median position error moved by 1-3 cm between equally sound variants.
+#: The suite's configurations, each rendered with four seeds (``seed`` + 0, 10, 20, 30):
+#: estimates swing with small perturbations. Over six recordings alone the pooled median
+#: position error moved by 1-3 cm between equally sound variants, and the last twelve
+#: seeds, held out while the first twelve were the suite, put the slowest follow at 14
+#: frames where the first twelve said 9.
 CONFIGURATIONS = (
     (11, {"lights": 1, "occluders": 1, "tint": False, "exposure_jitter": 0.0}),
     (12, {"lights": 2, "occluders": 3}),
@@ -57,9 +59,11 @@ CONFIGURATIONS = (
     (15, {"lights": 1, "occluders": 5}),
     (16, {"lights": 3, "occluders": 3, "tint": False, "exposure_jitter": 0.1}),
 )
+#: Each configuration's seeds, as offsets from its own.
+SEED_OFFSETS = (0, 10, 20, 30)
 #: Short recordings (every segment present), ~20 s each to render and estimate.
 CASES = tuple(
-    Case(seed + offset, changes) for offset in (0, 10) for seed, changes in CONFIGURATIONS
+    Case(seed + offset, changes) for offset in SEED_OFFSETS for seed, changes in CONFIGURATIONS
 )
 
 #: Candidate counts of the cost sweep.
