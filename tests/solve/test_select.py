@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lightest.solve import PartialCorrelation, SelectConfig, ShadowBank, select_lights
-from lightest.solve.correlate import Matching
+from lightest.solve.correlate import Matching, PixelSet, sequential_correlations
 from lightest.solve.select import too_near
 
 
@@ -54,6 +54,23 @@ def test_pearson_from_sums_matches_corrcoef(soft: bool) -> None:
     np.testing.assert_allclose(
         matching.correlate(visibility[:5])[0], _corrcoef(visibility[:5], delta, mask), atol=1e-6
     )
+
+
+def test_sequential_correlations_drop_each_earlier_shadow() -> None:
+    rng = np.random.default_rng(2)
+    visibility = (rng.random((4, 3000)) > rng.uniform(0.1, 0.4, (4, 1))).astype(np.float32)
+    delta = rng.random(3000).astype(np.float32)
+    delta[rng.random(3000) < 0.1] = np.nan
+    mask, expected = np.isfinite(delta), []
+    for map_k in visibility:
+        expected.append(_corrcoef(map_k[None], delta, mask)[0])
+        mask &= map_k >= 0.5
+    np.testing.assert_allclose(sequential_correlations(visibility, delta), expected, atol=1e-5)
+    pixels = PixelSet(delta)
+    rows, ratios = pixels.drop(visibility[0] < 0.5)
+    np.testing.assert_array_equal(rows, np.flatnonzero(np.isfinite(delta) & (visibility[0] < 0.5)))
+    np.testing.assert_array_equal(ratios, delta[rows])
+    assert pixels.n == np.count_nonzero(np.isfinite(delta) & (visibility[0] >= 0.5))
 
 
 def test_partial_correlation_without_others_is_pearson() -> None:
