@@ -273,7 +273,7 @@ class Matching(PixelSet):
         # Where each pixel sits on the coarse level (-1 off it).
         self.slot = np.full(bank.n_pixels, -1)
         self.slot[bank.coarse_pixels] = np.arange(len(bank.coarse_pixels))
-        # (N, 2) float64 [active, delta] for exact rescoring, built on first use.
+        # The dense columns in float64 for exact rescoring, built on first use.
         self._columns: Array | None = None
 
     def coarse_correlations(self) -> tuple[Array, Array]:
@@ -284,7 +284,7 @@ class Matching(PixelSet):
         """Exact Pearson coefficients and shadowed fractions (K,) of bank ``candidates``."""
         shadows = self.bank.by_light[candidates]
         if self._columns is None:
-            self._columns = np.stack([self.active, self.delta], axis=1).astype(np.float64)
+            self._columns = self._dense_columns.astype(np.float64)
         columns = self._columns
         c, e = (shadows @ columns).T
         q = c if self.bank.binary else shadows.multiply(shadows) @ columns[:, 0]
