@@ -19,7 +19,7 @@ changed since the last selection but in the depth of its shadows (:mod:`lightest
 the selection itself is skipped and the last frame's lights are kept, their intensities and
 colours fitted anew.
 Lights fitted fainter than ``IntensityConfig.min_reported`` stay tracked and in the fit but
-are not reported.
+are not reported; their shares count as ambient.
 """
 
 from __future__ import annotations
@@ -496,6 +496,7 @@ class LightSolver:
         timing["track"] = 1e3 * (time.perf_counter() - mark)
         if self.render is not None:
             self._update_probes(tracks, picks, fresh, delta, timing)
+        reported = fit.values[1:] >= self.config.intensity.min_reported
         lights = tuple(
             Light(
                 track.id,
@@ -506,11 +507,13 @@ class LightSolver:
                 pick.correlation,
             )
             for i, (track, pick) in enumerate(zip(tracks, picks, strict=True))
-            if fit.values[i + 1] >= self.config.intensity.min_reported
+            if reported[i]
         )
+        # What the faint lights add is as good as ambient, and the shares still sum to 1.
+        ambient = shares[0] + float(np.sum(shares[1:][~reported]))
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return LightEstimate(
-            frame, timestamp, lights, shares[0], colours[0], timing, held=held is not None
+            frame, timestamp, lights, ambient, colours[0], timing, held=held is not None
         )
 
 
