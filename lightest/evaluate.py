@@ -17,8 +17,6 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from lightest.solve.observed import turn_deg
-
 if TYPE_CHECKING:
     from collections.abc import Iterable, Sequence
 
@@ -334,3 +332,11 @@ def _median(values: Sequence[float]) -> float:
 
 def _mean(values: Sequence[float]) -> float:
     return float(np.mean(values)) if len(values) else math.nan
+
+
+def turn_deg(before: npt.ArrayLike, after: npt.ArrayLike, centre: npt.ArrayLike) -> float:
+    """Angle (degrees) between two positions seen from ``centre``."""
+    u = np.asarray(before, dtype=np.float64) - centre
+    v = np.asarray(after, dtype=np.float64) - centre
+    cosine = float(u @ v) / max(float(np.linalg.norm(u) * np.linalg.norm(v)), 1e-300)
+    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))

@@ -8,7 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lightest.evaluate import evaluate, frame_estimate, match_frame, merge, true_shares
+from lightest.evaluate import (
+    evaluate,
+    frame_estimate,
+    match_frame,
+    merge,
+    true_shares,
+    turn_deg,
+)
 from lightest.solve import Light, LightEstimate
 from lightest.synth import load_truth
 
@@ -216,3 +223,10 @@ def test_merge_pools_counts_and_samples(truth) -> None:
 
 def _estimated(truth) -> tuple[int, int]:
     return truth.reference_frames[1], len(truth.frames)
+
+
+def test_turn_is_the_angle_seen_from_the_centre() -> None:
+    centre = np.array([1.0, 2.0, 0.0])
+    x, y, diagonal = np.array([2.0, 0.0, 0.0]), np.array([0.0, 3.0, 0.0]), np.ones(3)
+    assert turn_deg(centre + x, centre + y, centre) == pytest.approx(90)
+    assert turn_deg(centre + diagonal, centre + 2 * diagonal, centre) == pytest.approx(0, abs=1e-6)

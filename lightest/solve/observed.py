@@ -1,12 +1,11 @@
-"""Shadow maps corrected by the frame itself near their edges, for the fit of light distances.
+"""Shadow maps corrected by the frame itself near their edges, for the fit of light positions.
 
 The occluder mesh comes from one depth view, completed down to the plane, so its shadows run
 a sample or more wide where the completion overfills an object's hidden back (behind a
 sphere's lower half, where the camera cannot see the table) and where depth is noisy along
-silhouettes. Selection hardly minds. The falloff fit of a light's distance does: each pixel
-the mesh calls shadowed that the frame shows lit is a large residual, and the fit trades
-distance against them, so lights come out several centimetres too near. With the true maps
-that fit puts the lights at their true distance.
+silhouettes. Selection hardly minds. The falloff fit of the lights' positions
+(:mod:`lightest.solve.joint`) does: each pixel the mesh calls shadowed that the frame shows
+lit is a large residual, and the fit trades position against them.
 
 Near each map's shadow edge the lit or shadowed state of every light is therefore decided
 anew per pixel: the combination whose modelled shading ``s (L_a + sum_i L_i g_i O_i)``, at
@@ -40,22 +39,15 @@ CHUNK_ENTRIES = 1 << 22
 
 @dataclass(frozen=True)
 class ObservedConfig:
-    """Options of the distance fit on observed maps.
+    """Options of the observed maps the positions are fitted on.
 
     ``band``: samples either side of a map's shadow edge whose state is decided by the
     shading; ``outlier_sigmas``: residual (robust sigmas of the fit) beyond which such a
-    pixel is left out; ``step`` (m): first probe distance of the search; ``max_turn_deg``:
-    a result seen from the scene centre more than this off the polished direction is not
-    taken: the shadow's shape pins the direction to about one sample of shadow edge seen
-    from the occluder (a 6 mm sample 0.3 m away: ~1 degree), and the falloff alone pins it
-    poorly where several lights' falloffs overlap. ``enabled``: off keeps the polished
-    positions.
+    pixel is left out. ``enabled``: off fits on the rendered maps as they are.
     """
 
     band: int = 2
     outlier_sigmas: float = 3.0
-    step: float = 0.05
-    max_turn_deg: float = 0.75
     enabled: bool = True
 
 
@@ -115,11 +107,3 @@ def observed_maps(
     excluded = np.zeros(len(shading), dtype=bool)
     excluded[pixels[residual > outlier_sigmas * sigma]] = True
     return ObservedMaps(visibility, excluded)
-
-
-def turn_deg(before: npt.ArrayLike, after: npt.ArrayLike, centre: npt.ArrayLike) -> float:
-    """Angle (degrees) between two positions seen from ``centre``."""
-    u = np.asarray(before, dtype=np.float64) - centre
-    v = np.asarray(after, dtype=np.float64) - centre
-    cosine = float(u @ v) / max(float(np.linalg.norm(u) * np.linalg.norm(v)), 1e-300)
-    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))

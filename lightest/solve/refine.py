@@ -37,15 +37,12 @@ _OFFSETS = np.concatenate([np.zeros((1, 3)), STENCIL])
 class RefineConfig:
     """Options of the pattern search: ``step`` (m) first probe distance, None for half the
     candidate spacing; ``min_step`` (m) where it stops; ``max_rounds`` render calls at most;
-    ``max_stretch`` longest stencil axis over the shortest. ``kept_gain``: partial
-    correlation a kept light's refit, when another light changed, must gain to be taken
-    (smaller gains are the noise of a distance its shadow hardly fixes)."""
+    ``max_stretch`` longest stencil axis over the shortest."""
 
     step: float | None = None
     min_step: float = 0.004
     max_rounds: int = 24
     max_stretch: float = 16.0
-    kept_gain: float = 0.01
 
 
 class Refined(NamedTuple):

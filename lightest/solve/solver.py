@@ -10,11 +10,10 @@ around a tracked light say it moved by less than the grid resolves
 (:mod:`lightest.solve.drift`); a static light is re-chosen through its cached map at the
 cost of a few dot products. Picks that refined onto an already chosen light (the fringe
 of a shadow the occluder mesh does not quite reproduce) are remembered and not refined
-again while the lights stay put. A new light's distance, which its shadow hardly fixes, is
-fitted last to the falloff of the measured shading, on maps whose edge pixels the frame
-itself decides (:mod:`lightest.solve.observed`); the distances of the lights kept from
-earlier frames are then fitted again beside the changed ones, as their last fit saw the old
-columns, and moved if that explains the frame clearly better. While the ratio map has not
+again while the lights stay put. Whenever a light changed, all the lights' positions are
+then fitted together to the falloff of the measured shading, which fixes the distances
+their shadows hardly do, on maps whose edge pixels the frame itself decides
+(:mod:`lightest.solve.joint`, :mod:`lightest.solve.observed`). While the ratio map has not
 changed since the last selection but in the depth of its shadows (:mod:`lightest.solve.hold`),
 the selection itself is skipped and the last frame's lights are kept, their intensities and
 colours fitted anew.
@@ -41,7 +40,8 @@ from lightest.solve.intensities import (
     solve_channels,
     solve_intensities,
 )
-from lightest.solve.observed import MAX_LIGHTS, ObservedConfig, observed_maps, turn_deg
+from lightest.solve.joint import JointConfig, fit_positions
+from lightest.solve.observed import MAX_LIGHTS, ObservedConfig, observed_maps
 from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
 from lightest.solve.select import Pick, SelectConfig, select_lights, too_near
 from lightest.solve.track import TrackConfig, Tracker
@@ -79,6 +79,7 @@ class SolverConfig:
     drift: DriftConfig = field(default_factory=DriftConfig)
     hold: HoldConfig = field(default_factory=HoldConfig)
     observed: ObservedConfig = field(default_factory=ObservedConfig)
+    joint: JointConfig = field(default_factory=JointConfig)
 
 
 class LightSolver:
@@ -95,9 +96,8 @@ class LightSolver:
     :func:`~lightest.solve.select.too_near`). ``blocks``: (N,) index of each pixel's patch
     of the plane, over which a frame is compared with the last selection's to hold the
     lights of an unchanged scene (:mod:`lightest.solve.hold`); None compares pixels.
-    ``edge_band``: the pixels near a shadow's edge (they need the image layout); with it and
-    ``falloff`` each new light's distance is fitted last on maps whose edges the frame
-    decides (:mod:`lightest.solve.observed`).
+    ``edge_band``: the pixels near a shadow's edge (they need the image layout); with it the
+    positions are fitted on maps whose edges the frame decides (:mod:`lightest.solve.observed`).
     """
 
     def __init__(
@@ -172,99 +172,53 @@ class LightSolver:
             return maps
         return list(falloff(np.stack([p.position for p in picks]), pixels) * np.stack(maps))
 
-    def _polish(
-        self, pick: Pick, target: Array, falloff: Falloff, others: Sequence[Array] = ()
-    ) -> Pick:
-        """A light moved to fit the falloff model, ``target = s (L_a + L g O + others)``.
-
-        Shadow shape pins a light's direction but hardly its distance; the irradiance's
-        variation over the plane (its cosine / r² falloff) does. ``others``: the (N,) design
-        columns ``g_j O_j`` of the other lights of the frame.
-        """
+    def _fit_positions(self, picks: list[Pick], target: Array, falloff: Falloff) -> set[int]:
+        """Every pick's position fitted jointly to the falloff model (:mod:`lightest.solve.joint`)
+        on maps whose edge pixels the frame decides (:mod:`lightest.solve.observed`), rendered
+        anew after each pass; the indices moved."""
         render = self.render
         assert render is not None
-
-        def weighted(positions: Array) -> Array:
-            return falloff(positions, None) * render(positions)
-
-        result = refine_position(
-            weighted,
-            PartialCorrelation(target, others),
-            pick.position[None],
-            step=self.config.refine.step or self.bank.spacing / 2,
-            config=self.config.refine,
-        )
-        gain = falloff(result.position[None], None)[0]
-        lit = np.where(gain > 0, result.visibility / np.where(gain > 0, gain, 1.0), 1.0)
-        return pick._replace(position=result.position, visibility=np.rint(lit).astype(np.float32))
-
-    def _fit_distance(
-        self, pick: Pick, rest: Sequence[Pick], target: Array, falloff: Falloff
-    ) -> Pick:
-        """A polished light moved to fit the falloff model on maps whose edge pixels the
-        frame decides (:mod:`lightest.solve.observed`); unmoved if that turns it too far,
-        or among more lights than are decided jointly."""
-        config = self.config.observed
-        usable = config.enabled and self.edge_band is not None and self.render is not None
-        if not usable or len(rest) + 1 > MAX_LIGHTS:
-            return pick
-        positions = np.stack([pick.position] + [p.position for p in rest])
-        maps = np.stack([pick.visibility] + [p.visibility for p in rest]).astype(np.float64)
-        gains = falloff(positions, None)
-        unsure = np.stack([self.edge_band(m < SHADOW_LEVEL, config.band) for m in maps])
-        seen = observed_maps(
-            maps,
-            gains,
-            target,
-            unsure,
-            outlier_sigmas=config.outlier_sigmas,
-            intensity=self.config.intensity,
-        )
-        objective = PartialCorrelation(
-            np.where(seen.excluded, np.nan, target), list(gains[1:] * seen.visibility[1:])
-        )
-        own = seen.visibility[:1].astype(np.float32)
-        result = refine_position(
-            lambda candidates: falloff(candidates, None) * own,
-            objective,
-            pick.position[None],
-            step=config.step,
-            config=self.config.refine,
-        )
-        centre = np.zeros(3) if self.centre is None else self.centre
-        if turn_deg(pick.position, result.position, centre) > config.max_turn_deg:
-            return pick
-        visibility = self.render(result.position[None])[0].astype(np.float32)
-        return pick._replace(position=result.position, visibility=visibility)
-
-    def _refit(self, picks: Sequence[Pick], i: int, target: Array, falloff: Falloff) -> Pick:
-        """The ``i``-th pick polished and its distance fitted beside the others."""
-        rest = [*picks[:i], *picks[i + 1 :]]
-        polished = self._polish(picks[i], target, falloff, self._fit_maps(rest, falloff))
-        return self._fit_distance(polished, rest, target, falloff)
-
-    def _refit_kept(
-        self, picks: list[Pick], fresh: set[int], target: Array, falloff: Falloff
-    ) -> set[int]:
-        """Refit the distances of the picks kept from earlier frames beside the ones that
-        changed, whose old columns their last fit saw (a light found during another's move
-        keeps that error); a refit is taken only if it explains the frame clearly better.
-        Their directions stay: their own shadows pin them, and polishing them too cost 40 %
-        of the solver's time on three-light recordings for identical results. The indices
-        moved."""
-        moved = set()
-        for i in range(len(picks)):
-            if i in fresh:
-                continue
-            rest = [*picks[:i], *picks[i + 1 :]]
-            others = self._fit_maps(rest, falloff)
-            refit = self._fit_distance(picks[i], rest, target, falloff)
-            columns = np.stack([picks[i].visibility, refit.visibility])
-            columns = falloff(np.stack([picks[i].position, refit.position]), None) * columns
-            before, after = PartialCorrelation(target, others)(columns)
-            if after - before >= self.config.refine.kept_gain:
-                picks[i] = refit
-                moved.add(i)
+        config = self.config
+        if not config.joint.enabled or len(picks) > MAX_LIGHTS:
+            return set()
+        moved: set[int] = set()
+        # Where selection put them: their shadows' directions, for the fit's prior.
+        anchors = np.stack([p.position for p in picks])
+        for _ in range(config.joint.passes):
+            positions = np.stack([p.position for p in picks])
+            maps = np.stack([p.visibility for p in picks]).astype(np.float64)
+            gains = falloff(positions, None)
+            seen, excluded = maps, np.zeros(len(target), dtype=bool)
+            if config.observed.enabled and self.edge_band is not None:
+                band = config.observed.band
+                unsure = np.stack([self.edge_band(m < SHADOW_LEVEL, band) for m in maps])
+                seen, excluded = observed_maps(
+                    maps,
+                    gains,
+                    target,
+                    unsure,
+                    outlier_sigmas=config.observed.outlier_sigmas,
+                    intensity=config.intensity,
+                )
+            shares = solve_intensities(list(gains * seen), target, config=config.intensity)
+            fitted = fit_positions(
+                falloff,
+                positions,
+                seen,
+                np.where(excluded, np.nan, target),
+                shares.values[1:] >= config.joint.min_share,
+                anchors=anchors,
+                centre=self.centre,
+                config=config.joint,
+            )
+            changed = np.flatnonzero(np.abs(fitted - positions).max(axis=1) > config.joint.tol)
+            if not len(changed):
+                break
+            for i, visibility in zip(changed, render(fitted[changed]), strict=True):
+                picks[i] = picks[i]._replace(
+                    position=fitted[i], visibility=visibility.astype(np.float32)
+                )
+            moved.update(int(i) for i in changed)
         return moved
 
     def _follow_moves(
@@ -462,9 +416,7 @@ class LightSolver:
             self._anchor = delta.copy()  # the caller may reuse its buffer
         if falloff is not None and self.render is not None and fresh:
             begin = time.perf_counter()
-            for i in sorted(fresh):
-                picks[i] = self._refit(picks, i, target, falloff)
-            fresh |= self._refit_kept(picks, fresh, target, falloff)
+            fresh |= self._fit_positions(picks, target, falloff)
             timing["refine"] += 1e3 * (time.perf_counter() - begin)
         separated = _separated(picks, self.config.select, self.centre)
         fresh = {k for k, i in enumerate(separated) if i in fresh}

@@ -14,15 +14,18 @@ from lightest.evaluate import evaluate
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.pipeline.setup import prepare_scene
 from lightest.recordings import open_recording
-from lightest.solve.observed import ObservedConfig
+from lightest.solve.joint import JointConfig
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
-#: Bounds the default estimator meets on it (measured 0.137 m, 1.00, 1.00, 0.011, 0.014):
-#: both lights are found in every frame, both ~3 m away and up to 17 cm too near along
-#: their directions (issue 4: shadows pin a light's direction, its distance hardly). The
-#: shares are fitted to the measured shading with a free scale, then made shares of
+#: Bounds the default estimator meets on it (measured 0.115 m, 0.92, 0.92, 0.011, 0.010).
+#: The strong light is found in every frame, 9 cm off when still and up to 22 cm while it
+#: moves. The weak one (share 0.26, 79 degrees up, 3 m away) is lost for four frames of that
+#: move and comes out up to 0.39 m too far: its distance, which the falloff of the shading
+#: fixes, follows the 0.2 % smooth errors the recording's JPEG colour leaves (stored as
+#: PNG: 0.037 m, 1.00, 1.00).
+#: The shares are fitted to the measured shading with a free scale, then made shares of
 #: intensity x colour (as luminance shares, the tinted lights' were 0.045 and 0.034 off).
 POSITION_BOUND_M = 0.18
 PRECISION_BOUND = 0.9
@@ -133,17 +136,16 @@ def test_pooled_solver_finds_the_lights(tmp_path: Path, capsys: pytest.CaptureFi
 
 
 @pytest.mark.parametrize("seed", [1, 2])
-def test_distance_fitted_on_observed_maps_loses_the_mesh_bias(tmp_path: Path, seed: int) -> None:
-    # The completed occluder mesh casts shadows a little too wide; fitted to them, the
-    # falloff puts the light several cm off (measured 13.5 and 6.5 cm on these scenes). Seed
-    # 1's light is 2.85 m out, where the distance is weakly fixed: small changes of the
-    # geometry move both fits by centimetres.
+def test_the_falloff_fit_fixes_the_distance_shadows_leave(tmp_path: Path, seed: int) -> None:
+    # A shadow pins its light's direction but hardly its distance: the grid and the
+    # shadow-edge refinement leave these lights 0.83 and 1.42 m off, the fit of the
+    # positions to the measured shading's falloff 1.9 and 0.7 cm.
     recording = write_synth(tmp_path, generate_scene(SINGLE, seed), fmt="folder", progress=False)
     truth = load_truth(tmp_path)
     errors = []
     for enabled in (False, True):
         config = EstimatorConfig(cache_dir=tmp_path / "cache")
-        solver = dataclasses.replace(config.solver, observed=ObservedConfig(enabled=enabled))
+        solver = dataclasses.replace(config.solver, joint=JointConfig(enabled=enabled))
         with open_recording(recording) as source:
             scene = prepare_scene(source)
             stop = scene.reference_frames[1]
@@ -151,9 +153,11 @@ def test_distance_fitted_on_observed_maps_loses_the_mesh_bias(tmp_path: Path, se
                 scene, source.color_intrinsics, config=dataclasses.replace(config, solver=solver)
             ) as estimator:
                 estimates = [estimator.estimate(f) for f in source.frames(stop)]
-        result = evaluate(estimates, truth)
-        assert result.recall == 1.0
-        errors.append(result.median_distance_error_m)
-    mesh_fit, observed_fit = errors
-    assert observed_fit <= 0.05  # measured 4.0 and 0.3 cm
-    assert observed_fit < 0.5 * mesh_fit
+        assert all(len(e.lights) == 1 for e in estimates)
+        true_position = truth.frames[stop].lights[0].position
+        errors.append(
+            np.median([np.linalg.norm(e.lights[0].position - true_position) for e in estimates])
+        )
+    shadows_only, fitted = errors
+    assert fitted <= 0.05
+    assert shadows_only > 0.3

@@ -18,6 +18,8 @@ from lightest.shadows import edge_band
 from lightest.solve import ShadowBank
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     import numpy.typing as npt
 
     Array = npt.NDArray[np.float64]
@@ -119,6 +121,18 @@ def light_at(distance: float, elevation_deg: float, azimuth_deg: float) -> Array
     return distance * np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
 
 
+def falloff(points: Array) -> Callable[[Array, npt.NDArray[np.intp] | None], Array]:
+    """Cosine / r² irradiance of unit lights over that at the origin (the plane is z = 0,
+    so the cosine is the height over r and the factor ``(r_origin / r)³``)."""
+
+    def unshadowed(positions: Array, pixels: npt.NDArray[np.intp] | None = None) -> Array:
+        samples = points if pixels is None else points[pixels]
+        r2 = np.sum((positions[:, None] - samples[None]) ** 2, axis=2)
+        return (np.sum(positions**2, axis=1)[:, None] / r2) ** 1.5
+
+    return unshadowed
+
+
 def ratio_map(
     maps: npt.ArrayLike,
     intensities: npt.ArrayLike,
@@ -205,6 +219,7 @@ def truth() -> SimpleNamespace:
     return SimpleNamespace(
         light_at=light_at,
         ratio_map=ratio_map,
+        falloff=falloff,
         ratio_map_rgb=ratio_map_rgb,
         visibility=visibility,
         plane_points=plane_points,

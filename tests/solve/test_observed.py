@@ -7,7 +7,7 @@ import pytest
 
 from lightest.shadows import edge_band
 from lightest.solve import observed
-from lightest.solve.observed import MAX_LIGHTS, observed_maps, turn_deg
+from lightest.solve.observed import MAX_LIGHTS, observed_maps
 
 SIZE = 48
 
@@ -86,10 +86,3 @@ def test_edge_band_covers_both_sides_of_the_edge() -> None:
     expected[3:9, 3:9] = True
     expected[5:7, 5:7] = False  # the inner core is two samples from the edge
     assert np.array_equal(band, expected[mask])
-
-
-def test_turn_is_the_angle_seen_from_the_centre() -> None:
-    centre = np.array([1.0, 2.0, 0.0])
-    x, y, diagonal = np.array([2.0, 0.0, 0.0]), np.array([0.0, 3.0, 0.0]), np.ones(3)
-    assert turn_deg(centre + x, centre + y, centre) == pytest.approx(90)
-    assert turn_deg(centre + diagonal, centre + 2 * diagonal, centre) == pytest.approx(0, abs=1e-6)

@@ -12,7 +12,6 @@ from lightest.ratio.color import LUMINANCE_WEIGHTS
 from lightest.solve import LightSolver, PartialCorrelation, SelectConfig, refine_position
 from lightest.solve.drift import DriftConfig, make_probes, moved
 from lightest.solve.intensities import IntensityConfig
-from lightest.solve.refine import RefineConfig
 from lightest.solve.select import Pick
 from lightest.solve.solver import SolverConfig
 from lightest.synth.colorimetry import cct_to_rgb
@@ -188,22 +187,10 @@ def test_another_light_switching_leaves_a_static_light_alone(scene, truth) -> No
     assert all(e.timing_ms["refine"] == 0.0 for e in estimates[1:])
 
 
-def _falloff(points: np.ndarray):
-    """Cosine / r² irradiance of unit lights over that at the origin (the plane is z = 0,
-    so the cosine is the height over r and the factor ``(r_origin / r)³``)."""
-
-    def falloff(positions: np.ndarray, pixels: np.ndarray | None = None) -> np.ndarray:
-        samples = points if pixels is None else points[pixels]
-        r2 = np.sum((positions[:, None] - samples[None]) ** 2, axis=2)
-        return (np.sum(positions**2, axis=1)[:, None] / r2) ** 1.5
-
-    return falloff
-
-
 def _shaded_solver(scene, truth, rng: np.random.Generator, config: SolverConfig | None = None):
     """A solver fitting the falloff model, and a step of it on (2, 3) lights of shares 0.35
     and 0.3 (ratio map and 1 % noisy shading)."""
-    falloff = _falloff(scene.points)
+    falloff = truth.falloff(scene.points)
     solver = LightSolver(
         scene.bank,
         scene.render,
@@ -253,26 +240,6 @@ def test_a_kept_light_is_refitted_when_another_changes(scene, truth) -> None:
         estimate = step(frame, np.stack([moved, b]))
         light_b = next(x for x in estimate.lights if x.id == id_b)
         assert np.linalg.norm(light_b.position - b) < 0.05
-
-
-@pytest.mark.parametrize("kept_gain", [RefineConfig().kept_gain, -np.inf])
-def test_a_kept_light_moves_only_for_a_clearly_better_fit(scene, truth, kept_gain) -> None:
-    # On real recordings the refit of a static light beside a moving one lands on a new
-    # optimum of each frame's noise and mesh error, which no exact scene reproduces: here
-    # light b's track is 4 cm off along its direction, a correction too small to tell from
-    # that noise. Only without the gate is it taken.
-    b = truth.light_at(2.5, 50, 200)
-    config = SolverConfig(refine=RefineConfig(kept_gain=kept_gain))
-    solver, step = _shaded_solver(scene, truth, np.random.default_rng(7), config)
-    first = step(0, np.stack([truth.light_at(2.0, 60, 30), b]))
-    off = b * (1 + 0.04 / np.linalg.norm(b))
-    id_b = _misplace(solver, scene, first, b, off)
-    estimate = step(1, np.stack([truth.light_at(2.0, 60, 40), b]))
-    light_b = next(x for x in estimate.lights if x.id == id_b)
-    if kept_gain > 0:
-        assert np.array_equal(light_b.position, off)
-    else:  # the refit moved it toward the truth (the tracker blends a change this small)
-        assert np.linalg.norm(light_b.position - b) < np.linalg.norm(off - b) - 0.003
 
 
 def test_a_faint_shadow_is_tracked_but_not_reported(scene, truth) -> None:

@@ -1,0 +1,198 @@
+"""Every light's position fitted at once to the falloff of the measured shading.
+
+A shadow pins its light's direction from the occluder but hardly its distance. The measured
+shading ``s (L_a + sum_i L_i g_i O_i)`` fixes the whole position: each light's cosine / r³
+falloff ``g_i`` varies over the plane with where the light is, and its shadow ``O_i`` tells
+its share from the others'. With the true maps of a suite recording's frame, the Fisher
+information of that shading puts the lights within 2-13 mm.
+
+Fitted one light at a time beside the others' current positions, each fit takes up the
+others' errors: on a suite recording, beside a neighbour 0.36 m off along its direction, a
+light's fit went 0.27 m off the other way (both fitted together: 6 and 24 mm). So the 3K
+coordinates are fitted together: Levenberg-Marquardt with the K + 1 linear unknowns
+projected out of the Jacobian (variable projection), Tukey's bisquare weights so that pixels
+the maps get wrong do not pull, and a prior that holds each light's direction near the one
+its shadows gave. The maps are held fixed during a fit (a light moving a few centimetres
+moves its shadow by less than a sample); the caller renders them at the new positions and
+fits again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lightest.solve.intensities import MAD_TO_SIGMA, TUKEY_C, fit_pixels
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    import numpy.typing as npt
+
+    Array = npt.NDArray[np.float64]
+    #: Unshadowed irradiance (K, n) of (K, 3) lights on the given pixel indices.
+    Falloff = Callable[[Array, npt.NDArray[np.intp] | None], Array]
+
+#: Levenberg-Marquardt damping: first value, and the range it is kept in.
+DAMPING = 1e-3
+MIN_DAMPING = 1e-7
+MAX_DAMPING = 1e6
+#: Fewest pixels per unknown the fit runs on.
+MIN_PIXELS_PER_UNKNOWN = 10
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """Options of the joint position fit.
+
+    ``passes``: fits, each on maps rendered at the last one's positions (the shadows move
+    with the lights; on the bench suite one pass left a light 0.1-0.4 m off in three of 24
+    recordings, three passes none); ``iterations``: damped Gauss-Newton steps per fit at
+    most; ``tukey_c``: in robust sigmas; ``max_pixels``: regular subsample the fit runs on;
+    ``min_share``: lights with a smaller share keep their positions (their falloff fixes
+    nothing); ``derivative_step`` (m): of the numerical Jacobian; ``tol`` (m): a step or a
+    pass that moves no light farther ends it. ``direction_sigma_deg``: sigma of the prior
+    that holds each light's direction from the scene centre to the one its shadows gave
+    (None: no prior). The shading fixes directions well where its falloff is strong, but a
+    weak light 3 m away follows shading errors of 0.2 % (the smooth part of what JPEG
+    changes in the default recording) by decimetres and turns by degrees; shadows pin
+    directions to a few tenths of a degree.
+    ``enabled``: off keeps the positions of the selection.
+    """
+
+    passes: int = 3
+    iterations: int = 25
+    tukey_c: float = TUKEY_C
+    max_pixels: int | None = 16384
+    min_share: float = 0.03
+    derivative_step: float = 1e-4
+    tol: float = 2e-4
+    direction_sigma_deg: float | None = 0.5
+    enabled: bool = True
+
+
+class _Model:
+    """The design columns ``g_i O_i`` and their derivatives over the fit's pixels."""
+
+    def __init__(
+        self, falloff: Falloff, maps: Array, pixels: npt.NDArray[np.intp], step: float
+    ) -> None:
+        self.falloff = falloff
+        self.maps = maps
+        self.pixels = pixels
+        self.offsets = np.vstack([np.zeros(3), step * np.eye(3)])
+        self.step = step
+
+    def at(self, positions: Array) -> tuple[Array, Array]:
+        """Design (n, K + 1) with the ambient column first, and (K, 3, n) derivatives of
+        each light's column by its coordinates (forward differences)."""
+        k = len(positions)
+        probes = (positions[:, None, :] + self.offsets[None]).reshape(-1, 3)
+        columns = self.falloff(probes, self.pixels).reshape(k, 4, -1) * self.maps[:, None]
+        design = np.column_stack([np.ones(columns.shape[2]), columns[:, 0].T])
+        slopes = (columns[:, 1:] - columns[:, :1]) / self.step
+        return design, slopes
+
+
+def _weighted_lstsq(design: Array, target: Array, weights: Array) -> Array:
+    root = np.sqrt(weights)
+    return np.linalg.lstsq(design * root[:, None], target * root, rcond=None)[0]
+
+
+def _bisquare(residual: Array, tukey_c: float) -> tuple[Array, float]:
+    """Tukey weights and the robust sigma they are scaled by."""
+    # MAD about zero: the ambient column already centres the residuals.
+    scale = max(MAD_TO_SIGMA * float(np.median(np.abs(residual))), 1e-12)
+    u = residual / (tukey_c * scale)
+    return np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0), scale
+
+
+def _lateral(anchors: Array, centre: Array, sigma_deg: float) -> Array:
+    """(K, 3, 3) projections off each anchor's direction from ``centre``, over the lateral
+    sigma there: the prior's residual of a light at P is ``R (P - anchor)``."""
+    radial = anchors - centre
+    distance = np.linalg.norm(radial, axis=1)
+    unit = radial / distance[:, None]
+    off = np.eye(3)[None] - unit[:, :, None] * unit[:, None, :]
+    return off / (np.radians(sigma_deg) * distance)[:, None, None]
+
+
+def fit_positions(
+    falloff: Falloff,
+    positions: npt.ArrayLike,
+    maps: npt.ArrayLike,
+    shading: npt.ArrayLike,
+    free: npt.ArrayLike,
+    *,
+    anchors: npt.ArrayLike | None = None,
+    centre: npt.ArrayLike | None = None,
+    config: JointConfig | None = None,
+) -> Array:
+    """(K, 3) positions of K lights whose (K, N) ``maps`` best explain the (N,) ``shading``
+    (NaN: left out) through the model ``s (L_a + sum_i L_i g_i O_i)``; the lights not
+    ``free`` (K,) stay where they are. ``falloff``: ``g`` of (K, 3) positions on pixel
+    indices, (K, n). With ``config.direction_sigma_deg``, each light's direction from
+    ``centre`` (default the origin) is held to that of its ``anchors`` (K, 3; default the
+    start) by a Gaussian prior: the shadows found that direction."""
+    config = JointConfig() if config is None else config
+    positions = np.array(positions, dtype=np.float64).reshape(-1, 3)
+    movable = np.flatnonzero(np.asarray(free, dtype=bool))
+    pixels = fit_pixels(shading, config.max_pixels)
+    unknowns = 3 * len(movable) + len(positions) + 1
+    if not len(movable) or len(pixels) < MIN_PIXELS_PER_UNKNOWN * unknowns:
+        return positions
+    target = np.asarray(shading, dtype=np.float64)[pixels]
+    model = _Model(falloff, np.asarray(maps, np.float64)[:, pixels], pixels, config.derivative_step)
+    anchors = positions.copy() if anchors is None else np.asarray(anchors, np.float64)
+    prior = None
+    if config.direction_sigma_deg is not None:
+        origin = np.zeros(3) if centre is None else np.asarray(centre, np.float64)
+        prior = _lateral(anchors[movable], origin, config.direction_sigma_deg)
+
+    def cost(positions: Array, residual: Array, weights: Array, scale: float) -> float:
+        data = float(weights @ residual**2) / scale**2
+        if prior is None:
+            return data
+        off = np.einsum("kij,kj->ki", prior, positions[movable] - anchors[movable])
+        return data + float(np.sum(off**2))
+
+    design, slopes = model.at(positions)
+    values = _weighted_lstsq(design, target, np.ones(len(target)))
+    damping = DAMPING
+    for _ in range(config.iterations):
+        weights, scale = _bisquare(target - design @ values, config.tukey_c)
+        values = _weighted_lstsq(design, target, weights)
+        residual = target - design @ values
+        current = cost(positions, residual, weights, scale)
+        # d(design @ values)/d(coordinates), the linear unknowns projected out.
+        root = np.sqrt(weights)[:, None]
+        jacobian = np.concatenate([values[k + 1] * slopes[k] for k in movable]).T * root
+        basis = np.linalg.qr(design * root)[0]
+        jacobian -= basis @ (basis.T @ jacobian)
+        hessian = jacobian.T @ jacobian / scale**2
+        gradient = jacobian.T @ (residual * root[:, 0]) / scale**2
+        if prior is not None:
+            for j, projection in enumerate(prior):
+                block = slice(3 * j, 3 * j + 3)
+                hessian[block, block] += projection.T @ projection
+                k = movable[j]
+                gradient[block] -= projection.T @ (projection @ (positions[k] - anchors[k]))
+        while damping <= MAX_DAMPING:
+            step = np.linalg.solve(hessian + damping * np.diag(np.diag(hessian) + 1e-12), gradient)
+            trial = positions.copy()
+            trial[movable] += step.reshape(-1, 3)
+            trial_design, trial_slopes = model.at(trial)
+            trial_values = _weighted_lstsq(trial_design, target, weights)
+            trial_residual = target - trial_design @ trial_values
+            if cost(trial, trial_residual, weights, scale) < current:
+                positions, design, slopes, values = trial, trial_design, trial_slopes, trial_values
+                damping = max(damping / 3.0, MIN_DAMPING)
+                break
+            damping *= 4.0
+        else:
+            break
+        if np.abs(step).max() < config.tol:
+            break
+    return positions

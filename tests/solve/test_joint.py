@@ -1,0 +1,84 @@
+"""The joint position fit on exact shadows: it must undo the distance errors shadows hide."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lightest.solve.joint import JointConfig, fit_positions
+
+SHARES = np.array([0.35, 0.3])
+
+
+@pytest.fixture(scope="module")
+def lights(truth) -> np.ndarray:
+    return np.stack([truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)])
+
+
+@pytest.fixture(scope="module")
+def shading(scene, truth, lights) -> np.ndarray:
+    """1 % noisy shading of ``lights`` at an arbitrary exposure, 2 % of it wild."""
+    rng = np.random.default_rng(0)
+    maps = scene.maps(lights)
+    shading = 1 - SHARES.sum() + SHARES @ (truth.falloff(scene.points)(lights) * maps)
+    shading *= 0.7 * (1 + rng.normal(0.0, 0.01, shading.shape))
+    wild = rng.random(shading.shape) < 0.02
+    shading[wild] = rng.uniform(0.0, 1.0, int(wild.sum()))
+    return shading
+
+
+def _misplaced(lights: np.ndarray) -> np.ndarray:
+    """The lights 25 % too far and 20 % too near along their directions, turned 1 degree
+    about the plane normal: what the shadows alone leave."""
+    turn = np.radians(1.0)
+    rotation = np.array(
+        [[np.cos(turn), -np.sin(turn), 0.0], [np.sin(turn), np.cos(turn), 0.0], [0, 0, 1]]
+    )
+    return (np.array([[1.25], [0.8]]) * lights) @ rotation.T
+
+
+def _errors(positions: np.ndarray, lights: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(positions - lights, axis=1)
+
+
+def test_lights_far_off_along_their_directions_come_back(scene, truth, lights, shading) -> None:
+    start = _misplaced(lights)
+    assert _errors(start, lights).min() > 0.5
+    fitted = fit_positions(truth.falloff(scene.points), start, scene.maps(lights), shading, [1, 1])
+    assert _errors(fitted, lights).max() < 0.05  # measured 3.4 cm, the noise's limit here
+
+
+def test_a_light_fitted_beside_anothers_error_takes_it_up(scene, truth, lights, shading) -> None:
+    # Why the positions are fitted together: started at its true place beside the other
+    # light's wrong one, a light alone is pushed off to explain the other's error.
+    start = _misplaced(lights)
+    start[0] = lights[0]
+    falloff, maps = truth.falloff(scene.points), scene.maps(lights)
+    alone = fit_positions(falloff, start, maps, shading, [True, False])
+    assert np.array_equal(alone[1], start[1])
+    assert _errors(alone, lights)[0] > 0.08  # measured 11.6 cm
+    together = fit_positions(falloff, start, maps, shading, [True, True])
+    assert _errors(together, lights).max() < 0.05
+
+
+def test_nothing_moves_without_free_lights_or_pixels(scene, truth, lights, shading) -> None:
+    start = _misplaced(lights)
+    falloff, maps = truth.falloff(scene.points), scene.maps(lights)
+    assert np.array_equal(fit_positions(falloff, start, maps, shading, [False, False]), start)
+    few = np.full_like(shading, np.nan)
+    few[:60] = shading[:60]
+    assert np.array_equal(fit_positions(falloff, start, maps, few, [True, True]), start)
+
+
+def test_the_prior_holds_directions_and_leaves_distances_free(
+    scene, truth, lights, shading
+) -> None:
+    # Shadows pin the directions; a tight prior keeps the fit on their rays from the centre.
+    start = np.array([[1.25], [0.8]]) * lights
+    config = JointConfig(direction_sigma_deg=0.01)
+    falloff, maps = truth.falloff(scene.points), scene.maps(lights)
+    fitted = fit_positions(falloff, start, maps, shading, [True, True], config=config)
+    unit = start / np.linalg.norm(start, axis=1, keepdims=True)
+    lateral = fitted - np.sum(fitted * unit, axis=1, keepdims=True) * unit
+    assert np.linalg.norm(lateral, axis=1).max() < 0.002
+    assert np.abs(np.linalg.norm(fitted, axis=1) - np.linalg.norm(lights, axis=1)).max() < 0.05
