@@ -57,10 +57,13 @@ def _served_frames(recording: Path) -> list[int]:
 
 
 def test_subscriber_receives_every_frame_valid(short_recording: Path, tmp_path: Path) -> None:
+    # At the recording's rate: frames go out with CongestionControl.DROP, so that a slow
+    # client loses samples rather than slowing the loop, and as fast as the estimator goes
+    # (a held frame takes 10 ms) one JPEG in 20 was dropped on two busy cores.
     port = _port()
     server = _serve(
         short_recording,
-        *("--listen", _endpoint(port), "--as-fast-as-possible", "--wait-subscriber", "60"),
+        *("--listen", _endpoint(port), "--wait-subscriber", "60"),
         "--publish-frames",
     )
     expect = str(len(_served_frames(short_recording)))
