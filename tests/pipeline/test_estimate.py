@@ -139,7 +139,8 @@ def test_pooled_solver_finds_the_lights(tmp_path: Path, capsys: pytest.CaptureFi
 def test_the_falloff_fit_fixes_the_distance_shadows_leave(tmp_path: Path, seed: int) -> None:
     # A shadow pins its light's direction but hardly its distance: the grid and the
     # shadow-edge refinement leave these lights 0.83 and 1.42 m off, the fit of the
-    # positions to the measured shading's falloff 1.9 and 0.7 cm.
+    # positions to the measured shading's falloff 4.4 and 0.8 cm (seed 1's light is 2.85 m
+    # out, where the falloff fixes the distance least).
     recording = write_synth(tmp_path, generate_scene(SINGLE, seed), fmt="folder", progress=False)
     truth = load_truth(tmp_path)
     errors = []

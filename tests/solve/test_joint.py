@@ -45,7 +45,7 @@ def test_lights_far_off_along_their_directions_come_back(scene, truth, lights, s
     start = _misplaced(lights)
     assert _errors(start, lights).min() > 0.5
     fitted = fit_positions(truth.falloff(scene.points), start, scene.maps(lights), shading, [1, 1])
-    assert _errors(fitted, lights).max() < 0.05  # measured 3.4 cm, the noise's limit here
+    assert _errors(fitted, lights).max() < 0.05  # measured 2.5 cm, the noise's limit here
 
 
 def test_a_light_fitted_beside_anothers_error_takes_it_up(scene, truth, lights, shading) -> None:
@@ -56,7 +56,7 @@ def test_a_light_fitted_beside_anothers_error_takes_it_up(scene, truth, lights, 
     falloff, maps = truth.falloff(scene.points), scene.maps(lights)
     alone = fit_positions(falloff, start, maps, shading, [True, False])
     assert np.array_equal(alone[1], start[1])
-    assert _errors(alone, lights)[0] > 0.08  # measured 11.6 cm
+    assert _errors(alone, lights)[0] > 0.08  # measured 12.1 cm
     together = fit_positions(falloff, start, maps, shading, [True, True])
     assert _errors(together, lights).max() < 0.05
 
