@@ -67,7 +67,9 @@ class Evaluation:
     shadows pin a light's direction far better than its distance, and these tell which one
     a position error comes from.
     ``jitter_m``: per (static segment, light), the RMS distance of its matched positions to
-    their mean. ``response_frames``: per change of a light (moved or switched), frames until
+    their mean; ``still_spread_m``: the same per (other segment, light that stays on and put
+    through it) while other lights move, switch or dim, each change fitting every light's
+    position anew. ``response_frames``: per change of a light (moved or switched), frames until
     the estimate followed it (within ``FOLLOW_M`` if on, no unmatched estimate near it if off);
     a change never followed before the recording ends counts its remaining frames plus one.
     """
@@ -83,6 +85,7 @@ class Evaluation:
     ambient_errors: tuple[float, ...]
     cct_errors_k: tuple[float, ...]
     jitter_m: tuple[float, ...]
+    still_spread_m: tuple[float, ...]
     response_frames: tuple[int, ...]
     total_ms: tuple[float, ...]
 
@@ -126,6 +129,14 @@ class Evaluation:
     @property
     def max_jitter_m(self) -> float:
         return max(self.jitter_m, default=math.nan)
+
+    @property
+    def median_still_spread_m(self) -> float:
+        return _median(self.still_spread_m)
+
+    @property
+    def max_still_spread_m(self) -> float:
+        return max(self.still_spread_m, default=math.nan)
 
     @property
     def max_response_frames(self) -> float:
@@ -243,6 +254,7 @@ def evaluate(
         ambient_errors=tuple(ambients),
         cct_errors_k=tuple(cct),
         jitter_m=tuple(static_jitter(truth, found, matches)),
+        still_spread_m=tuple(still_spread(truth, found, matches)),
         response_frames=tuple(response_frames(truth, found, matches, follow=follow)),
         total_ms=tuple(found[i].total_ms for i in order if math.isfinite(found[i].total_ms)),
     )
@@ -257,18 +269,45 @@ def static_jitter(
         if segment.name != "static":
             continue
         for light in range(len(truth.lights)):
-            track = [
-                found[i].lights[e].position
-                for i in range(segment.start, segment.stop)
-                if i in matches
-                for t, e in matches[i].pairs
-                if t == light
-            ]
-            if len(track) >= 2:
-                points = np.stack(track)
-                spread = np.linalg.norm(points - points.mean(axis=0), axis=1)
-                out.append(float(np.sqrt(np.mean(spread**2))))
+            out += _spread(found, matches, range(segment.start, segment.stop), light)
     return out
+
+
+def still_spread(
+    truth: Truth, found: dict[int, FrameEstimate], matches: dict[int, FrameMatch]
+) -> list[float]:
+    """RMS distance (m) to their mean of the matched positions of each light that stays on
+    and put through a segment in which others change."""
+    out = []
+    for segment in truth.segments:
+        if segment.name == "static":
+            continue
+        frames = range(segment.start, segment.stop)
+        for light in range(len(truth.lights)):
+            states = [truth.frames[i].lights[light] for i in frames]
+            first = np.asarray(states[0].position)
+            if all(s.on and np.array_equal(np.asarray(s.position), first) for s in states):
+                out += _spread(found, matches, frames, light)
+    return out
+
+
+def _spread(
+    found: dict[int, FrameEstimate], matches: dict[int, FrameMatch], frames: range, light: int
+) -> list[float]:
+    """[RMS distance of the light's matched positions over ``frames`` to their mean], or []
+    with fewer than two."""
+    track = [
+        found[i].lights[e].position
+        for i in frames
+        if i in matches
+        for t, e in matches[i].pairs
+        if t == light
+    ]
+    if len(track) < 2:
+        return []
+    points = np.stack(track)
+    spread = np.linalg.norm(points - points.mean(axis=0), axis=1)
+    return [float(np.sqrt(np.mean(spread**2)))]
 
 
 def response_frames(

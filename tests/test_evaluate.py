@@ -178,6 +178,20 @@ def test_jitter_of_a_static_light(truth) -> None:
     assert min(result.jitter_m) == pytest.approx(0.0, abs=1e-12)
 
 
+def test_spread_of_a_still_light_while_another_moves(truth) -> None:
+    move = next(s for s in truth.segments if s.name == "move")
+    lines = perfect_lines(truth)
+    for k, line in enumerate(lines[move.start : move.stop]):
+        line["lights"][1]["position"][0] += 0.03 * (-1) ** k  # light 1 holds still there
+    result = evaluate(lines, truth)
+    assert result.max_still_spread_m == pytest.approx(0.03)
+    # Light 0 moves, so it is not counted there; the switch segment counts the light that
+    # stays on, the dim segment both.
+    assert len(result.still_spread_m) == 4
+    assert result.median_still_spread_m == pytest.approx(0.0, abs=1e-12)
+    assert result.max_jitter_m == pytest.approx(0.0, abs=1e-12)
+
+
 def test_light_estimates_and_lines_agree(truth) -> None:
     lines = perfect_lines(truth, cct=False)
     estimates = [

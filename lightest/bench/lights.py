@@ -90,6 +90,12 @@ POSITION_PARTS = (
     ("position error: distance bias (median signed)", "distance_bias_m", "m"),
     ("position error: direction from centre (median)", "median_direction_error_deg", "deg"),
 )
+#: How still a light holds while others change (no target: the issue's jitter is over
+#: static segments), per (segment, light): RMS distance to its mean position.
+STILL_SPREAD = (
+    ("spread of a still light while others change (median)", "median_still_spread_m", "m"),
+    ("spread of a still light while others change (max)", "max_still_spread_m", "m"),
+)
 
 
 #: Per-frame stages reported with their medians (``timing_ms`` keys of an estimate).
@@ -215,11 +221,15 @@ def run(*, cases: tuple[Case, ...] = CASES) -> list[BenchRow]:
             BenchRow("lights", name, summary[key], unit, target, higher)
             for name, key, unit, target, higher in ACCURACY
         ]
-        parts = [
-            BenchRow("lights", name, getattr(pooled, key), unit, None, False)
-            for name, key, unit in POSITION_PARTS
-        ]
+        parts, still = (
+            [
+                BenchRow("lights", name, getattr(pooled, key), unit, None, False)
+                for name, key, unit in figures
+            ]
+            for figures in (POSITION_PARTS, STILL_SPREAD)
+        )
         accuracy[1:1] = parts
+        accuracy[-2:-2] = still
         timings = _timing_rows(f"{len(cases)} recordings", setups, frame_ms, stages, held)
         rows[:0] = [*accuracy, *timings]
         rows += _cost_rows(paths[0], Path(tmp))
