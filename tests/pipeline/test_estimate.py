@@ -19,12 +19,12 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
-#: Bounds the default estimator meets on it (measured 0.115 m, 0.92, 0.92, 0.011, 0.010).
-#: The strong light is found in every frame, 9 cm off when still and up to 22 cm while it
+#: Bounds the default estimator meets on it (measured 0.099 m, 0.92, 0.92, 0.011, 0.011).
+#: The strong light is found in every frame, 10 cm off when still and up to 24 cm while it
 #: moves. The weak one (share 0.26, 79 degrees up, 3 m away) is lost for four frames of that
-#: move and comes out up to 0.39 m too far: its distance, which the falloff of the shading
+#: move and comes out up to 0.46 m too far: its distance, which the falloff of the shading
 #: fixes, follows the 0.2 % smooth errors the recording's JPEG colour leaves (stored as
-#: PNG: 0.037 m, 1.00, 1.00).
+#: PNG: 0.048 m, 1.00, 1.00).
 #: The shares are fitted to the measured shading with a free scale, then made shares of
 #: intensity x colour (as luminance shares, the tinted lights' were 0.045 and 0.034 off).
 POSITION_BOUND_M = 0.18
