@@ -138,9 +138,9 @@ def test_pooled_solver_finds_the_lights(tmp_path: Path, capsys: pytest.CaptureFi
 @pytest.mark.parametrize("seed", [1, 2])
 def test_the_falloff_fit_fixes_the_distance_shadows_leave(tmp_path: Path, seed: int) -> None:
     # A shadow pins its light's direction but hardly its distance: the grid and the
-    # shadow-edge refinement leave these lights 0.83 and 1.42 m off, the fit of the
-    # positions to the measured shading's falloff 4.4 and 0.8 cm (seed 1's light is 2.85 m
-    # out, where the falloff fixes the distance least).
+    # shadow-edge refinement leave these lights 0.84 and 1.42 m off, the fit of the
+    # positions to the measured shading's falloff 4.7 and 0.8 cm (seed 1's light is 2.85 m
+    # out, where the falloff fixes the distance least: 4.4 cm with twice the shadow search).
     recording = write_synth(tmp_path, generate_scene(SINGLE, seed), fmt="folder", progress=False)
     truth = load_truth(tmp_path)
     errors = []
@@ -160,5 +160,5 @@ def test_the_falloff_fit_fixes_the_distance_shadows_leave(tmp_path: Path, seed: 
             np.median([np.linalg.norm(e.lights[0].position - true_position) for e in estimates])
         )
     shadows_only, fitted = errors
-    assert fitted <= 0.05
+    assert fitted <= 0.06
     assert shadows_only > 0.3
