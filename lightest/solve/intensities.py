@@ -144,6 +144,13 @@ def _shares(values: Array) -> tuple[Array, float]:
     return values / total, total
 
 
+def tukey_weights(residual: Array, cutoff: float) -> Array:
+    """Tukey's bisquare weights of ``residual``, zero beyond ``cutoff`` (``tukey_c`` robust
+    sigmas)."""
+    u = residual / cutoff
+    return np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+
+
 def _median(values: Array) -> float:
     """Median (the upper one for an even count), by a single partition."""
     middle = len(values) // 2
@@ -184,8 +191,7 @@ def solve_intensities(
         residual = d - values @ at
         # MAD about zero: the ambient column already centres the residuals.
         scale = max(MAD_TO_SIGMA * _median(np.abs(residual)), config.min_scale)
-        u = residual / (config.tukey_c * scale)
-        w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+        w = tukey_weights(residual, config.tukey_c * scale)
         kept = w >= config.drop_weight
         if not kept.all():
             at, d, w, index = at[:, kept], d[kept], w[kept], index[kept]

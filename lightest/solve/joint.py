@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lightest.solve.intensities import MAD_TO_SIGMA, TUKEY_C, fit_pixels
+from lightest.solve.intensities import MAD_TO_SIGMA, TUKEY_C, fit_pixels, tukey_weights
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -105,8 +105,7 @@ def _bisquare(residual: Array, tukey_c: float) -> tuple[Array, float]:
     """Tukey weights and the robust sigma they are scaled by."""
     # MAD about zero: the ambient column already centres the residuals.
     scale = max(MAD_TO_SIGMA * float(np.median(np.abs(residual))), 1e-12)
-    u = residual / (tukey_c * scale)
-    return np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0), scale
+    return tukey_weights(residual, tukey_c * scale), scale
 
 
 def _lateral(anchors: Array, centre: Array, sigma_deg: float) -> Array:
