@@ -29,7 +29,7 @@ from lightest.shadows import (
     plane_samples,
     simplify_mesh,
 )
-from lightest.solve import LightSolver, RefineConfig, ShadowBank, SolverConfig
+from lightest.solve import LightSolver, RefineConfig, SelectConfig, ShadowBank, SolverConfig
 from lightest.solve.hold import sample_blocks
 
 if TYPE_CHECKING:
@@ -83,8 +83,14 @@ class FrameRatios(NamedTuple):
 #: The solver options of an estimator, which always fits the positions to the measured
 #: shading (:mod:`lightest.solve.joint`): its pattern search need only pin the directions,
 #: and stopping it at 8 mm and 12 rounds, not 4 mm and 24, cut the p99 of the bench suite's
-#: frames from 1.10 to 0.83 s at the same accuracy.
-SHADED_SOLVER = SolverConfig(refine=RefineConfig(min_step=0.008, max_rounds=12))
+#: frames from 1.10 to 0.83 s at the same accuracy. Its soft ratio keeps the shadows of weak
+#: lights, so a new light needs a coefficient of 0.17, not 0.3: a suite recording's overhead
+#: light (share 0.23), whose shadow lies mostly in two others', correlates 0.18, and at 0.3
+#: was found only in some frames (the slowest response of the suite went from 9 frames to 2).
+SHADED_SOLVER = SolverConfig(
+    select=SelectConfig(threshold=0.17),
+    refine=RefineConfig(min_step=0.008, max_rounds=12),
+)
 
 
 @dataclass(frozen=True)

@@ -19,12 +19,12 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
-#: Bounds the default estimator meets on it (measured 0.099 m, 0.92, 0.92, 0.011, 0.011).
-#: The strong light is found in every frame, 10 cm off when still and up to 24 cm while it
+#: Bounds the default estimator meets on it (measured 0.073 m, 0.92, 0.92, 0.012, 0.014).
+#: The strong light is found in every frame, 2-6 cm off when still and up to 24 cm while it
 #: moves. The weak one (share 0.26, 79 degrees up, 3 m away) is lost for four frames of that
-#: move and comes out up to 0.46 m too far: its distance, which the falloff of the shading
+#: move and comes out up to 0.36 m too far: its distance, which the falloff of the shading
 #: fixes, follows the 0.2 % smooth errors the recording's JPEG colour leaves (stored as
-#: PNG: 0.048 m, 1.00, 1.00).
+#: PNG: 0.051 m, 1.00, 1.00).
 #: The shares are fitted to the measured shading with a free scale, then made shares of
 #: intensity x colour (as luminance shares, the tinted lights' were 0.045 and 0.034 off).
 POSITION_BOUND_M = 0.18
@@ -139,7 +139,7 @@ def test_pooled_solver_finds_the_lights(tmp_path: Path, capsys: pytest.CaptureFi
 def test_the_falloff_fit_fixes_the_distance_shadows_leave(tmp_path: Path, seed: int) -> None:
     # A shadow pins its light's direction but hardly its distance: the grid and the
     # shadow-edge refinement leave these lights 0.84 and 1.42 m off, the fit of the
-    # positions to the measured shading's falloff 4.7 and 0.8 cm (seed 1's light is 2.85 m
+    # positions to the measured shading's falloff 5.0 and 1.3 cm (seed 1's light is 2.85 m
     # out, where the falloff fixes the distance least: 4.4 cm with twice the shadow search).
     recording = write_synth(tmp_path, generate_scene(SINGLE, seed), fmt="folder", progress=False)
     truth = load_truth(tmp_path)
