@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lightest.pipeline.estimator import SHADED_SOLVER
 from lightest.solve import PartialCorrelation, SelectConfig, ShadowBank, select_lights
 from lightest.solve.correlate import Matching, PixelSet, sequential_correlations
 from lightest.solve.select import too_near
@@ -237,3 +238,24 @@ def test_a_tracked_light_whose_shadow_a_new_one_covers_is_kept(scene, truth) -> 
         scene.bank, delta, pool=pool, pool_maps=pool_maps, centre=centre, pool_seen=unseen
     )
     assert [p.track for p in picks] == [None]
+
+
+def test_the_estimators_threshold_finds_a_light_whose_shadow_others_mostly_cover(
+    scene, truth
+) -> None:
+    bank = scene.bank
+    shadows = bank.by_light.toarray()
+    first = int(np.argmin(np.linalg.norm(bank.positions - truth.light_at(2.0, 60, 30), axis=1)))
+    second = int(np.argmin(np.linalg.norm(bank.positions - truth.light_at(2.4, 50, 200), axis=1)))
+    covered = (shadows * (shadows[first] + shadows[second] > 0)).sum(axis=1)
+    size = shadows.sum(axis=1)
+    # A third light whose shadow of 900 samples or more lies the most, up to 85 %, inside
+    # the first two's.
+    inside = covered / np.maximum(size, 1)
+    third = int(np.argmax(np.where((size >= 900) & (inside <= 0.85), inside, 0)))
+    lights = bank.positions[[first, second, third]]
+    delta = truth.ratio_map(scene.maps(lights), [0.35, 0.3, 0.2], np.random.default_rng(5))
+    assert len(select_lights(bank, delta)) == 2
+    picks = select_lights(bank, delta, config=SHADED_SOLVER.select)
+    assert len(picks) == 3 and picks[2].correlation < SelectConfig().threshold
+    assert np.linalg.norm(picks[2].position - lights[2]) < bank.spacing
