@@ -98,6 +98,9 @@ STILL_SPREAD = (
 )
 
 
+#: Percentiles reported of the frames that refined, which the p99 falls among.
+REFINING_PERCENTILES = (5, 50, 95)
+
 #: Per-frame stages reported with their medians (``timing_ms`` keys of an estimate).
 STAGES = ("ratio", "select", "refine", "intensities", "colour")
 
@@ -135,8 +138,9 @@ def _timing_rows(
     held: list[bool],
 ) -> list[BenchRow]:
     """Per-frame median and p99, set-up, then each stage's median, how often the costly
-    refinement ran (a new, moved or switched light: the p99 is those frames) and how often
-    a scene unchanged but in the depth of its shadows skipped the selection."""
+    refinement ran (a new, moved or switched light: the p99 is those frames), how often a
+    scene unchanged but in the depth of its shadows skipped the selection, and how long the
+    frames that refined took."""
     median, p99 = np.median(frame_ms), np.percentile(frame_ms, 99)
     rows = [
         BenchRow("lights", f"{case} per-frame median", median, "ms", 16.0, False),
@@ -146,9 +150,17 @@ def _timing_rows(
     for stage in STAGES:
         value = float(np.median([timing.get(stage, 0.0) for timing in stages]))
         rows.append(BenchRow("lights", f"{case} stage {stage} (median)", value, "ms", None, False))
-    refined = np.mean([timing.get("refine", 0.0) > 0 for timing in stages])
-    rows.append(BenchRow("lights", f"{case} frames that refined", 100 * refined, "%", None, False))
+    refined = np.array([timing.get("refine", 0.0) > 0 for timing in stages], dtype=bool)
+    rows.append(
+        BenchRow("lights", f"{case} frames that refined", 100 * refined.mean(), "%", None, False)
+    )
     rows.append(BenchRow("lights", f"{case} frames held", 100 * np.mean(held), "%", None, False))
+    if refined.any():
+        refining = np.asarray(frame_ms)[refined]
+        for q in REFINING_PERCENTILES:
+            value = float(np.percentile(refining, q))
+            label = f"{case} refining frames ({q}th percentile)"
+            rows.append(BenchRow("lights", label, value, "ms", None, False))
     return rows
 
 

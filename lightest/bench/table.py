@@ -35,9 +35,15 @@ class BenchRow:
         return f"{'>=' if self.higher_is_better else '<='} {self.target:g}"
 
 
+def value_text(value: float) -> str:
+    """Two decimals, or two significant digits below 0.1: a 5.5 mm jitter against a 1 cm
+    target would read 0.01 m."""
+    return f"{value:.2g}" if 0 < abs(value) < 0.1 else f"{value:.2f}"
+
+
 def format_table(rows: Sequence[BenchRow]) -> str:
     header = ("suite", "case", "value", "unit", "target", "")
-    body = [(r.suite, r.case, f"{r.value:.2f}", r.unit, r.target_text, r.verdict) for r in rows]
+    body = [(r.suite, r.case, value_text(r.value), r.unit, r.target_text, r.verdict) for r in rows]
     widths = [max(len(str(line[i])) for line in [header, *body]) for i in range(len(header))]
     lines = [
         "  ".join(str(cell).ljust(w) for cell, w in zip(line, widths, strict=True)).rstrip()
