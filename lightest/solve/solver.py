@@ -181,7 +181,7 @@ class LightSolver:
         config = self.config
         if not config.joint.enabled or len(picks) > MAX_LIGHTS:
             return set()
-        moved: set[int] = set()
+        refitted: set[int] = set()
         # Where selection put them: their shadows' directions, for the fit's prior.
         anchors = np.stack([p.position for p in picks])
         for _ in range(config.joint.passes):
@@ -218,8 +218,8 @@ class LightSolver:
                 picks[i] = picks[i]._replace(
                     position=fitted[i], visibility=visibility.astype(np.float32)
                 )
-            moved.update(int(i) for i in changed)
-        return moved
+            refitted.update(int(i) for i in changed)
+        return refitted
 
     def _follow_moves(
         self, picks: list[Pick], delta: npt.NDArray[np.float32], timing: dict[str, float]
