@@ -73,21 +73,29 @@ class PartialCorrelation:
         self.basis = q[:, np.abs(np.diag(r)) > 1e-9 * max(1.0, abs(r[0, 0]))]
         self.residual = d - self.basis @ (self.basis.T @ d)
         self.residual_norm = float(np.linalg.norm(self.residual))
-        # Basis and residual on all N pixels, zero where the ratio is unknown: a map is then
-        # projected by one product, without gathering its valid pixels first.
-        self._weights = np.zeros((len(delta), self.basis.shape[1] + 1))
-        self._weights[self.valid] = np.column_stack([self.basis, self.residual])
-        self._mask = None if self.valid.all() else self.valid.astype(np.float64)
+        # Basis, residual and validity on all N pixels, zero where the ratio is unknown: a map
+        # is then projected, and its squares summed, by one product, without gathering its
+        # valid pixels first.
+        self._weights = np.zeros((len(delta), self.basis.shape[1] + 2))
+        self._weights[self.valid] = np.column_stack([self.basis, self.residual, np.ones(len(d))])
 
-    def __call__(self, visibility: npt.NDArray[np.floating]) -> Array:
-        """Partial coefficients (K,) of (K, N) maps; 0 where a map is explained by the basis."""
-        if self._mask is None:
-            maps = np.asarray(visibility, dtype=np.float64)
-        else:
-            maps = np.multiply(visibility, self._mask, dtype=np.float64)
-        products = maps @ self._weights
+    def __call__(self, visibility: npt.NDArray[np.floating | np.integer]) -> Array:
+        """Partial coefficients (K,) of (K, N) maps; 0 where a map is explained by the basis.
+
+        A search's maps differ from one another on a few pixels only (1-2 % of them around a
+        shadow's edge), so the first map's products are taken once and the others' as the
+        first's plus their differences there.
+        """
+        maps = np.asarray(visibility)
+        first = maps[0].astype(np.float64)
+        differ = np.flatnonzero((maps != maps[0]).any(axis=0))
+        change = maps[:, differ] - first[differ]
+        weights, valid = self._weights[differ, :-1], self._weights[differ, -1]
+        products = first @ self._weights[:, :-1] + change @ weights
+        # Squares summed over the valid pixels: m^2 = first^2 + change * (change + 2 first).
+        squares = first**2 @ self._weights[:, -1] + (change * (change + 2 * first[differ])) @ valid
         projected, along = products[:, :-1], products[:, -1]
-        spread = np.einsum("kn,kn->k", maps, maps) - np.einsum("kb,kb->k", projected, projected)
+        spread = squares - np.einsum("kb,kb->k", projected, projected)
         ok = spread > 1e-9 * np.count_nonzero(self.valid)
         scale = np.sqrt(np.where(ok, spread, 1.0)) * max(self.residual_norm, 1e-300)
         return np.where(ok, along / scale, 0.0)

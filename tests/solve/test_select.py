@@ -88,6 +88,30 @@ def test_partial_correlation_without_others_is_pearson() -> None:
     assert partial[0] == 0.0 and abs(partial[1]) < 0.1
 
 
+def test_partial_correlation_of_a_searchs_maps_matches_the_regression() -> None:
+    """A search's uint8 maps differ on a few pixels: the products taken on those alone must
+    give the coefficient of the residuals after regressing on the ambient and the others."""
+    rng = np.random.default_rng(3)
+    other = (rng.random(2000) > 0.3).astype(np.uint8)
+    maps = np.repeat((rng.random(2000) > 0.2).astype(np.uint8)[None], 6, axis=0)
+    for k in range(1, 6):
+        flip = rng.choice(2000, 20 * k, replace=False)
+        maps[k, flip] ^= 1
+    delta = 0.3 + 0.4 * maps[2] + 0.2 * other + rng.normal(0, 0.05, 2000)
+    delta[::9] = np.nan
+    valid = np.isfinite(delta)
+    basis = np.column_stack([np.ones(valid.sum()), other[valid]])
+
+    def residual(y: np.ndarray) -> np.ndarray:
+        return y - basis @ np.linalg.lstsq(basis, y, rcond=None)[0]
+
+    expected = [
+        np.corrcoef(residual(m[valid].astype(float)), residual(delta[valid]))[0, 1] for m in maps
+    ]
+    np.testing.assert_allclose(PartialCorrelation(delta, [other])(maps), expected, atol=1e-12)
+    assert np.argmax(expected) == 2
+
+
 def test_each_light_found_at_its_nearest_candidate(scene, truth) -> None:
     rng = np.random.default_rng(2)
     lights = np.stack([truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)])
