@@ -37,12 +37,15 @@ _OFFSETS = np.concatenate([np.zeros((1, 3)), STENCIL])
 class RefineConfig:
     """Options of the pattern search: ``step`` (m) first probe distance, None for half the
     candidate spacing; ``min_step`` (m) where it stops; ``max_rounds`` render calls at most;
-    ``max_stretch`` longest stencil axis over the shortest."""
+    ``max_stretch`` longest stencil axis over the shortest; ``abandon_moves``: moves in a
+    row onto positions the caller will discard that end the search (on four bench
+    recordings no search that made three such moves left them again; one that made two did)."""
 
     step: float | None = None
     min_step: float = 0.004
     max_rounds: int = 24
     max_stretch: float = 16.0
+    abandon_moves: int = 3
 
 
 class Refined(NamedTuple):
@@ -152,6 +155,7 @@ def refine_position(
     *,
     step: float,
     config: RefineConfig | None = None,
+    abandon: Callable[[Array], bool] | None = None,
 ) -> Refined:
     """Best position near the (S, 3) ``starts``, searching from the best with ``step`` metres.
 
@@ -159,6 +163,8 @@ def refine_position(
     fitted to the previous round (within twice the step), and halves the step on no gain.
     The stencil's axes follow the fitted curvature: light distance is far more weakly
     constrained than direction, and axis-aligned probes would stall on that ridge.
+    ``abandon``: true of a position the caller will discard (on a light already chosen);
+    ``config.abandon_moves`` moves in a row onto such positions end the search there.
     """
     config = RefineConfig() if config is None else config
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
@@ -167,6 +173,7 @@ def refine_position(
     best = int(np.argmax(scores))
     position, visibility, score = starts[best], maps[best], float(scores[best])
     renders, proposal, metric = 1, np.zeros((0, 3)), np.eye(3)
+    discarded = 0  # moves in a row onto positions ``abandon`` is true of
     while renders < config.max_rounds and step >= config.min_step:
         probes = np.concatenate([position + step * STENCIL @ metric.T, proposal])
         maps = render(probes)
@@ -181,6 +188,9 @@ def refine_position(
         best = int(np.argmax(scores))
         if scores[best] > score + 1e-9:
             position, visibility, score = probes[best], maps[best], float(scores[best])
+            discarded = discarded + 1 if abandon is not None and abandon(position) else 0
+            if discarded >= config.abandon_moves:
+                break
         else:
             step /= 2.0
     return Refined(position, visibility.astype(np.float32), score, renders)

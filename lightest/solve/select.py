@@ -11,6 +11,7 @@ it) is judged on the whole map, as too few of its pixels are left to judge it on
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -27,9 +28,12 @@ if TYPE_CHECKING:
 
     Array = npt.NDArray[np.float64]
 
-    #: Called on a grid pick with (sub-grid position, candidate index, maps chosen so far);
-    #: returns the refined position and its (N,) visibility.
-    Refiner = Callable[[Array, int, list[np.ndarray]], tuple[Array, np.ndarray]]
+    #: Called on a grid pick with (sub-grid position, candidate index, maps chosen so far,
+    #: and a test of whether a position is too near a light chosen so far, which the pick
+    #: is passed over for); returns the refined position and its (N,) visibility.
+    Refiner = Callable[
+        [Array, int, list[np.ndarray], Callable[[Array], bool]], tuple[Array, np.ndarray]
+    ]
 
 
 @dataclass(frozen=True)
@@ -93,6 +97,13 @@ def too_near(
     lengths = np.linalg.norm(rays, axis=1) * np.linalg.norm(ray)
     cosine = rays @ ray / np.maximum(lengths, 1e-12)
     return near | (cosine > np.cos(np.radians(config.min_angle)))
+
+
+def _near_any(
+    chosen: list[Array], config: SelectConfig, centre: npt.ArrayLike | None, position: Array
+) -> bool:
+    """Whether ``position`` is too near any of the ``chosen`` positions to be another light."""
+    return bool(chosen) and bool(too_near(chosen, position, config, centre).any())
 
 
 def subgrid_position(positions: Array, correlations: Array) -> Array:
@@ -194,10 +205,13 @@ def select_lights(
             near = bank.neighbours[best, : config.subgrid_neighbours]
             position = subgrid_position(bank.positions[near], matching.rescore(near)[0])
             visibility, correlation = bank.visibility(best), grid_r
+            passed_over = functools.partial(_near_any, [p.position for p in picks], config, centre)
             if refine is not None:
-                position, visibility = refine(position, best, [p.visibility for p in picks])
+                position, visibility = refine(
+                    position, best, [p.visibility for p in picks], passed_over
+                )
                 correlation = float(matching.correlate(visibility[None])[0][0])
-            if picks and too_near([p.position for p in picks], position, config, centre).any():
+            if passed_over(position):
                 rejected += 1
                 fringe.add(best)
                 if rejected > config.max_rejections:

@@ -311,7 +311,10 @@ class LightSolver:
             step = self.config.refine.step or self.bank.spacing / 2
 
             def refine(
-                position: Array, candidate: int, others: list[np.ndarray]
+                position: Array,
+                candidate: int,
+                others: list[np.ndarray],
+                passed_over: Callable[[Array], bool],
             ) -> tuple[Array, np.ndarray]:
                 begin = time.perf_counter()
                 starts = np.stack([position, self.bank.positions[candidate]])
@@ -321,6 +324,8 @@ class LightSolver:
                     starts,
                     step=step,
                     config=self.config.refine,
+                    # A pick that runs onto a chosen light is that light's fringe.
+                    abandon=passed_over,
                 )
                 timing["refine"] += 1e3 * (time.perf_counter() - begin)
                 return result.position, result.visibility

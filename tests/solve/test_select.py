@@ -215,7 +215,7 @@ def test_a_known_fringe_is_passed_over_without_refining_it(scene, truth) -> None
     delta = truth.ratio_map(scene.maps(lights), [0.4, 0.3], rng)
     refined: list[int] = []
 
-    def refine(position, candidate, others):
+    def refine(position, candidate, others, passed_over):
         # Every candidate refines onto the first light: the second is its fringe.
         refined.append(candidate)
         return scene.bank.positions[first], scene.bank.visibility(first)

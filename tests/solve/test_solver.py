@@ -47,6 +47,31 @@ def test_refinement_beats_the_grid(scene, truth) -> None:
     assert refined.renders <= 24
 
 
+def test_a_search_that_runs_onto_a_discarded_place_is_abandoned(scene, truth) -> None:
+    rng = np.random.default_rng(0)
+    light = truth.light_at(2.5, 50, 200)
+    delta = truth.ratio_map(scene.maps(light[None]), [0.3], rng)
+    start = light + np.array([0.25, -0.2, 0.2])
+    objective = PartialCorrelation(delta)
+    full = refine_position(scene.render, objective, start[None], step=0.2)
+    kept = refine_position(
+        scene.render, objective, start[None], step=0.2, abandon=lambda position: False
+    )
+    np.testing.assert_array_equal(kept.position, full.position)
+    # Everything within 0.2 m of the light is discarded: the search ends on its third move
+    # there, well before it would have converged.
+    moves: list[float] = []
+
+    def near_light(position: np.ndarray) -> bool:
+        moves.append(float(np.linalg.norm(position - light)))
+        return moves[-1] < 0.2
+
+    abandoned = refine_position(scene.render, objective, start[None], step=0.2, abandon=near_light)
+    assert len(moves) >= 3 and all(d < 0.2 for d in moves[-3:])
+    assert abandoned.renders < full.renders
+    assert np.linalg.norm(abandoned.position - light) < 0.2
+
+
 def test_accuracy_on_random_scenes(scene, truth) -> None:
     rng = np.random.default_rng(1)
     errors, intensity_errors, ambient_errors = [], [], []
