@@ -76,9 +76,8 @@ class PartialCorrelation:
         self.basis = q[:, np.abs(np.diag(r)) > 1e-9 * max(1.0, abs(r[0, 0]))]
         self.residual = d - self.basis @ (self.basis.T @ d)
         self.residual_norm = float(np.linalg.norm(self.residual))
-        # Basis, residual and validity on all N pixels, zero where the ratio is unknown: a map
-        # is then projected, and its squares summed, by one product, without gathering its
-        # valid pixels first.
+        # Basis, residual and validity on all N pixels, zero where the ratio is unknown: a
+        # map's products with them need no gathering of its valid pixels first.
         self._weights = np.zeros((len(delta), self.basis.shape[1] + 2))
         self._weights[self.valid] = np.column_stack([self.basis, self.residual, np.ones(len(d))])
 

@@ -3,20 +3,19 @@
 ``LightSolver.step`` runs, on one ratio map: the greedy selection over grid candidates and
 tracked maps (new or moved lights are refined off the grid with the render callable), the
 robust constrained intensities, per-channel colours when an RGB ratio map is given (which
-make the intensities shares of ``intensity × color``, not of luminance), and the tracker that
-assigns ids. Refinement is the costly stage, and it runs only when a grid
-candidate beats every tracked map (a light appears or moves), or when the maps rendered
-around a tracked light say it moved by less than the grid resolves
-(:mod:`lightest.solve.drift`); a static light is re-chosen through its cached map at the
-cost of a few dot products. Picks that refined onto an already chosen light (the fringe
-of a shadow the occluder mesh does not quite reproduce) are remembered and not refined
-again while the lights stay put. Whenever a light changed, all the lights' positions are
-then fitted together to the falloff of the measured shading, which fixes the distances
-their shadows hardly do, on maps whose edge pixels the frame itself decides
-(:mod:`lightest.solve.joint`, :mod:`lightest.solve.observed`). While the ratio map has not
-changed since the last selection but in the depth of its shadows (:mod:`lightest.solve.hold`),
-the selection itself is skipped and the last frame's lights are kept, their intensities and
-colours fitted anew.
+make the intensities shares of ``intensity × color``, not of luminance), and the tracker
+that assigns ids. Refinement is the costly stage, and it runs only when a grid candidate
+beats every tracked map (a light appears or moves), or when the maps rendered around a
+tracked light say it moved by less than the grid resolves (:mod:`lightest.solve.drift`); a
+static light is re-chosen through its cached map at the cost of a few dot products. Picks
+that refine onto an already chosen light (the fringe of a shadow the occluder mesh does not
+quite reproduce) end their search there, and are remembered and not refined again while the
+lights stay put. Whenever a light changed, all the lights' positions are then fitted
+together to the falloff of the measured shading, which fixes the distances their shadows
+hardly do, on maps whose edge pixels the frame itself decides (:mod:`lightest.solve.joint`,
+:mod:`lightest.solve.observed`). While the ratio map has not changed since the last
+selection but in the depth of its shadows (:mod:`lightest.solve.hold`), the selection itself
+is skipped and the last frame's lights are kept, their intensities and colours fitted anew.
 Lights fitted fainter than ``IntensityConfig.min_reported`` stay tracked and in the fit but
 are not reported; their shares count as ambient.
 """
