@@ -99,7 +99,7 @@ def too_near(
     return near | (cosine > np.cos(np.radians(config.min_angle)))
 
 
-def _near_any(
+def near_any(
     chosen: list[Array], config: SelectConfig, centre: npt.ArrayLike | None, position: Array
 ) -> bool:
     """Whether ``position`` is too near any of the ``chosen`` positions to be another light."""
@@ -205,7 +205,7 @@ def select_lights(
             near = bank.neighbours[best, : config.subgrid_neighbours]
             position = subgrid_position(bank.positions[near], matching.rescore(near)[0])
             visibility, correlation = bank.visibility(best), grid_r
-            passed_over = functools.partial(_near_any, [p.position for p in picks], config, centre)
+            passed_over = functools.partial(near_any, [p.position for p in picks], config, centre)
             if refine is not None:
                 position, visibility = refine(
                     position, best, [p.visibility for p in picks], passed_over

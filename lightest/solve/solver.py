@@ -42,7 +42,7 @@ from lightest.solve.intensities import (
 from lightest.solve.joint import JointConfig, fit_positions
 from lightest.solve.observed import MAX_LIGHTS, ObservedConfig, observed_maps
 from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
-from lightest.solve.select import Pick, SelectConfig, select_lights, too_near
+from lightest.solve.select import Pick, SelectConfig, near_any, select_lights
 from lightest.solve.track import TrackConfig, Tracker
 from lightest.solve.types import Light, LightEstimate
 
@@ -474,7 +474,8 @@ class LightSolver:
 
 
 def _separated(picks: list[Pick], config: SelectConfig, centre: Array | None) -> list[int]:
-    """Indices of ``picks`` not too near an earlier (better) one (:func:`too_near`).
+    """Indices of ``picks`` not too near an earlier (better) one
+    (:func:`~lightest.solve.select.too_near`).
 
     Selection keeps new lights apart, but polishing moves them, and a tracked light is not
     checked again: two picks this close are one light whose shadow the occluder mesh does
@@ -482,7 +483,6 @@ def _separated(picks: list[Pick], config: SelectConfig, centre: Array | None) ->
     """
     kept: list[int] = []
     for i, pick in enumerate(picks):
-        others = [picks[k].position for k in kept]
-        if not others or not too_near(others, pick.position, config, centre).any():
+        if not near_any([picks[k].position for k in kept], config, centre, pick.position):
             kept.append(i)
     return kept
