@@ -18,7 +18,7 @@ pixels, so the cost per frame hardly grows with the size of the bank.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -77,6 +77,10 @@ class ShadowBank:
     binary: bool
     neighbours: npt.NDArray[np.intp]
     spacing: float
+    #: The last known-pixel set given to :meth:`coarse_counts`, and its counts.
+    _counts: dict[str, np.ndarray] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     @classmethod
     def from_visibility(
@@ -127,6 +131,17 @@ class ShadowBank:
             nearest,
             spacing,
         )
+
+    def coarse_counts(self, active: npt.NDArray[np.bool_]) -> Array:
+        """Shadowed pixels (Mc,) of each coarse candidate among the (Nc,) ``active`` coarse
+        pixels, read-only. A static camera's ratio maps know the same pixels frame after
+        frame, so the last set's counts are kept and reused while the set is the same."""
+        last = self._counts.get("active")
+        if last is None or not np.array_equal(last, active):
+            counts = (self.coarse_by_light @ active.astype(np.float32)).astype(np.float64)
+            counts.setflags(write=False)
+            self._counts.update(active=active.copy(), counts=counts)
+        return self._counts["counts"]
 
     @property
     def n_candidates(self) -> int:
@@ -263,8 +278,7 @@ class Matching(PixelSet):
         self.coarse_sums = RatioSums(coarse_delta, coarse_active)
         # One product per vector: scipy's single-vector kernel is about twice as fast as its
         # multi-vector one here, for the same sums.
-        weights = coarse_active.astype(np.float32)
-        self.c = (bank.coarse_by_light @ weights).astype(np.float64)
+        self.c = bank.coarse_counts(coarse_active)
         self.e = (bank.coarse_by_light @ coarse_delta).astype(np.float64)
         self.q = self.c
         if not bank.binary:
@@ -273,7 +287,7 @@ class Matching(PixelSet):
         # Where each pixel sits on the coarse level (-1 off it).
         self.slot = np.full(bank.n_pixels, -1)
         self.slot[bank.coarse_pixels] = np.arange(len(bank.coarse_pixels))
-        # The dense columns in float64 for exact rescoring, built on first use.
+        # The dense columns as (2, N) float64 rows for exact rescoring, built on first use.
         self._columns: Array | None = None
 
     def coarse_correlations(self) -> tuple[Array, Array]:
@@ -284,10 +298,11 @@ class Matching(PixelSet):
         """Exact Pearson coefficients and shadowed fractions (K,) of bank ``candidates``."""
         shadows = self.bank.by_light[candidates]
         if self._columns is None:
-            self._columns = self._dense_columns.astype(np.float64)
-        columns = self._columns
-        c, e = (shadows @ columns).T
-        q = c if self.bank.binary else shadows.multiply(shadows) @ columns[:, 0]
+            self._columns = np.ascontiguousarray(self._dense_columns.T, dtype=np.float64)
+        active, delta = self._columns
+        # Two single-vector products, as above: the same sums, a third faster.
+        c, e = shadows @ active, shadows @ delta
+        q = c if self.bank.binary else shadows.multiply(shadows) @ active
         return self.sums.pearson(c, e, q), c / self.sums.n
 
     def drop(self, pixels: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.intp], Array]:
@@ -308,5 +323,5 @@ class Matching(PixelSet):
         else:
             self.q = self.q - np.bincount(candidates, weights=shadow**2, minlength=m)
         if self._columns is not None:
-            self._columns[rows] = 0.0
+            self._columns[:, rows] = 0.0
         return rows, ratios

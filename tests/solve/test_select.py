@@ -57,6 +57,27 @@ def test_pearson_from_sums_matches_corrcoef(soft: bool) -> None:
     )
 
 
+def test_coarse_correlations_follow_each_frames_known_pixels() -> None:
+    # The bank keeps the coarse counts of the last set of known pixels for the next frame;
+    # a frame that knows other pixels must get its own.
+    rng = np.random.default_rng(1)
+    m, n = 200, 1500
+    visibility = (rng.random((m, n)) > 0.2).astype(np.float32)
+    bank = ShadowBank.from_visibility(rng.random((m, 3)), visibility, coarse_size=64)
+    coarse_mask = np.zeros(n, bool)
+    coarse_mask[bank.coarse_pixels] = True
+    unknown = [rng.random(n) < 0.1, rng.random(n) < 0.3]
+    for frame, missing in enumerate([unknown[0], unknown[0], unknown[1], unknown[0]]):
+        delta = rng.random(n).astype(np.float32)
+        delta[missing] = np.nan
+        np.testing.assert_allclose(
+            Matching(bank, delta).coarse_correlations()[0],
+            _corrcoef(visibility[bank.coarse], delta, ~missing & coarse_mask),
+            atol=1e-5,
+            err_msg=f"frame {frame}",
+        )
+
+
 def test_sequential_correlations_drop_each_earlier_shadow() -> None:
     rng = np.random.default_rng(2)
     visibility = (rng.random((4, 3000)) > rng.uniform(0.1, 0.4, (4, 1))).astype(np.float32)
