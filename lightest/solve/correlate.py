@@ -36,12 +36,9 @@ SHADOW_LEVEL = 0.5
 
 def _gather(matrix: sparse.csr_array, rows: npt.NDArray[np.intp]) -> tuple[np.ndarray, ...]:
     """Entries of ``rows`` of a CSR matrix: (row position in ``rows``, column, value)."""
-    starts = matrix.indptr[rows]
-    counts = matrix.indptr[rows + 1] - starts
-    ends = np.cumsum(counts)
-    offsets = np.repeat(starts - ends + counts, counts) + np.arange(ends[-1] if len(ends) else 0)
-    owner = np.repeat(np.arange(len(rows)), counts)
-    return owner, matrix.indices[offsets], matrix.data[offsets]
+    picked = matrix[rows]  # scipy's row gather, in C, keeps each row's order
+    owner = np.repeat(np.arange(len(rows)), np.diff(picked.indptr))
+    return owner, picked.indices, picked.data
 
 
 def _spread_subset(positions: Array, size: int) -> npt.NDArray[np.intp]:
@@ -315,12 +312,15 @@ class Matching(PixelSet):
         self.coarse_sums.remove(d)
         owner, candidates, shadow = _gather(self.bank.coarse_by_pixel, slots)
         m = len(self.c)
-        # Each candidate's sums lose the shadow entries of the dropped pixels.
-        self.c = self.c - np.bincount(candidates, weights=shadow, minlength=m)
-        self.e = self.e - np.bincount(candidates, weights=shadow * d[owner], minlength=m)
+        # Each candidate's sums lose the shadow entries of the dropped pixels (all 1 in a
+        # binary bank: counts, and the ratios themselves, are the same sums and cheaper).
         if self.bank.binary:
+            self.c = self.c - np.bincount(candidates, minlength=m)
+            self.e = self.e - np.bincount(candidates, weights=d[owner], minlength=m)
             self.q = self.c
         else:
+            self.c = self.c - np.bincount(candidates, weights=shadow, minlength=m)
+            self.e = self.e - np.bincount(candidates, weights=shadow * d[owner], minlength=m)
             self.q = self.q - np.bincount(candidates, weights=shadow**2, minlength=m)
         if self._columns is not None:
             self._columns[:, rows] = 0.0
