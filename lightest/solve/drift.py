@@ -105,13 +105,15 @@ def moved(
     gained more than ``config.margin``; None while the light stays put. ``others_lit``
     (N,): where no other light of this frame casts a shadow."""
     config = DriftConfig() if config is None else config
-    now = _only(delta, others_lit)
-    now[np.isnan(probes.delta)] = np.nan
-    then = np.where(np.isnan(now), np.float32(np.nan), probes.delta)
-    coefficients = _coefficients(probes, now)
+    delta = np.asarray(delta, dtype=np.float32)
+    # Both frames are compared on the pixels known in both, and lit by the others in this one.
+    known = np.isfinite(delta) & np.isfinite(probes.delta)
+    if others_lit is not None:
+        known &= others_lit
+    coefficients = _coefficients(probes, delta, known)
     if coefficients[0] < config.min_correlation:
         return None
-    gain = _gains(coefficients) - _gains(_coefficients(probes, then))
+    gain = _gains(coefficients) - _gains(_coefficients(probes, probes.delta, known))
     best = int(np.argmax(gain))
     return best if gain[best] > config.margin else None
 
@@ -124,13 +126,15 @@ def _only(delta: npt.ArrayLike, pixels: npt.NDArray[np.bool_] | None) -> npt.NDA
     return out
 
 
-def _coefficients(probes: Probes, delta: npt.NDArray[np.float32]) -> Array:
-    """Pearson coefficients (P + 1,) of the light's own map and its probes on the finite
-    pixels of (N,) ``delta``."""
-    sums = RatioSums(delta, np.isfinite(delta))
-    local = delta[probes.pixels]
-    local_active = np.isfinite(local)
-    c, e = (probes.shadows @ np.stack([local_active, np.where(local_active, local, 0)], 1)).T
+def _coefficients(
+    probes: Probes, delta: npt.NDArray[np.float32], known: npt.NDArray[np.bool_]
+) -> Array:
+    """Pearson coefficients (P + 1,) of the light's own map and its probes on the (N,)
+    ``known`` pixels of (N,) ``delta``."""
+    sums = RatioSums(delta, known)
+    local_active = known[probes.pixels]
+    local = np.where(local_active, delta[probes.pixels], np.float32(0.0))
+    c, e = (probes.shadows @ np.stack([local_active, local], 1)).T
     q = np.einsum("kn,kn->k", probes.shadows, probes.shadows * local_active)
     return sums.pearson(c, e, q)
 
