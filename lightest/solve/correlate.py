@@ -312,15 +312,15 @@ class Matching(PixelSet):
         self.coarse_sums.remove(d)
         owner, candidates, shadow = _gather(self.bank.coarse_by_pixel, slots)
         m = len(self.c)
-        # Each candidate's sums lose the shadow entries of the dropped pixels (all 1 in a
-        # binary bank: counts, and the ratios themselves, are the same sums and cheaper).
-        if self.bank.binary:
-            self.c = self.c - np.bincount(candidates, minlength=m)
-            self.e = self.e - np.bincount(candidates, weights=d[owner], minlength=m)
+        # Each candidate's sums lose the shadow entries of the dropped pixels. In a binary
+        # bank they are all 1: counts, and the ratios themselves, are the same sums, cheaper.
+        weights = None if self.bank.binary else shadow
+        shaded = d[owner] if weights is None else shadow * d[owner]
+        self.c = self.c - np.bincount(candidates, weights=weights, minlength=m)
+        self.e = self.e - np.bincount(candidates, weights=shaded, minlength=m)
+        if weights is None:
             self.q = self.c
         else:
-            self.c = self.c - np.bincount(candidates, weights=shadow, minlength=m)
-            self.e = self.e - np.bincount(candidates, weights=shadow * d[owner], minlength=m)
             self.q = self.q - np.bincount(candidates, weights=shadow**2, minlength=m)
         if self._columns is not None:
             self._columns[:, rows] = 0.0
