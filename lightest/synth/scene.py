@@ -83,6 +83,10 @@ class SceneConfig:
     #: Amplitudes of the moving light's loop: azimuth and elevation (degrees).
     move_azimuth_deg: float = 50.0
     move_elevation_deg: float = 12.0
+    #: Speed (m/s) of the moving light along a level arc about the plane centre, steadily
+    #: away from its home for the whole segment (it is back home in the next one: a jump);
+    #: None moves it around the loop above instead.
+    move_speed_mps: float | None = None
     #: Lowest intensity factor of the dimmed light.
     dim_floor: float = 0.3
 
@@ -129,6 +133,7 @@ class SceneConfig:
             "exposure_jitter must be >= 0": self.exposure_jitter >= 0,
             "dim_floor must be in [0, 1]": 0 <= self.dim_floor <= 1,
             "fps must be > 0": self.fps > 0,
+            "move_speed_mps must be > 0": self.move_speed_mps is None or self.move_speed_mps > 0,
         }
         for message, ok in checks.items():
             if not ok:
@@ -652,7 +657,12 @@ def _timeline(
             states = []
             for light in lights:
                 position, factor, on = light.position, 1.0, segment.name != "reference"
-                if segment.name == "move" and light.id == segment.light:
+                if segment.name == "move" and light.id == segment.light and config.move_speed_mps:
+                    # Arc length over the radius of the level circle the light runs on.
+                    turn = config.move_speed_mps * k / config.fps
+                    turn /= distance * math.cos(elevation)
+                    position = _light_position(plane, distance, azimuth + turn, elevation)
+                elif segment.name == "move" and light.id == segment.light:
                     position = _light_position(
                         plane,
                         distance,

@@ -99,6 +99,33 @@ def test_timeline_segments() -> None:
         assert scene.plane.normal @ light.position + scene.plane.offset > 0.5
 
 
+@pytest.mark.parametrize("speed", [0.2, 1.0])
+def test_a_light_moving_at_a_steady_speed(speed: float) -> None:
+    config = SceneConfig(lights=2, move_speed_mps=speed)
+    scene = generate_scene(config, 5)
+    move = next(s for s in scene.segments if s.name == "move")
+    path = np.array(
+        [scene.frames[i].lights[move.light].position for i in range(move.start, move.stop)]
+    )
+    # Chords of a level circle of radius r, each the arc speed / fps long.
+    centre = scene.plane.centre
+    up = scene.plane.normal
+    radial = path - centre
+    r = np.linalg.norm(radial - np.outer(radial @ up, up), axis=1)
+    chord = 2 * r[0] * np.sin(speed / config.fps / r[0] / 2)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(path, axis=0), axis=1), chord, rtol=1e-9)
+    np.testing.assert_allclose(r, r[0], rtol=1e-9)
+    # About the plane centre: the same distance and height throughout.
+    np.testing.assert_allclose(
+        np.linalg.norm(path - centre, axis=1), np.linalg.norm(path[0] - centre)
+    )
+    heights = path @ scene.plane.normal + scene.plane.offset
+    np.testing.assert_allclose(heights, heights[0])
+    np.testing.assert_allclose(path[0], scene.lights[move.light].position)
+    with pytest.raises(ValueError, match="move_speed_mps"):
+        SceneConfig(move_speed_mps=0.0)
+
+
 def test_fixed_exposure_and_white_lights() -> None:
     scene = generate_scene(TINY.replace(exposure_jitter=0.0, tint=False), 3)
     assert {f.exposure for f in scene.frames} == {TINY.exposure}

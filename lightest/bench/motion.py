@@ -1,0 +1,147 @@
+"""Lights that move steadily, then jump: the real-time targets under change (issue 22).
+
+The ``lights`` suite's moving light loops about its home at up to ~10 m/s, a jump a frame.
+Here the moving light runs along a level arc at 0.3-1 m/s for a second (a lamp carried
+across a room), then is back home in the next segment (a jump), where the other lights
+switch and dim as usual. Every frame of every recording counts in the per-frame figures.
+
+Two sets of seeds: ``TUNED`` is the one any tuning may look at; ``HELD_OUT`` is never tuned
+on and is reported beside it, since figures tuned on one set of synthetic scenes flatter
+the estimator on others.
+"""
+
+from __future__ import annotations
+
+import itertools
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lightest.bench.lights import estimate_case
+from lightest.bench.table import BenchRow
+from lightest.evaluate import evaluate, frame_estimate, match_frame, merge
+from lightest.pipeline.estimator import EstimatorConfig
+from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
+
+if TYPE_CHECKING:
+    from lightest.solve import LightEstimate
+    from lightest.synth import Truth
+
+#: Configurations (changes to the ``default`` preset), each rendered with every seed.
+CONFIGURATIONS: tuple[dict[str, Any], ...] = (
+    {"lights": 1, "occluders": 2, "move_speed_mps": 0.3},
+    {"lights": 2, "occluders": 3, "move_speed_mps": 0.6},
+    {"lights": 3, "occluders": 3, "move_speed_mps": 1.0},
+)
+#: The segments of every recording: a second of steady motion between short static parts.
+SEGMENTS = {
+    "reference_frames": 8,
+    "static_frames": 10,
+    "move_frames": 30,
+    "switch_frames": 12,
+    "dim_frames": 6,
+}
+TUNED = (101, 102)
+HELD_OUT = (201, 202)
+
+#: Within this of its settled position (m) a light that jumped counts as settled.
+SETTLED_M = 0.05
+#: Gate (m) of a moving light's estimate.
+GATE_M = 0.5
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The moving light over one recording: its errors while it moves (m), the ids it was
+    reported under then, the frames it was found in, and the frames after its jump home
+    until it was within :data:`SETTLED_M` of the truth (None if never before it or another
+    light switched)."""
+
+    errors: tuple[float, ...]
+    id_changes: int
+    found: float
+    settle_frames: int | None
+
+
+def moving_light(estimates: list[LightEstimate], truth: Truth) -> Motion:
+    """How the estimates followed the moving light of ``truth``."""
+    move = next(s for s in truth.segments if s.name == "move")
+    switch = next(s for s in truth.segments if s.name == "switch")
+    by_frame = {e.frame: e for e in estimates}
+    errors: list[float] = []
+    ids: list[int] = []
+    for index in range(move.start, move.stop):
+        state, estimate = truth.frames[index], by_frame[index]
+        match = match_frame(state, frame_estimate(estimate), gate=GATE_M)
+        for t, e in match.pairs:
+            if state.lights[t].id == move.light:
+                light = estimate.lights[e]
+                errors.append(float(np.linalg.norm(light.position - state.lights[t].position)))
+                ids.append(light.id)
+    changes = sum(a != b for a, b in itertools.pairwise(ids))
+    # Back home at the switch segment's start; the switched light goes off a third in.
+    settle = None
+    for k, index in enumerate(
+        range(switch.start, switch.start + (switch.stop - switch.start) // 3)
+    ):
+        state = truth.frames[index]
+        home = np.asarray(state.lights[move.light].position)
+        near = [np.linalg.norm(x.position - home) for x in by_frame[index].lights]
+        if near and min(near) <= SETTLED_M:
+            settle = k
+            break
+    return Motion(tuple(errors), changes, len(errors) / max(1, move.stop - move.start), settle)
+
+
+def _rows(label: str, motions: list[Motion], ms: list[float], evaluation: Any) -> list[BenchRow]:
+    errors = [e for m in motions for e in m.errors]
+    never = [m for m in motions if m.settle_frames is None]
+    settle = max((m.settle_frames or 0 for m in motions), default=0)
+    summary = evaluation.summary()
+
+    def row(case: str, value: float, unit: str, target: float | None, higher: bool) -> BenchRow:
+        return BenchRow("motion", f"{label}: {case}", value, unit, target, higher)
+
+    return [
+        row("per-frame median (all frames)", float(np.median(ms)), "ms", 16.0, False),
+        row("per-frame p99 (all frames)", float(np.percentile(ms, 99)), "ms", 33.0, False),
+        row("moving light error (median)", float(np.median(errors)), "m", 0.05, False),
+        row("moving light found", 100 * float(np.mean([m.found for m in motions])), "%", 90, True),
+        row("id changes of a moving light (max)", max(m.id_changes for m in motions), "", 0, False),
+        row(f"frames to within {SETTLED_M * 100:g} cm after a jump (max)", settle, "", 10, False),
+        row("jumps never within that before the next change", len(never), "", 0, False),
+        row("jitter over static segments (max)", summary["max_jitter_m"], "m", 0.01, False),
+        row(
+            "median position error, all lights",
+            summary["median_position_error_m"],
+            "m",
+            0.05,
+            False,
+        ),
+        row("precision", summary["precision"], "", 0.95, True),
+        row("recall", summary["recall"], "", 0.95, True),
+    ]
+
+
+def run(*, tuned: tuple[int, ...] = TUNED, held_out: tuple[int, ...] = HELD_OUT) -> list[BenchRow]:
+    rows: list[BenchRow] = []
+    with tempfile.TemporaryDirectory(prefix="lightest-bench-motion-") as tmp:
+        for label, seeds in (("tuned seeds", tuned), ("held-out seeds", held_out)):
+            motions, ms, evaluations = [], [], []
+            for seed in seeds:
+                for k, changes in enumerate(CONFIGURATIONS):
+                    config = PRESETS["default"].replace(**SEGMENTS, **changes)
+                    out = Path(tmp) / f"seed{seed}-{k}"
+                    scene = generate_scene(config, seed)
+                    recording = write_synth(out, scene, fmt="folder", progress=False)
+                    estimator = EstimatorConfig(cache_dir=Path(tmp) / f"cache{seed}-{k}")
+                    estimates, _, frame_ms = estimate_case(recording, config=estimator)
+                    truth = load_truth(out)
+                    motions.append(moving_light(estimates, truth))
+                    evaluations.append(evaluate(estimates, truth))
+                    ms.extend(frame_ms)
+            rows += _rows(f"{label} {', '.join(map(str, seeds))}", motions, ms, merge(evaluations))
+    return rows
