@@ -11,6 +11,7 @@ quadratic fitted to the previous round, moves to the best, and halves the step o
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -26,22 +27,27 @@ if TYPE_CHECKING:
     #: Visibility (K, N) in [0, 1] of the working pixels for (K, 3) light positions.
     Render = Callable[[Array], npt.NDArray[np.floating]]
 
-_FACES = np.concatenate([np.eye(3), -np.eye(3)])
-_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) / np.sqrt(3)
-#: Unit probe directions of one round.
-STENCIL = np.concatenate([_FACES, _CORNERS])
-_OFFSETS = np.concatenate([np.zeros((1, 3)), STENCIL])
+
+def stencil(dims: int) -> Array:
+    """(2 dims + 2^dims, dims) unit probe directions of one round: the faces and the corners
+    of a cube (14 in three dimensions)."""
+    faces = np.concatenate([np.eye(dims), -np.eye(dims)])
+    corners = np.array(list(itertools.product((-1, 1), repeat=dims))) / np.sqrt(dims)
+    return np.concatenate([faces, corners])
 
 
 @dataclass(frozen=True)
 class RefineConfig:
     """Options of the pattern search: ``step`` (m) first probe distance, None for half the
-    candidate spacing; ``min_step`` (m) where it stops; ``max_rounds`` render calls at most;
-    ``max_stretch`` longest stencil axis over the shortest; ``abandon_moves``: moves in a
+    candidate spacing; ``lateral``: a light found anew is searched for across its direction
+    from the scene centre alone (its distance left to a fit of the shading's falloff);
+    ``min_step`` (m) where it stops; ``max_rounds`` render calls at most; ``max_stretch``
+    longest stencil axis over the shortest; ``abandon_moves``: moves in a
     row onto positions the caller will discard that end the search (on four bench
     recordings no search that made three such moves left them again; one that made two did)."""
 
     step: float | None = None
+    lateral: bool = False
     min_step: float = 0.004
     max_rounds: int = 24
     max_stretch: float = 16.0
@@ -104,20 +110,24 @@ class PartialCorrelation:
 
 
 def _quadratic_terms(s: Array) -> Array:
-    """(P, 10) monomials of a full quadratic in (P, 3) offsets."""
-    x, y, z = s.T
-    return np.column_stack([np.ones(len(s)), x, y, z, x * x, y * y, z * z, x * y, x * z, y * z])
+    """(P, T) monomials of a full quadratic in (P, D) offsets: 1, each coordinate, each
+    square, each product of two."""
+    pairs = list(itertools.combinations(range(s.shape[1]), 2))
+    return np.column_stack([np.ones(len(s)), s, s * s, *[s[:, i] * s[:, j] for i, j in pairs]])
 
 
 def _fit_model(offsets: Array, scores: Array) -> tuple[Array, Array]:
-    """Gradient (3,) and Hessian (3, 3) of a quadratic fitted to scores at (P, 3) offsets."""
+    """Gradient (D,) and Hessian (D, D) of a quadratic fitted to scores at (P, D) offsets."""
+    dims = offsets.shape[1]
     c = np.linalg.lstsq(_quadratic_terms(offsets), scores, rcond=None)[0]
-    hessian = np.array([[2 * c[4], c[7], c[8]], [c[7], 2 * c[5], c[9]], [c[8], c[9], 2 * c[6]]])
-    return c[1:4], hessian
+    hessian = np.diag(2 * c[1 + dims : 1 + 2 * dims])
+    for k, (i, j) in enumerate(itertools.combinations(range(dims), 2)):
+        hessian[i, j] = hessian[j, i] = c[1 + 2 * dims + k]
+    return c[1 : 1 + dims], hessian
 
 
 def _trust_step(gradient: Array, hessian: Array, radius: float) -> Array:
-    """Maximiser (3,) of ``g.s + s.H.s / 2`` within ``radius``, solved in H's eigenbasis."""
+    """Maximiser (D,) of ``g.s + s.H.s / 2`` within ``radius``, solved in H's eigenbasis."""
     curvature, basis = np.linalg.eigh(-hessian)
     g = basis.T @ gradient
     if curvature.min() > 0 and np.linalg.norm(g / curvature) <= radius:
@@ -134,7 +144,7 @@ def _trust_step(gradient: Array, hessian: Array, radius: float) -> Array:
 
 
 def _reshape(metric: Array, hessian: Array, max_ratio: float) -> Array:
-    """Stencil axes (3, 3) stretched along the flat directions of the fitted Hessian.
+    """Stencil axes (D, D) stretched along the flat directions of the fitted Hessian.
 
     The stiffest direction keeps unit length; a direction with curvature ``k`` gets
     ``sqrt(k_max / k)`` (at most ``max_ratio``), so every probe changes the score alike.
@@ -145,6 +155,110 @@ def _reshape(metric: Array, hessian: Array, max_ratio: float) -> Array:
         return metric
     stretch = np.sqrt(stiff / np.clip(curvature, stiff / max_ratio**2, None))
     return metric @ basis @ np.diag(stretch)
+
+
+class Search(NamedTuple):
+    """A pattern search between two rounds, resumable on a later frame.
+
+    ``starts`` (S, 3): positions the first round renders and starts from the best of (None
+    once it ran); ``position`` (3,), its ``visibility`` on the search's samples and
+    ``score``: the best so far; ``step`` (m) and ``metric`` (3, 3): the stencil's size and
+    axes; ``proposal`` (0 or 1, 3): the last round's model maximiser; ``renders``: rounds
+    run; ``discarded``: moves in a row onto positions the caller will discard.
+    """
+
+    starts: Array | None
+    position: Array
+    visibility: npt.NDArray[np.floating] | None
+    score: float
+    step: float
+    metric: Array
+    proposal: Array
+    axes: Array
+    renders: int = 0
+    discarded: int = 0
+
+
+def start_search(
+    starts: npt.ArrayLike, *, step: float, axes: npt.ArrayLike | None = None
+) -> Search:
+    """A search from the best of the (S, 3) ``starts``, probing ``step`` metres first, along
+    the (D, 3) orthonormal ``axes`` (all of space if None)."""
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
+    axes = np.eye(3) if axes is None else np.asarray(axes, dtype=np.float64).reshape(-1, 3)
+    dims = len(axes)
+    return Search(starts, starts[0], None, -np.inf, step, np.eye(dims), np.zeros((0, 3)), axes)
+
+
+def search_done(search: Search, config: RefineConfig) -> bool:
+    """Whether ``search`` has converged, used its rounds or been abandoned."""
+    return search.starts is None and (
+        search.renders >= config.max_rounds
+        or search.step < config.min_step
+        or search.discarded >= config.abandon_moves
+    )
+
+
+def search_round(
+    search: Search,
+    render: Render,
+    objective: PartialCorrelation,
+    *,
+    config: RefineConfig | None = None,
+    abandon: Callable[[Array], bool] | None = None,
+    rescore: bool = False,
+) -> Search:
+    """``search`` one round on: one render call. ``rescore``: the objective is not the one
+    the search last ran on (a later frame's), so its best position is scored again first."""
+    config = RefineConfig() if config is None else config
+    if search.starts is not None:
+        maps = render(search.starts)
+        scores = objective(maps)
+        best = int(np.argmax(scores))
+        return search._replace(
+            starts=None,
+            position=search.starts[best],
+            visibility=maps[best],
+            score=float(scores[best]),
+            renders=1,
+        )
+    position, step, metric, axes = search.position, search.step, search.metric, search.axes
+    directions = stencil(len(axes))
+    probes = np.concatenate([position + step * directions @ metric.T @ axes, search.proposal])
+    if rescore:
+        probes = np.concatenate([probes, position[None]])
+    maps = render(probes)
+    scores = objective(maps)
+    score, visibility = search.score, search.visibility
+    if rescore:
+        score, visibility = float(scores[-1]), maps[-1]
+        maps, scores, probes = maps[:-1], scores[:-1], probes[:-1]
+    # The model of this round, in stencil units, proposes a point for the next one.
+    offsets = np.concatenate([np.zeros((1, len(axes))), directions])
+    gradient, hessian = _fit_model(offsets, np.concatenate([[score], scores[: len(directions)]]))
+    proposal = position + step * (metric @ _trust_step(gradient, hessian, 2.0) @ axes)[None]
+    metric = _reshape(metric, hessian, config.max_stretch)
+    metric /= np.linalg.svd(metric, compute_uv=False).min()
+    metric /= max(1.0, np.linalg.svd(metric, compute_uv=False).max() / config.max_stretch)
+    discarded = search.discarded
+    best = int(np.argmax(scores))
+    if scores[best] > score + 1e-9:
+        position, visibility, score = probes[best], maps[best], float(scores[best])
+        discarded = discarded + 1 if abandon is not None and abandon(position) else 0
+    else:
+        step /= 2.0
+    return Search(
+        None,
+        position,
+        visibility,
+        score,
+        step,
+        metric,
+        proposal,
+        axes,
+        search.renders + 1,
+        discarded,
+    )
 
 
 def refine_position(
@@ -164,32 +278,16 @@ def refine_position(
     constrained than direction, and axis-aligned probes would stall on that ridge.
     ``abandon``: true of a position the caller will discard (on a light already chosen);
     ``config.abandon_moves`` moves in a row onto such positions end the search there.
+    The search runs to its end here; :func:`search_round` runs it a round at a time.
     """
     config = RefineConfig() if config is None else config
-    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
-    maps = render(starts)
-    scores = objective(maps)
-    best = int(np.argmax(scores))
-    position, visibility, score = starts[best], maps[best], float(scores[best])
-    renders, proposal, metric = 1, np.zeros((0, 3)), np.eye(3)
-    discarded = 0  # moves in a row onto positions ``abandon`` is true of
-    while renders < config.max_rounds and step >= config.min_step:
-        probes = np.concatenate([position + step * STENCIL @ metric.T, proposal])
-        maps = render(probes)
-        scores = objective(maps)
-        renders += 1
-        # The model of this round, in stencil units, proposes a point for the next one.
-        gradient, hessian = _fit_model(_OFFSETS, np.concatenate([[score], scores[:14]]))
-        proposal = position + step * (metric @ _trust_step(gradient, hessian, 2.0))[None]
-        metric = _reshape(metric, hessian, config.max_stretch)
-        metric /= np.linalg.svd(metric, compute_uv=False).min()
-        metric /= max(1.0, np.linalg.svd(metric, compute_uv=False).max() / config.max_stretch)
-        best = int(np.argmax(scores))
-        if scores[best] > score + 1e-9:
-            position, visibility, score = probes[best], maps[best], float(scores[best])
-            discarded = discarded + 1 if abandon is not None and abandon(position) else 0
-            if discarded >= config.abandon_moves:
-                break
-        else:
-            step /= 2.0
-    return Refined(position, visibility.astype(np.float32), score, renders)
+    search = start_search(starts, step=step)
+    while not search_done(search, config):
+        search = search_round(search, render, objective, config=config, abandon=abandon)
+    assert search.visibility is not None
+    return Refined(
+        search.position,
+        np.asarray(search.visibility, dtype=np.float32),
+        search.score,
+        search.renders,
+    )
