@@ -9,16 +9,20 @@ from lightest.shadows.render import ShadowRenderer
 from lightest.shadows.samples import (
     BlockPooling,
     PlaneSamples,
+    SampleGrid,
     block_pooling,
     edge_band,
     finite_mean,
+    interior,
     plane_samples,
+    signed_distance,
 )
 
 __all__ = [
     "BlockPooling",
     "Mesh",
     "PlaneSamples",
+    "SampleGrid",
     "ShadowMaps",
     "ShadowRenderer",
     "block_pooling",
@@ -27,8 +31,10 @@ __all__ = [
     "default_cache_dir",
     "edge_band",
     "finite_mean",
+    "interior",
     "occluder_mesh",
     "plane_axes",
     "plane_samples",
+    "signed_distance",
     "simplify_mesh",
 ]

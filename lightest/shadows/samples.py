@@ -139,3 +139,73 @@ def edge_band(
     image[mask] = shadow
     kernel = np.ones((2 * width + 1, 2 * width + 1), dtype=np.uint8)
     return (cv2.dilate(image, kernel) != cv2.erode(image, kernel))[mask]
+
+
+def signed_distance(
+    mask: npt.NDArray[np.bool_], shadow: npt.NDArray[np.bool_], *, reach: int | None = None
+) -> npt.NDArray[np.float32]:
+    """(N,) Euclidean distance in samples from each of the True pixels of the (h, w) ``mask``
+    (row-major) to the edge of the (N,) ``shadow``: negative inside it, positive outside,
+    +-0.5 on either side of the edge. Pixels off the mask count as lit. With ``reach``, the
+    distances are those within ``reach`` samples of the edge, the rest clipped to
+    ``+-(reach + 1)``: computed on the shadow's bounding box alone, several times cheaper."""
+    image = np.zeros(mask.shape, dtype=np.uint8)
+    image[mask] = shadow
+    out = np.full(mask.shape, np.inf if reach is None else reach + 1.0, dtype=np.float32)
+    box: tuple[slice, slice] = (slice(None), slice(None))
+    if reach is not None:
+        rows, cols = np.nonzero(image.any(axis=1))[0], np.nonzero(image.any(axis=0))[0]
+        if not len(rows):
+            return out[mask]
+        margin = reach + 2
+        box = (
+            slice(max(0, rows[0] - margin), rows[-1] + margin + 1),
+            slice(max(0, cols[0] - margin), cols[-1] + margin + 1),
+        )
+    crop = image[box]
+    outside = cv2.distanceTransform(1 - crop, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    inside = cv2.distanceTransform(crop, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    # A lit pixel next to the shadow is 1 from its nearest shadowed pixel, and half a sample
+    # off the edge between them: likewise inside.
+    near = np.where(crop, 0.5 - inside, outside - 0.5)
+    if reach is not None:
+        near = np.clip(near, -reach - 1.0, reach + 1.0)
+    out[box] = near
+    return out[mask]
+
+
+def interior(mask: npt.NDArray[np.bool_], width: int) -> npt.NDArray[np.bool_]:
+    """(N,) True pixels of the (h, w) ``mask`` more than ``width`` samples from its border:
+    an edge there may be the border's, not a shadow's."""
+    kernel = np.ones((2 * width + 1, 2 * width + 1), dtype=np.uint8)
+    return cv2.erode(mask.astype(np.uint8), kernel, borderValue=0)[mask].astype(bool)
+
+
+@dataclass(frozen=True)
+class SampleGrid:
+    """Where the working samples lie on their image grid: what operations on them that need
+    neighbours (edges, distances) go through. ``mask``: (h, w) bool, sample i the i-th True
+    pixel in row-major order."""
+
+    mask: npt.NDArray[np.bool_]
+
+    def edge_band(self, shadow: npt.NDArray[np.bool_], width: int) -> npt.NDArray[np.bool_]:
+        """See :func:`edge_band`."""
+        return edge_band(self.mask, shadow, width)
+
+    def signed_distance(
+        self, shadow: npt.NDArray[np.bool_], *, reach: int | None = None
+    ) -> npt.NDArray[np.float32]:
+        """See :func:`signed_distance`."""
+        return signed_distance(self.mask, shadow, reach=reach)
+
+    def touching(self, pixels: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+        """(N,) samples with one of the (N,) ``pixels`` among their eight neighbours or
+        themselves."""
+        image = np.zeros(self.mask.shape, dtype=np.uint8)
+        image[self.mask] = pixels
+        return cv2.dilate(image, np.ones((3, 3), dtype=np.uint8))[self.mask].astype(bool)
+
+    def interior(self, width: int) -> npt.NDArray[np.bool_]:
+        """See :func:`interior`."""
+        return interior(self.mask, width)
