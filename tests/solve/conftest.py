@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
-from lightest.shadows import edge_band
+from lightest.shadows import SampleGrid, edge_band
 from lightest.solve import ShadowBank
 
 if TYPE_CHECKING:
@@ -197,6 +197,10 @@ class Scene:
 
     def edge_band(self, shadow: npt.NDArray[np.bool_], width: int) -> npt.NDArray[np.bool_]:
         return edge_band(self.layout, shadow, width)
+
+    @property
+    def grid(self) -> SampleGrid:
+        return SampleGrid(self.layout)
 
 
 def make_scene(shells: int, directions: int) -> Scene:

@@ -1,0 +1,141 @@
+"""Small light moves by Gauss-Newton on shadow-edge alignment, a few renders a step.
+
+Where a light's shadow is alone (no other light's shadow there), its edge in the frame is
+where the ratio crosses halfway between lit and that shadow's depth. Each such observed edge
+sample should lie on the edge of the light's rendered shadow, so its signed distance to the
+rendered edge (in samples) is a residual. Moving the light moves the rendered edge smoothly,
+by an amount each sample's silhouette point sets (a point low on an occluder moves its
+shadow little, a high one much): the residuals' derivatives by the light's position are
+taken from maps rendered a little off it, across the direction from the scene centre, where
+shadows resolve a move best (along it they hardly change, and the joint falloff fit fixes
+the distance). One step is a robust, damped least-squares solve of those two coordinates:
+three maps in one render call, two distance transforms each, no search.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from lightest.solve.correlate import SHADOW_LEVEL
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+
+    from lightest.shadows import SampleGrid
+    from lightest.solve.refine import Render
+
+    Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class AlignConfig:
+    """``offset`` (m): how far off the light the derivative maps are rendered; ``band``
+    (samples): observed edge samples farther than this from the rendered edge are another
+    shadow's; ``huber`` (samples): residuals beyond it weigh less; ``max_step`` (m): the
+    longest step taken; ``tol`` (m): a shorter step counts as none; ``still_steps``: that
+    many in a row settle the light, as do ``max_steps`` in all (a light that moves on is
+    noticed again by its probes); ``min_edge``: fewest observed edge samples a step
+    needs; ``min_depth``: least ratio step between lit and the light's shadow (less is no
+    shadow); ``damping``: Levenberg-Marquardt damping, relative to the normal matrix's trace.
+    ``enabled``: off, a light that moved is refined by a local search instead."""
+
+    offset: float = 0.06
+    band: float = 6.0
+    huber: float = 1.0
+    max_step: float = 0.15
+    tol: float = 0.004
+    still_steps: int = 2
+    max_steps: int = 8
+    min_edge: int = 24
+    min_depth: float = 0.05
+    damping: float = 1e-3
+    enabled: bool = True
+
+
+class Aligned(NamedTuple):
+    """One step: the light's new ``position`` (3,), its map ``visibility`` (N,) rendered at
+    the position the step started from, the step's length (m) and the edge samples used."""
+
+    position: Array
+    visibility: npt.NDArray[np.float32]
+    step: float
+    edge: int
+
+
+def lateral_axes(position: Array, centre: Array | None) -> Array:
+    """(2, 3) unit directions across the ray from ``centre`` (the origin if None) to the
+    light."""
+    ray = np.asarray(position, dtype=np.float64) - (0.0 if centre is None else centre)
+    ray /= max(float(np.linalg.norm(ray)), 1e-12)
+    return np.linalg.svd(ray[None])[2][1:]
+
+
+def observed_edge(
+    delta: npt.NDArray[np.float32],
+    shadow: npt.NDArray[np.bool_],
+    alone: npt.NDArray[np.bool_],
+    grid: SampleGrid,
+    *,
+    min_depth: float = 0.05,
+) -> npt.NDArray[np.bool_]:
+    """(N,) samples just inside the light's shadow edge in the frame: among the ``alone``
+    samples (no other light's shadow), those below halfway between the median ratios
+    outside and inside the light's rendered ``shadow``, next to a known one above it. None
+    where the two medians differ by less than ``min_depth`` (the light is out)."""
+    known = alone & np.isfinite(delta)
+    inside, outside = known & shadow, known & ~shadow
+    if not inside.any() or not outside.any():
+        return np.zeros_like(shadow)
+    lit, shaded = float(np.median(delta[outside])), float(np.median(delta[inside]))
+    if lit - shaded < min_depth:
+        return np.zeros_like(shadow)  # no shadow of this light in the frame
+    dark = known & (delta < 0.5 * (lit + shaded))
+    # Next to a known lit sample (diagonals included): unknown samples make no edge.
+    return dark & grid.touching(known & ~dark)
+
+
+def align_step(
+    position: npt.ArrayLike,
+    delta: npt.ArrayLike,
+    render: Render,
+    grid: SampleGrid,
+    *,
+    alone: npt.NDArray[np.bool_] | None = None,
+    centre: npt.ArrayLike | None = None,
+    config: AlignConfig | None = None,
+) -> Aligned:
+    """One Gauss-Newton step of the light at ``position`` (3,) toward where its shadow's
+    edge is in the (N,) ratio map ``delta``. ``alone`` (N,): samples no other light shadows
+    (and far enough from their edges; all if None); ``grid``: the samples' layout."""
+    config = AlignConfig() if config is None else config
+    position = np.asarray(position, dtype=np.float64)
+    delta = np.asarray(delta, dtype=np.float32)
+    centre = None if centre is None else np.asarray(centre, dtype=np.float64)
+    axes = lateral_axes(position, centre)
+    maps = render(np.concatenate([position[None], position + config.offset * axes]))
+    shadows = maps < SHADOW_LEVEL
+    alone = np.ones(len(delta), dtype=bool) if alone is None else alone
+    own = np.asarray(maps[0], dtype=np.float32)
+    reach = int(np.ceil(config.band)) + 1
+    distances = [grid.signed_distance(s, reach=reach) for s in shadows]
+    edge = observed_edge(delta, shadows[0], alone, grid, min_depth=config.min_depth)
+    edge &= np.abs(distances[0]) <= config.band
+    count = int(edge.sum())
+    if count < config.min_edge:
+        return Aligned(position, own, 0.0, count)
+    # The observed edge samples lie half a sample inside the rendered shadow when aligned.
+    residual = distances[0][edge].astype(np.float64) + 0.5
+    jacobian = np.stack([(d[edge] - distances[0][edge]) / config.offset for d in distances[1:]], 1)
+    weights = np.minimum(1.0, config.huber / np.maximum(np.abs(residual), 1e-12))
+    normal = jacobian.T @ (jacobian * weights[:, None])
+    normal += config.damping * np.trace(normal) * np.eye(2) + 1e-12 * np.eye(2)
+    step = -np.linalg.solve(normal, jacobian.T @ (weights * residual))
+    move = step @ axes
+    length = float(np.linalg.norm(move))
+    if length > config.max_step:
+        move *= config.max_step / length
+        length = config.max_step
+    return Aligned(position + move, own, length, count)
