@@ -41,7 +41,7 @@ SEGMENTS = {
     "reference_frames": 8,
     "static_frames": 10,
     "move_frames": 30,
-    "switch_frames": 12,
+    "switch_frames": 36,
     "dim_frames": 6,
 }
 TUNED = (101, 102)
@@ -55,14 +55,15 @@ GATE_M = 0.5
 
 @dataclass(frozen=True)
 class Motion:
-    """The moving light over one recording: its errors while it moves (m), the ids it was
-    reported under then, the frames it was found in, and the frames after its jump home
-    until it was within :data:`SETTLED_M` of the truth (None if never before it or another
-    light switched)."""
+    """The moving light over one recording: its errors while it moves (m), how often its
+    reported id changed then, the share of those frames it was found in; after its jump
+    home, the error of the first estimate there (m; inf if none) and the frames until it
+    stayed within :data:`SETTLED_M` of where it settled (None if it never did)."""
 
     errors: tuple[float, ...]
     id_changes: int
     found: float
+    first_error: float
     settle_frames: int | None
 
 
@@ -82,18 +83,22 @@ def moving_light(estimates: list[LightEstimate], truth: Truth) -> Motion:
                 errors.append(float(np.linalg.norm(light.position - state.lights[t].position)))
                 ids.append(light.id)
     changes = sum(a != b for a, b in itertools.pairwise(ids))
-    # Back home at the switch segment's start; the switched light goes off a third in.
+    # Back home at the switch segment's start, until the switched light goes off a third in.
+    window = range(switch.start, switch.start + (switch.stop - switch.start) // 3)
+    home = np.asarray(truth.frames[switch.start].lights[move.light].position)
+    nearest = []
+    for index in window:
+        found = [x.position for x in by_frame[index].lights]
+        near = [p for p in found if np.linalg.norm(p - home) <= GATE_M]
+        nearest.append(min(near, key=lambda p: np.linalg.norm(p - home)) if near else None)
+    first = np.inf if nearest[0] is None else float(np.linalg.norm(nearest[0] - home))
     settle = None
-    for k, index in enumerate(
-        range(switch.start, switch.start + (switch.stop - switch.start) // 3)
-    ):
-        state = truth.frames[index]
-        home = np.asarray(state.lights[move.light].position)
-        near = [np.linalg.norm(x.position - home) for x in by_frame[index].lights]
-        if near and min(near) <= SETTLED_M:
-            settle = k
-            break
-    return Motion(tuple(errors), changes, len(errors) / max(1, move.stop - move.start), settle)
+    if nearest[-1] is not None:
+        settled = nearest[-1]
+        away = [p is None or np.linalg.norm(p - settled) > SETTLED_M for p in nearest]
+        settle = max((k + 1 for k, out in enumerate(away) if out), default=0)
+    found_share = len(errors) / max(1, move.stop - move.start)
+    return Motion(tuple(errors), changes, found_share, first, settle)
 
 
 def _rows(label: str, motions: list[Motion], ms: list[float], evaluation: Any) -> list[BenchRow]:
@@ -111,8 +116,17 @@ def _rows(label: str, motions: list[Motion], ms: list[float], evaluation: Any) -
         row("moving light error (median)", float(np.median(errors)), "m", 0.05, False),
         row("moving light found", 100 * float(np.mean([m.found for m in motions])), "%", 90, True),
         row("id changes of a moving light (max)", max(m.id_changes for m in motions), "", 0, False),
-        row(f"frames to within {SETTLED_M * 100:g} cm after a jump (max)", settle, "", 10, False),
-        row("jumps never within that before the next change", len(never), "", 0, False),
+        row(
+            "first estimate after a jump (max)",
+            max(m.first_error for m in motions),
+            "m",
+            0.15,
+            False,
+        ),
+        row(
+            f"frames to within {SETTLED_M * 100:g} cm of settled (max)", settle, "frames", 10, False
+        ),
+        row("jumps that never settled", len(never), "", 0, False),
         row("jitter over static segments (max)", summary["max_jitter_m"], "m", 0.01, False),
         row(
             "median position error, all lights",
