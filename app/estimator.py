@@ -97,7 +97,8 @@ def main(
     options = options or ServeOptions()
     keys = stream_keys(stream)
     config = EstimatorConfig(cache_dir=options.cache)
-    with open_recording(recording) as source:
+    # From the start: a signal during the set-up ends the service once it is done.
+    with _stop_on_signals() as stop, open_recording(recording) as source:
         span = clamp_span(options.frames or (0, None), len(source), "--frames")
         scene = prepare_scene(
             source, reference_frames=options.reference_frames, reference=options.reference
@@ -106,7 +107,6 @@ def main(
         plane = scene.geometry.plane
         with (
             LightEstimator(scene, source.color_intrinsics, config=config) as estimator,
-            _stop_on_signals() as stop,
             zenoh.open(conf) as session,
         ):
             channel = _Channel(

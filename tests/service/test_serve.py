@@ -140,10 +140,14 @@ def test_two_streams_through_a_router(short_recording: Path, tmp_path: Path) -> 
     assert (report["camera"], report["plane"]) == (2, 2)
 
 
-def test_sigint_during_realtime_replay_exits_cleanly(short_recording: Path) -> None:
+def test_sigint_during_realtime_replay_exits_cleanly(short_recording: Path, tmp_path) -> None:
     port = _port()
     server = _serve(short_recording, "--listen", _endpoint(port), "--loop", "--stream", "int")
-    time.sleep(4.0)
+    # Once its lights arrive it is replaying (a fixed wait raced the set-up on a busy machine).
+    client = _subscribe(
+        tmp_path / "r.json", *("--connect", _endpoint(port), "--stream", "int", "--expect", "2")
+    )
+    assert _finish(client)[0] == 0
     assert server.poll() is None
     server.send_signal(signal.SIGINT)
     code, err = _finish(server)
