@@ -7,7 +7,7 @@ arrays in row-major (H, W[, C]) order.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -164,3 +164,23 @@ class RGBDFrame:
     timestamp: float
     color: npt.NDArray[np.uint8]
     depth: npt.NDArray[np.float32]
+
+
+class FrameRatios(NamedTuple):
+    """What the light solver needs of one frame, on its N working samples.
+
+    ``delta`` (N,): illumination ratio (1 = fully lit), NaN where unknown, which the lights
+    are selected on. ``shading`` (N,) and ``shading_rgb`` (N, 3): linear irradiance over
+    the reference's, relative to the lit level at the plane centre (per channel also over
+    ``lit_rgb``): the physical model the intensities and distances are fitted to; None
+    without a lit level (the fit is then the paper's, on ``delta`` and ``delta_rgb``).
+    ``lit_rgb`` (3,): linear irradiance colour of fully lit samples, up to scale (None:
+    white). ``delta_rgb`` (N, 3): the ratio per linear RGB channel, for colours in the
+    paper's fit.
+    """
+
+    delta: npt.NDArray[np.float32]
+    shading: npt.NDArray[np.float32] | None = None
+    shading_rgb: npt.NDArray[np.float32] | None = None
+    lit_rgb: npt.NDArray[np.float32] | None = None
+    delta_rgb: npt.NDArray[np.float32] | None = None

@@ -69,6 +69,16 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     parser.add_argument(
         "--no-refine", action="store_true", help="keep positions on the candidate grid"
     )
+    parser.add_argument(
+        "--budget",
+        type=int,
+        metavar="UNITS",
+        help="refinement work per frame, in units of about one search round (3 ms on a "
+        "2-core CPU renderer; 6 is a round trip of the whole refinement in 10 frames): a "
+        "light that appears or moves is reported at once and refined over the next frames, "
+        "so no frame stalls; counted, not timed, so runs repeat exactly. Default: each "
+        "refinement runs to its end in the frame that needs it (most accurate, slowest frames)",
+    )
     parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
@@ -82,17 +92,21 @@ def estimate_line(estimate: LightEstimate) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.max_lights < 0 or args.candidates < 1 or args.pool < 1:
+    budget_ok = args.budget is None or args.budget >= 1
+    if args.max_lights < 0 or args.candidates < 1 or args.pool < 1 or not budget_ok:
         from lightest.cli import UsageError
 
-        msg = "--max-lights must be >= 0, --candidates and --pool >= 1"
+        msg = "--max-lights must be >= 0, --candidates, --pool and --budget >= 1"
         raise UsageError(msg)
     config = EstimatorConfig(
         candidates=args.candidates,
         refine=not args.no_refine,
         pool=args.pool,
         cache_dir=args.cache,
-    ).with_max_lights(args.max_lights)
+    )
+    if args.budget is not None:
+        config = config.with_budget(args.budget)
+    config = config.with_max_lights(args.max_lights)
     with open_recording(
         args.recording, color_topic=args.color_topic, depth_topic=args.depth_topic
     ) as recording:

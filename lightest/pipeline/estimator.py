@@ -12,25 +12,36 @@ import dataclasses
 import functools
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lightest.interfaces import FrameRatios
 from lightest.ratio import RatioConfig, RatioEstimator
 from lightest.ratio.color import LUMINANCE_WEIGHTS
 from lightest.shadows import (
+    SampleGrid,
     ShadowRenderer,
     block_pooling,
     candidate_lights,
     candidate_shadow_maps,
-    edge_band,
     finite_mean,
     occluder_mesh,
     plane_samples,
     simplify_mesh,
 )
-from lightest.solve import LightSolver, RefineConfig, SelectConfig, ShadowBank, SolverConfig
+from lightest.solve import (
+    BudgetConfig,
+    LightSolver,
+    RefineConfig,
+    SearchLevel,
+    SelectConfig,
+    ShadowBank,
+    SolverConfig,
+)
+from lightest.solve.align import AlignConfig
 from lightest.solve.hold import sample_blocks
+from lightest.solve.joint import JointConfig
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -64,22 +75,6 @@ MAX_LIGHT_REACH = 1.25
 FALLOFF_BLOCK = 16384
 
 
-class FrameRatios(NamedTuple):
-    """What the solver needs of one frame, on its samples.
-
-    ``delta`` (N,): illumination ratio, NaN where unknown, for the selection.
-    ``shading`` (N,) and ``shading_rgb`` (N, 3): linear irradiance over the reference's,
-    relative to the lit level at the plane centre (per channel also over ``lit_rgb``); the
-    physical model the intensities and distances are fitted to. None without a lit level.
-    ``lit_rgb`` (3,): linear irradiance colour of fully lit samples, up to scale.
-    """
-
-    delta: npt.NDArray[np.float32]
-    shading: npt.NDArray[np.float32] | None
-    shading_rgb: npt.NDArray[np.float32] | None
-    lit_rgb: npt.NDArray[np.float32]
-
-
 #: The solver options of an estimator, which always fits the positions to the measured
 #: shading (:mod:`lightest.solve.joint`): its pattern search need only pin the directions,
 #: and stopping it at 8 mm and 12 rounds, not 4 mm and 24, cut the p99 of the bench suite's
@@ -87,10 +82,27 @@ class FrameRatios(NamedTuple):
 #: lights, so a new light needs a coefficient of 0.17, not 0.3: a suite recording's overhead
 #: light (share 0.23), whose shadow lies mostly in two others', correlates 0.18, and at 0.3
 #: was found only in some frames (the slowest response of the suite went from 9 frames to 2).
+#: Every refinement runs to its end in the frame it is due in (see :func:`bounded_solver`).
 SHADED_SOLVER = SolverConfig(
     select=SelectConfig(threshold=0.17),
     refine=RefineConfig(min_step=0.008, max_rounds=12),
+    align=AlignConfig(enabled=False),
+    budget=BudgetConfig.unbounded(),
 )
+
+
+def bounded_solver(units: int) -> SolverConfig:
+    """:data:`SHADED_SOLVER` with ``units`` of refinement work a frame
+    (:class:`~lightest.solve.BudgetConfig`). A new light's search runs across its direction
+    alone, a few rounds a frame, and the joint fit, on a quarter of the pixels, a pass a
+    frame gives its distance: on six bench recordings the first estimate was off by 0.4-2 m
+    along the direction when the search ran in space, 4-13 mm once the joint fit ran."""
+    return dataclasses.replace(
+        SHADED_SOLVER,
+        refine=dataclasses.replace(SHADED_SOLVER.refine, lateral=True),
+        joint=JointConfig(decide_pixels=4096, iterations=10, pass_tol=0.005),
+        budget=BudgetConfig(units=units),
+    )
 
 
 @dataclass(frozen=True)
@@ -105,6 +117,10 @@ class EstimatorConfig:
     ``pool``: the solver works on blocks of ``pool`` x ``pool`` ratio samples (their mean
     ratio), which divides its per-frame and refinement cost by ``pool²``.
     ``cache_dir``: where candidate shadow maps are cached (default ``$XDG_CACHE_HOME/lightest``).
+    ``search_pool`` and ``search_faces``: refinements search on blocks of that many samples
+    a side, with the occluder mesh simplified to that many triangles (None: on the working
+    samples and the mesh itself): on llvmpipe a round of 15 maps takes about 3 ms so, 27 ms
+    on the working samples and a 4000-face mesh.
     """
 
     ratio: RatioConfig = field(default_factory=RatioConfig)
@@ -115,10 +131,18 @@ class EstimatorConfig:
     soft_ratio: bool = True
     pool: int = 1
     cache_dir: Path | None = None
+    search_pool: int | None = None
+    search_faces: int | None = None
 
     def with_max_lights(self, count: int) -> EstimatorConfig:
         select = dataclasses.replace(self.solver.select, max_lights=count)
         return dataclasses.replace(self, solver=dataclasses.replace(self.solver, select=select))
+
+    def with_budget(self, units: int) -> EstimatorConfig:
+        """This configuration with ``units`` of refinement work a frame (:func:`bounded_solver`),
+        its searches on blocks of 2 x 2 samples and a 300-face mesh."""
+        solver = dataclasses.replace(bounded_solver(units), select=self.solver.select)
+        return dataclasses.replace(self, solver=solver, search_pool=2, search_faces=300)
 
 
 class LightEstimator:
@@ -172,6 +196,23 @@ class LightEstimator:
         )
         clock = _lap(timing, "mesh", clock)
         self.renderer = ShadowRenderer(self.mesh, plane.normal, plane.offset, self.samples)
+        self.search_renderer: ShadowRenderer | None = None
+        search_blocks = block_pooling(self.pooling.mask, config.search_pool or 1)
+        if config.search_pool is not None or config.search_faces is not None:
+            self.search_renderer = ShadowRenderer(
+                simplify_mesh(self.mesh, max_faces=config.search_faces or config.max_faces),
+                plane.normal,
+                plane.offset,
+                plane_samples(
+                    plane.inliers,
+                    intrinsics,
+                    plane.normal,
+                    plane.offset,
+                    factor=self.samples.factor * (config.search_pool or 1),
+                    mask=search_blocks.mask,
+                ),
+                context=self.renderer.ctx,
+            )
         positions = candidate_lights(
             plane.normal, plane.offset, plane.centroid, count=config.candidates
         )
@@ -187,6 +228,10 @@ class LightEstimator:
         clock = _lap(timing, "shadow_maps", clock)
         bank = ShadowBank.from_visibility(positions, maps.visibility)
         render = self._render if config.refine else None
+        search = None
+        if config.refine and self.search_renderer is not None:
+            search_render = functools.partial(self._render, renderer=self.search_renderer)
+            search = SearchLevel(search_render, search_blocks.mean)
         self._points = self.samples.points.astype(np.float64)
         self._point_norms = np.einsum("ni,ni->n", self._points, self._points)
         centre = plane.centroid - (plane.centroid @ plane.normal + plane.offset) * plane.normal
@@ -196,10 +241,11 @@ class LightEstimator:
         self.solver = LightSolver(
             bank,
             render,
+            search=search,
             falloff=self._falloff,
             centre=centre,
             blocks=sample_blocks(self.pooling.mask),
-            edge_band=functools.partial(edge_band, self.pooling.mask),
+            grid=SampleGrid(self.pooling.mask),
             config=config.solver,
         )
         _lap(timing, "solver", clock)
@@ -211,13 +257,17 @@ class LightEstimator:
         above = positions @ plane.normal + plane.offset > MIN_LIGHT_HEIGHT
         return above & (np.linalg.norm(positions - self._centre, axis=1) <= self._reach)
 
-    def _render(self, positions: npt.NDArray[np.floating]) -> npt.NDArray[np.uint8]:
-        """Visibility of arbitrary positions; ones (no shadow) outside the searched space."""
+    def _render(
+        self, positions: npt.NDArray[np.floating], *, renderer: ShadowRenderer | None = None
+    ) -> npt.NDArray[np.uint8]:
+        """Visibility of arbitrary positions on the samples of ``renderer`` (the working
+        ones by default); ones (no shadow) outside the searched space."""
+        renderer = self.renderer if renderer is None else renderer
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         inside = self._searched(positions)
-        out = np.ones((len(positions), len(self.samples)), dtype=np.uint8)
+        out = np.ones((len(positions), len(renderer.samples)), dtype=np.uint8)
         if inside.any():
-            out[inside] = self.renderer.render(positions[inside])
+            out[inside] = renderer.render(positions[inside])
         return out
 
     def _falloff(
@@ -328,14 +378,7 @@ class LightEstimator:
         start = time.perf_counter()
         ratios = self.sample_ratios(frame.color)
         ratio_ms = 1e3 * (time.perf_counter() - start)
-        estimate = self.solver.step(
-            ratios.delta,
-            frame=frame.index,
-            timestamp=frame.timestamp,
-            lit_rgb=ratios.lit_rgb,
-            shading=ratios.shading,
-            shading_rgb=ratios.shading_rgb,
-        )
+        estimate = self.solver.step(ratios, frame=frame.index, timestamp=frame.timestamp)
         timing = {"ratio": ratio_ms, **estimate.timing_ms}
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return dataclasses.replace(estimate, timing_ms=timing)
@@ -353,6 +396,8 @@ class LightEstimator:
         return masks
 
     def close(self) -> None:
+        if self.search_renderer is not None:
+            self.search_renderer.close()
         self.renderer.close()
 
     def __enter__(self) -> LightEstimator:

@@ -2,8 +2,8 @@
 
 Inputs are arrays over the N working pixels of the main plane: the candidate lights' shadow
 maps (a :class:`ShadowBank`), one ratio map per frame, and optionally a render callable giving
-the visibility of arbitrary positions. :class:`LightSolver` carries the tracking state; the
-stages underneath are pure functions.
+the visibility of arbitrary positions. :class:`LightSolver` runs one frame's stages over its
+explicit :class:`SolverState`; the stages underneath are pure functions.
 """
 
 from __future__ import annotations
@@ -19,11 +19,12 @@ from lightest.solve.intensities import (
 )
 from lightest.solve.refine import PartialCorrelation, RefineConfig, Refined, refine_position
 from lightest.solve.select import Pick, SelectConfig, select_lights, subgrid_position
-from lightest.solve.solver import LightSolver, SolverConfig
-from lightest.solve.track import Track, TrackConfig, Tracker
+from lightest.solve.solver import BudgetConfig, LightSolver, SearchLevel, SolverConfig
+from lightest.solve.state import SolverState, TrackConfig, TrackedLight
 from lightest.solve.types import Light, LightEstimate
 
 __all__ = [
+    "BudgetConfig",
     "IntensityConfig",
     "IntensityFit",
     "Light",
@@ -34,12 +35,13 @@ __all__ = [
     "Pick",
     "RefineConfig",
     "Refined",
+    "SearchLevel",
     "SelectConfig",
     "ShadowBank",
     "SolverConfig",
-    "Track",
+    "SolverState",
     "TrackConfig",
-    "Tracker",
+    "TrackedLight",
     "light_colours",
     "pearson",
     "refine_position",

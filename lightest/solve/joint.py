@@ -52,13 +52,16 @@ class JointConfig:
     recordings, three passes none); ``iterations``: damped Gauss-Newton steps per fit at
     most; ``tukey_c``: in robust sigmas; ``max_pixels``: regular subsample the fit runs on;
     ``min_share``: lights with a smaller share keep their positions (their falloff fixes
-    nothing); ``derivative_step`` (m): of the numerical Jacobian; ``tol`` (m): a step or a
-    pass that moves no light farther ends it. ``direction_sigma_deg``: sigma of the prior
-    that holds each light's direction from the scene centre to the one its shadows gave
-    (None: no prior). The shading fixes directions well where its falloff is strong, but a
-    weak light 3 m away follows shading errors of 0.2 % (the smooth part of what JPEG
-    changes in the default recording) by decimetres and turns by degrees; shadows pin
-    directions to a few tenths of a degree.
+    nothing); ``derivative_step`` (m): of the numerical Jacobian; ``tol`` (m): a step that
+    moves no light farther ends a fit, ``pass_tol`` (m): a pass that moves none farther
+    ends the passes. ``decide_pixels``: the maps' edge states are decided and the shares
+    fitted on a regular subsample of this many pixels, which the fit then runs on, several
+    times cheaper (None: on every pixel, the fit on its own ``max_pixels``).
+    ``direction_sigma_deg``: sigma of the prior that holds each light's direction from the
+    scene centre to the one its shadows gave (None: no prior). The shading fixes directions
+    well where its falloff is strong, but a weak light 3 m away follows shading errors of
+    0.2 % (the smooth part of what JPEG changes in the default recording) by decimetres and
+    turns by degrees; shadows pin directions to a few tenths of a degree.
     ``enabled``: off keeps the positions of the selection.
     """
 
@@ -69,6 +72,8 @@ class JointConfig:
     min_share: float = 0.03
     derivative_step: float = 1e-4
     tol: float = 2e-4
+    pass_tol: float = 2e-4
+    decide_pixels: int | None = None
     direction_sigma_deg: float | None = 0.5
     enabled: bool = True
 

@@ -67,7 +67,7 @@ class SelectConfig:
 
 
 class Pick(NamedTuple):
-    """One chosen light: ``track`` is its pool index (None for a grid candidate),
+    """One chosen light: ``track`` is its tracked light's id (None for a grid candidate),
     ``candidate`` its grid index (None for a tracked map); ``position`` (3,) and
     ``visibility`` (N,) are where the light is taken to be and its map there."""
 
@@ -144,6 +144,7 @@ def select_lights(
     centre: npt.ArrayLike | None = None,
     fringe: set[int] | None = None,
     pool_seen: npt.NDArray[np.bool_] | None = None,
+    pool_ids: npt.ArrayLike | None = None,
 ) -> list[Pick]:
     """Lights explaining the (N,) ratio map ``delta`` (NaN = unknown), best first.
 
@@ -154,7 +155,8 @@ def select_lights(
     refining them again (which is what a rejection costs); this frame's rejections are added.
     ``pool_seen``: (K,) the tracked lights chosen in the last frame (all if None); only those
     keep their coefficient on the whole map when this frame's picks cover their shadows (an
-    older track there is where a moving light was).
+    older track there is where a moving light was). ``pool_ids`` (K,): the tracked lights'
+    ids, which their picks carry (pool indices if None).
     """
     config = SelectConfig() if config is None else config
     matching = Matching(bank, delta)
@@ -164,6 +166,7 @@ def select_lights(
     ).reshape(len(pool), bank.n_pixels)
     open_pool = np.ones(len(pool), dtype=bool)
     seen = np.ones(len(pool), dtype=bool) if pool_seen is None else np.asarray(pool_seen)
+    ids = np.arange(len(pool)) if pool_ids is None else np.asarray(pool_ids)
     taken = np.zeros(bank.n_candidates, dtype=bool)
     fringe = set() if fringe is None else fringe
     picks: list[Pick] = []
@@ -193,7 +196,9 @@ def select_lights(
             and (pool_r[tracked] + config.track_margin >= grid_r or grid_r < config.threshold)
         ):
             open_pool[tracked] = False
-            pick = Pick(tracked, None, float(pool_r[tracked]), pool[tracked], pool_maps[tracked])
+            pick = Pick(
+                int(ids[tracked]), None, float(pool_r[tracked]), pool[tracked], pool_maps[tracked]
+            )
         elif grid_r >= config.threshold and picks and best in fringe:
             taken[best] = True
             rejected += 1

@@ -1,37 +1,55 @@
-"""Per-frame light estimation with state carried across frames.
+"""Per-frame light estimation as flat stages over an explicit :class:`SolverState`.
 
-``LightSolver.step`` runs, on one ratio map: the greedy selection over grid candidates and
-tracked maps (new or moved lights are refined off the grid with the render callable), the
-robust constrained intensities, per-channel colours when an RGB ratio map is given (which
-make the intensities shares of ``intensity × color``, not of luminance), and the tracker
-that assigns ids. Refinement is the costly stage, and it runs only when a grid candidate
-beats every tracked map (a light appears or moves), or when the maps rendered around a
-tracked light say it moved by less than the grid resolves (:mod:`lightest.solve.drift`); a
-static light is re-chosen through its cached map at the cost of a few dot products. Picks
-that refine onto an already chosen light (the fringe of a shadow the occluder mesh does not
-quite reproduce) end their search there, and are remembered and not refined again while the
-lights stay put. Whenever a light changed, all the lights' positions are then fitted
-together to the falloff of the measured shading, which fixes the distances their shadows
-hardly do, on maps whose edge pixels the frame itself decides (:mod:`lightest.solve.joint`,
-:mod:`lightest.solve.observed`). While the ratio map has not changed since the last
-selection but in the depth of its shadows (:mod:`lightest.solve.hold`), the selection itself
-is skipped and the last frame's lights are kept, their intensities and colours fitted anew.
-Lights fitted fainter than ``IntensityConfig.min_reported`` stay tracked and in the fit but
-are not reported; their shares count as ambient.
+One frame runs, in order:
+
+1. **hold** (:mod:`lightest.solve.hold`): while the ratio map has not changed since the last
+   selection but in the depth of its shadows, the last frame's lights are kept;
+2. **select** (:mod:`lightest.solve.select`): otherwise the greedy selection over the grid
+   candidates and the tracked lights' maps. Each grid pick starts a pattern search
+   (:mod:`lightest.solve.refine`) and runs its first rounds before the next pick is chosen;
+   one that runs onto a light already chosen is that light's shadow fringe, passed over;
+3. **identify**: a grid pick near a tracked light not chosen this frame is that light,
+   moved (it keeps its id); the others are new lights, and the joint fit is due;
+4. **follow** (:mod:`lightest.solve.drift`): a settled light whose probes say it moved less
+   than the grid resolves starts a local search, or aligns its shadow's edges with the
+   frame's (:mod:`lightest.solve.align`);
+5. **fit jointly** (:mod:`lightest.solve.joint`, :mod:`lightest.solve.observed`): while passes
+   are due, the positions of the frame's lights are fitted together to the falloff of the
+   measured shading, which fixes the distances their shadows hardly do;
+6. **refine**: the searches in progress go on, a round for each light in turn, resumed on
+   the next frame where the budget stops them (on the search level: a cheaper render of
+   fewer samples when one is given); one that ends makes the joint fit due, which may run
+   again now;
+7. **align** and **probe**: aligning lights take a step; settled lights get maps rendered
+   around them, which notice their later moves;
+8. **intensities** and **colours** (:mod:`lightest.solve.intensities`,
+   :mod:`lightest.solve.colour`), then the report: smoothed positions, misses counted, lights
+   unseen too long retired.
+
+Stages 5-7 spend a budget of work counted per frame (:class:`BudgetConfig`). Unbounded, each
+refinement runs to its end in the frame that needs it: the most accurate, and a frame in
+which a light appears or moves takes tenths of a second on a CPU renderer. Bounded, a light
+that appears or moves is reported at once and refined over the next frames under the same
+id, and no frame does more than its budget pays for. The work is counted, not timed, so a
+run is the same run to run either way. Lights fitted fainter than
+``IntensityConfig.min_reported`` stay tracked and in the fit but are not reported; their
+shares count as ambient.
 """
 
 from __future__ import annotations
 
-import operator
+import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from lightest.solve.align import AlignConfig, align_step, lateral_axes
 from lightest.solve.colour import colour_shares, light_colours, rgb_to_cct
 from lightest.solve.correlate import SHADOW_LEVEL, sequential_correlations
-from lightest.solve.drift import DriftConfig, Probes, make_probes, moved
+from lightest.solve.drift import DriftConfig, make_probes, moved
 from lightest.solve.hold import HoldConfig, unchanged
 from lightest.solve.intensities import (
     IntensityConfig,
@@ -41,30 +59,79 @@ from lightest.solve.intensities import (
 )
 from lightest.solve.joint import JointConfig, fit_positions
 from lightest.solve.observed import MAX_LIGHTS, ObservedConfig, observed_maps
-from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
-from lightest.solve.select import Pick, SelectConfig, near_any, select_lights
-from lightest.solve.track import TrackConfig, Tracker
+from lightest.solve.refine import (
+    PartialCorrelation,
+    RefineConfig,
+    search_done,
+    search_round,
+    start_search,
+)
+from lightest.solve.select import SelectConfig, near_any, select_lights
+from lightest.solve.state import SolverState, TrackConfig, TrackedLight, match_tracks, smoothed
 from lightest.solve.types import Light, LightEstimate
-
-#: How many of the latest pixel sets lit by all picks but one are kept for reuse.
-REMEMBERED_OTHERS_LIT = 8
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
     import numpy.typing as npt
 
+    from lightest.interfaces import FrameRatios
+    from lightest.shadows import SampleGrid
     from lightest.solve.correlate import ShadowBank
-    from lightest.solve.refine import Render
-    from lightest.solve.track import Track
+    from lightest.solve.refine import Render, Search
+    from lightest.solve.select import Pick
 
     Array = npt.NDArray[np.float64]
 
     #: Unshadowed irradiance (K, N) of (K, 3) unit lights relative to a reference point,
     #: on the given pixel indices only (all N if None).
     Falloff = Callable[[Array, npt.NDArray[np.intp] | None], Array]
-    #: (N,) pixels within a width (samples) of the edge of an (N,) shadow mask.
-    EdgeBand = Callable[[npt.NDArray[np.bool_], int], npt.NDArray[np.bool_]]
+
+#: Samples from the plane's border within which an edge may be the border's, not a shadow's.
+INTERIOR_SAMPLES = 2
+#: How many pixel sets lit by all lights but one are remembered (by the lights' positions).
+REMEMBERED_OTHERS_LIT = 8
+
+
+class SearchLevel(NamedTuple):
+    """Where refinements search: ``render`` gives the visibility (K, M) of (K, 3) positions
+    on M samples, and ``pool`` takes (..., N) values of the working samples to those M
+    samples (a mean over blocks). Coarser than the working samples, each round is cheaper."""
+
+    render: Render
+    pool: Callable[[npt.NDArray[np.floating]], npt.NDArray[np.floating]]
+
+
+@dataclass(frozen=True)
+class BudgetConfig:
+    """Work per frame, counted rather than timed so that a run is the same run to run.
+
+    ``units`` of work a frame, spent by the joint passes due, the searches in progress, the
+    aligning lights and the probes, in that order, each step only while it fits. A unit is
+    a pattern-search round on the search level (one render call there: about 3 ms on
+    llvmpipe for the estimator's); an alignment step costs ``align_cost`` (three maps on
+    the working samples and their edges), a joint pass ``joint_cost``, a light's probes
+    ``probe_cost`` (six maps). ``select_rounds``: rounds of each light found anew, run in
+    the selection itself, so that its first estimate and the pixels it explains are off the
+    grid. None: no limit.
+    """
+
+    units: int | None = 6
+    select_rounds: int | None = 2
+    align_cost: int = 4
+    joint_cost: int = 5
+    probe_cost: int = 3
+
+    def __post_init__(self) -> None:
+        costs = (self.align_cost, self.joint_cost, self.probe_cost)
+        if self.units is not None and self.units < max(costs):
+            msg = f"a budget of {self.units} units a frame cannot pay for a step of {max(costs)}"
+            raise ValueError(msg)
+
+    @classmethod
+    def unbounded(cls) -> BudgetConfig:
+        """Every refinement, joint pass and probe run to its end in the frame it is due."""
+        return cls(units=None, select_rounds=None)
 
 
 @dataclass(frozen=True)
@@ -79,6 +146,42 @@ class SolverConfig:
     hold: HoldConfig = field(default_factory=HoldConfig)
     observed: ObservedConfig = field(default_factory=ObservedConfig)
     joint: JointConfig = field(default_factory=JointConfig)
+    align: AlignConfig = field(default_factory=AlignConfig)
+    budget: BudgetConfig = field(default_factory=BudgetConfig)
+
+
+class Selection(NamedTuple):
+    """A frame's selection: its ``picks``, best first; the ``searches`` of its grid picks,
+    by candidate; the grid candidates it found to be ``fringe`` (new to the fringe)."""
+
+    picks: list[Pick]
+    searches: dict[int, Search]
+    fringe: frozenset[int]
+
+
+class _Frame(NamedTuple):
+    """One frame's inputs as the stages use them: ``delta`` float32 (N,); ``target``: what
+    the intensities are fitted to (the shading with a falloff model, else ``delta``);
+    ``channels`` (N, 3) the per-channel target, or None; ``lit_rgb`` or None."""
+
+    delta: npt.NDArray[np.float32]
+    target: npt.NDArray[np.floating]
+    channels: npt.NDArray[np.floating] | None
+    lit_rgb: npt.NDArray[np.floating] | None
+    shaded: bool
+
+
+class _Clock:
+    """Milliseconds per stage of one frame, returned with its estimate."""
+
+    def __init__(self) -> None:
+        self.timing: dict[str, float] = {}
+        self._mark = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.timing[stage] = self.timing.get(stage, 0.0) + 1e3 * (now - self._mark)
+        self._mark = now
 
 
 class LightSolver:
@@ -86,17 +189,23 @@ class LightSolver:
 
     ``bank``: the candidate lights and their shadow maps on the N working pixels. ``render``:
     visibility (K, N) of (K, 3) positions, for refinement; without it positions stay at the
-    sub-grid estimate. ``falloff``: unshadowed irradiance (K, N) of (K, 3) unit lights
-    relative to a reference point; with it and a frame's measured ``shading`` the intensities
-    are shares at that point, fitted to ``shading = s (L_a + sum_i L_i g_i O_i)`` (a light's
-    share of the irradiance varies across the plane with its falloff ``g_i``; ``s`` absorbs
-    exposure). Without them the fit is the paper's, ``delta = L_a + sum_i L_i O_i``.
-    ``centre``: the scene centre, which lights' directions are seen from (see
-    :func:`~lightest.solve.select.too_near`). ``blocks``: (N,) index of each pixel's patch
-    of the plane, over which a frame is compared with the last selection's to hold the
-    lights of an unchanged scene (:mod:`lightest.solve.hold`); None compares pixels.
-    ``edge_band``: the pixels near a shadow's edge (they need the image layout); with it the
-    positions are fitted on maps whose edges the frame decides (:mod:`lightest.solve.observed`).
+    sub-grid estimate. ``search``: where refinements search (default: ``render`` on the
+    working samples). ``falloff``: unshadowed irradiance (K, N) of (K, 3) unit lights
+    relative to a reference point; with it and a frame's measured ``shading`` the
+    intensities are shares at that point, fitted to ``shading = s (L_a + sum_i L_i g_i O_i)``
+    (a light's share varies across the plane with its falloff ``g_i``; ``s`` absorbs
+    exposure), and the positions are fitted to it jointly. Without them the fit is the
+    paper's, ``delta = L_a + sum_i L_i O_i``. ``centre``: the scene centre, which lights'
+    directions are seen from (see :func:`~lightest.solve.select.too_near`). ``blocks``: (N,)
+    index of each pixel's patch of the plane, over which a frame is compared with the last
+    selection's to hold the lights (:mod:`lightest.solve.hold`); None compares pixels.
+    ``grid``: the samples' layout on their image grid, for what needs neighbours: with it
+    the positions are fitted on maps whose edges the frame decides
+    (:mod:`lightest.solve.observed`), a light's refinement ends by aligning its shadow's
+    edges with the frame's, and a light that moves is followed so
+    (:mod:`lightest.solve.align`).
+
+    :attr:`state` is all the solver carries between frames; :meth:`step` replaces it.
     """
 
     def __init__(
@@ -104,210 +213,152 @@ class LightSolver:
         bank: ShadowBank,
         render: Render | None = None,
         *,
+        search: SearchLevel | None = None,
         falloff: Falloff | None = None,
         centre: npt.ArrayLike | None = None,
         blocks: npt.NDArray[np.intp] | None = None,
-        edge_band: EdgeBand | None = None,
+        grid: SampleGrid | None = None,
         config: SolverConfig | None = None,
     ) -> None:
         self.bank = bank
-        self.blocks = blocks
-        self.edge_band = edge_band
-        self.centre = None if centre is None else np.asarray(centre, dtype=np.float64)
         self.render = render
+        if search is None and render is not None:
+            search = SearchLevel(render, lambda values: values)
+        self.search = search
         self.falloff = falloff
+        self.centre = None if centre is None else np.asarray(centre, dtype=np.float64)
+        self.blocks = blocks
+        self.grid = grid
+        self._interior = None if grid is None else grid.interior(INTERIOR_SAMPLES)
         self.config = SolverConfig() if config is None else config
-        self.tracker = Tracker(self.config.track)
-        # Grid candidates that refined onto a chosen light, while the lights stay put.
-        self._fringe: set[int] = set()
-        # Maps around each tracked light, by track id, to notice sub-grid moves.
-        self._probes: dict[int, Probes] = {}
-        # The ratio map the lights were last selected or refitted on, and their track ids.
-        self._anchor: npt.NDArray[np.float32] | None = None
-        self._last_ids: list[int] = []
-        # The last fit's light positions, pixels and falloff there.
-        self._last_gains: tuple[Array, npt.NDArray[np.intp], Array] | None = None
-        # The latest (other picks' maps, the pixels they leave lit), to spare held frames the
-        # dilations (the maps are the tracks' own arrays while held).
-        self._others_lit: list[tuple[list[np.ndarray], npt.NDArray[np.bool_]]] = []
+        self.state = SolverState()
+        # Memos keyed by values, not identities: the falloff on the fit's pixels, and the
+        # pixels lit by all lights but one.
+        self._gains: tuple[bytes, Array] | None = None
+        self._others_lit: dict[bytes, npt.NDArray[np.bool_]] = {}
 
     def reset(self) -> None:
-        """Forget the tracks (a cut in the recording)."""
-        self.tracker = Tracker(self.config.track)
-        self._fringe = set()
-        self._probes = {}
-        self._anchor = None
-        self._last_ids = []
-        self._last_gains = None
-        self._others_lit = []
+        """Forget the lights (a cut in the recording)."""
+        self.state = SolverState()
 
-    def _fit_gains(self, positions: Array, pixels: npt.NDArray[np.intp] | None) -> Array:
-        """``falloff`` of the lights of the intensity fit, the last one's again while the
-        lights and the pixels are the same (every held frame)."""
-        assert self.falloff is not None
-        last = self._last_gains
-        if pixels is None:
-            return self.falloff(positions, None)
-        if (
-            last is not None
-            and np.array_equal(last[0], positions)
-            and np.array_equal(last[1], pixels)
-        ):
-            return last[2]
-        gains = self.falloff(positions, pixels)
-        self._last_gains = (positions, pixels, gains)
-        return gains
+    # -- the frame ------------------------------------------------------------------------
 
-    @staticmethod
-    def _fit_maps(
-        picks: Sequence[Pick],
-        falloff: Falloff | None,
-        pixels: npt.NDArray[np.intp] | None = None,
-    ) -> list[Array]:
-        """The design columns of ``picks``: their visibility, times their falloff if given,
-        on ``pixels`` (all if None)."""
-        maps = [p.visibility if pixels is None else p.visibility[pixels] for p in picks]
-        if falloff is None or not picks:
-            return maps
-        return list(falloff(np.stack([p.position for p in picks]), pixels) * np.stack(maps))
-
-    def _fit_positions(self, picks: list[Pick], target: Array, falloff: Falloff) -> set[int]:
-        """Every pick's position fitted jointly to the falloff model (:mod:`lightest.solve.joint`)
-        on maps whose edge pixels the frame decides (:mod:`lightest.solve.observed`), rendered
-        anew after each pass; the indices moved."""
-        render = self.render
-        assert render is not None
-        config = self.config
-        if not config.joint.enabled or len(picks) > MAX_LIGHTS:
-            return set()
-        refitted: set[int] = set()
-        # Where selection put them: their shadows' directions, for the fit's prior.
-        anchors = np.stack([p.position for p in picks])
-        for _ in range(config.joint.passes):
-            positions = np.stack([p.position for p in picks])
-            maps = np.stack([p.visibility for p in picks]).astype(np.float64)
-            gains = falloff(positions, None)
-            seen, excluded = maps, np.zeros(len(target), dtype=bool)
-            if config.observed.enabled and self.edge_band is not None:
-                band = config.observed.band
-                unsure = np.stack([self.edge_band(m < SHADOW_LEVEL, band) for m in maps])
-                seen, excluded = observed_maps(
-                    maps,
-                    gains,
-                    target,
-                    unsure,
-                    outlier_sigmas=config.observed.outlier_sigmas,
-                    intensity=config.intensity,
-                )
-            shares = solve_intensities(list(gains * seen), target, config=config.intensity)
-            fitted = fit_positions(
-                falloff,
-                positions,
-                seen,
-                np.where(excluded, np.nan, target),
-                shares.values[1:] >= config.joint.min_share,
-                anchors=anchors,
-                centre=self.centre,
-                config=config.joint,
+    def step(self, ratios: FrameRatios, *, frame: int, timestamp: float) -> LightEstimate:
+        """Lights of one frame (see :class:`~lightest.interfaces.FrameRatios`)."""
+        start = time.perf_counter()
+        clock = _Clock()
+        now = self._frame(ratios)
+        state = self.state
+        chosen = self.held(state, now.delta)
+        held = chosen is not None
+        if chosen is None:
+            state, chosen = self.identify(state, self.select(state, now.delta))
+            state = dataclasses.replace(state, anchor=now.delta.copy())
+        clock.lap("select")
+        before = _progress(state)
+        state = self.follow(state, chosen, now.delta)
+        units = _limit(self.config.budget.units)
+        # Passes due run first (they give the distances searches leave), and again after
+        # the refinements (for those that ended this frame), as far as the units go.
+        state, units = self.fit_jointly(state, chosen, now, units)
+        state, chosen, units = self.refine(state, chosen, now.delta, units)
+        state, units = self.fit_jointly(state, chosen, now, units)
+        state, units = self.align(state, chosen, now.delta, units)
+        state, units = self.probe(state, chosen, now.delta, units)
+        if _progress(state) == before:
+            clock.lap("select")  # the drift check alone: no refinement work
+            clock.timing["refine"] = 0.0
+        else:
+            clock.lap("refine")
+            if held:  # the lights moved: later frames are held against this one
+                state = dataclasses.replace(state, anchor=now.delta.copy())
+        chosen = self.separated(state, chosen)
+        lights = [state.light(i) for i in chosen]
+        pixels = fit_pixels(now.target, self.config.intensity.max_pixels)
+        maps = self._design(lights, pixels, shaded=now.shaded)
+        fit = solve_intensities(maps, now.target[pixels], config=self.config.intensity)
+        clock.lap("intensities")
+        if now.channels is None:
+            colours = np.ones((len(lights) + 1, 3))
+            kelvin = np.full(len(lights) + 1, np.nan)
+            shares = fit.values
+        else:
+            channels = solve_channels(maps, np.take(now.channels, pixels, axis=0), fit.weights)
+            colours = light_colours(channels, now.lit_rgb)
+            kelvin = rgb_to_cct(colours)
+            shares = colour_shares(fit.values, colours)
+        clock.lap("colour")
+        correlations = (
+            sequential_correlations(np.stack([light.visibility for light in lights]), now.delta)
+            if lights
+            else np.zeros(0)
+        )
+        state = self.report(state, chosen)
+        clock.lap("track")
+        self.state = state
+        reported = fit.values[1:] >= self.config.intensity.min_reported
+        out = tuple(
+            Light(
+                light_id,
+                state.light(light_id).position,
+                shares[k + 1],
+                colours[k + 1],
+                kelvin[k + 1],
+                correlations[k],
             )
-            changed = np.flatnonzero(np.abs(fitted - positions).max(axis=1) > config.joint.tol)
-            if not len(changed):
-                break
-            for i, visibility in zip(changed, render(fitted[changed]), strict=True):
-                picks[i] = picks[i]._replace(
-                    position=fitted[i], visibility=visibility.astype(np.float32)
-                )
-            refitted.update(int(i) for i in changed)
-        return refitted
+            for k, light_id in enumerate(chosen)
+            if reported[k]
+        )
+        # What the faint lights add is as good as ambient, and the shares still sum to 1.
+        ambient = shares[0] + float(np.sum(shares[1:][~reported]))
+        timing = clock.timing
+        timing["total"] = 1e3 * (time.perf_counter() - start)
+        return LightEstimate(frame, timestamp, out, ambient, colours[0], timing, held=held)
 
-    def _follow_moves(
-        self, picks: list[Pick], delta: npt.NDArray[np.float32], timing: dict[str, float]
-    ) -> set[int]:
-        """Refit the tracked picks whose probes say they moved (:mod:`lightest.solve.drift`);
-        their indices."""
-        assert self.render is not None
-        refitted = set()
-        for i, pick in enumerate(picks):
-            if pick.track is None:
-                continue
-            probes = self._probes.get(self.tracker.tracks[pick.track].id)
-            if probes is None:
-                continue
-            toward = moved(probes, delta, self._lit_by_others(picks, i), self.config.drift)
-            if toward is None:
-                continue
-            begin = time.perf_counter()
-            others = [p.visibility for j, p in enumerate(picks) if j != i]
-            result = refine_position(
-                self.render,
-                PartialCorrelation(delta, others),
-                np.stack([pick.position + probes.offsets[toward], pick.position]),
-                # A local search: the light moved by about a probe offset.
-                step=float(np.linalg.norm(probes.offsets[toward])),
-                config=self.config.refine,
-            )
-            picks[i] = pick._replace(
-                position=result.position,
-                visibility=result.visibility,
-                correlation=result.correlation,
-            )
-            refitted.add(i)
-            timing["refine"] += 1e3 * (time.perf_counter() - begin)
-        return refitted
+    def _frame(self, ratios: FrameRatios) -> _Frame:
+        delta = np.asarray(ratios.delta, dtype=np.float32)
+        if ratios.shading is not None and self.falloff is not None:
+            target = np.asarray(ratios.shading, dtype=np.float64)
+            return _Frame(delta, target, ratios.shading_rgb, ratios.lit_rgb, True)
+        return _Frame(delta, delta, ratios.delta_rgb, ratios.lit_rgb, False)
 
-    def _lit_by_others(self, picks: Sequence[Pick], i: int) -> npt.NDArray[np.bool_] | None:
-        """(N,) pixels that no pick but the ``i``-th shadows, and that lie more than
-        ``config.drift.clearance`` samples from the edges of those shadows (the real shadow of
-        a moving light overruns its map there, and would read as a move); None without other
-        picks."""
-        others = [p.visibility for j, p in enumerate(picks) if j != i]
-        if not others:
+    # -- stages ---------------------------------------------------------------------------
+
+    def held(self, state: SolverState, delta: npt.NDArray[np.float32]) -> list[int] | None:
+        """The last frame's lights, if the ratio map has not changed since they were
+        selected but in the depth of shadows it had then and has now, and each still
+        correlates as selection would keep it; None otherwise."""
+        if state.anchor is None or not state.chosen:
             return None
-        for maps, lit in self._others_lit:
-            if len(maps) == len(others) and all(map(operator.is_, maps, others)):
-                return lit
-        shadowed = np.logical_or.reduce([v < SHADOW_LEVEL for v in others])
-        clearance = self.config.drift.clearance
-        if self.edge_band is not None and clearance > 0:
-            shadowed |= self.edge_band(shadowed, clearance)
-        self._others_lit = [*self._others_lit[-REMEMBERED_OTHERS_LIT + 1 :], (others, ~shadowed)]
-        return self._others_lit[-1][1]
+        index = state.index()
+        if any(i not in index for i in state.chosen):
+            return None
+        shaded = 1.0 - self.config.hold.change
+        still_in_shadow = (delta < shaded) & (state.anchor < shaded)
+        if not unchanged(delta, state.anchor, self.blocks, self.config.hold, still_in_shadow):
+            return None
+        maps = np.stack([state.light(i).visibility for i in state.chosen])
+        if (sequential_correlations(maps, delta) < self.config.select.keep_threshold).any():
+            return None
+        return list(state.chosen)
 
-    def _update_probes(
-        self,
-        tracks: Sequence[Track],
-        picks: Sequence[Pick],
-        fitted: set[int],
-        delta: npt.NDArray[np.float32],
-        timing: dict[str, float],
-    ) -> None:
-        """New probes around the lights fitted this frame; none for retired tracks."""
-        assert self.render is not None
-        begin = time.perf_counter()
-        for i in fitted:
-            self._probes[tracks[i].id] = make_probes(
-                picks[i].position,
-                picks[i].visibility,
-                delta,
-                self.render,
-                others_lit=self._lit_by_others(picks, i),
-                centre=self.centre,
-                config=self.config.drift,
-            )
-        if fitted:
-            timing["refine"] += 1e3 * (time.perf_counter() - begin)
-        live = {track.id for track in self.tracker.tracks}
-        self._probes = {k: v for k, v in self._probes.items() if k in live}
-
-    def _select(
-        self, delta: npt.NDArray[np.float32], timing: dict[str, float]
-    ) -> tuple[list[Pick], set[int]]:
-        """The greedy selection over the grid and the tracked maps, new lights refined; the
-        picks and the indices of the new ones."""
+    def select(self, state: SolverState, delta: npt.NDArray[np.float32]) -> Selection:
+        """The greedy selection over the grid and the tracked lights' maps. Each grid pick's
+        refinement runs its first ``budget.select_rounds`` rounds before the pixels in its
+        shadow are dropped,
+        so the lights after it are chosen on what it leaves, and a pick that runs onto a
+        light already chosen is passed over at once (it is that light's fringe)."""
+        lights = state.lights
+        pool = np.stack([light.fitted for light in lights]) if lights else None
+        maps = np.stack([light.visibility for light in lights]) if lights else None
+        searches: dict[int, Search] = {}
+        level = self.search
         refine = None
-        if self.render is not None:
-            render = self.render
-            step = self.config.refine.step or self.bank.spacing / 2
+        if level is not None:
+            pooled = level.pool(delta)
+            config = self.config
+            step = config.refine.step or self.bank.spacing / 2
+            rounds = _limit(config.budget.select_rounds)
 
             def refine(
                 position: Array,
@@ -315,174 +366,550 @@ class LightSolver:
                 others: list[np.ndarray],
                 passed_over: Callable[[Array], bool],
             ) -> tuple[Array, np.ndarray]:
-                begin = time.perf_counter()
-                starts = np.stack([position, self.bank.positions[candidate]])
-                result = refine_position(
-                    render,
-                    PartialCorrelation(delta, others),
-                    starts,
+                search = start_search(
+                    np.stack([position, self.bank.positions[candidate]]),
                     step=step,
-                    config=self.config.refine,
-                    # A pick that runs onto a chosen light is that light's fringe.
-                    abandon=passed_over,
+                    axes=lateral_axes(position, self.centre) if config.refine.lateral else None,
                 )
-                timing["refine"] += 1e3 * (time.perf_counter() - begin)
-                return result.position, result.visibility
+                objective = PartialCorrelation(pooled, [level.pool(o) for o in others])
+                for _ in range(rounds):
+                    if search_done(search, config.refine):
+                        break
+                    search = search_round(
+                        search, level.render, objective, config=config.refine, abandon=passed_over
+                    )
+                searches[candidate] = search
+                if search.starts is not None:  # no round ran
+                    return position, self.bank.visibility(candidate)
+                return search.position, self._working_maps([search])[0]
 
-        pool, pool_maps = self.tracker.pool()
-        seen = np.array([track.missed == 0 for track in self.tracker.tracks], dtype=bool)
-        known_fringe = set(self._fringe)
+        fringe = set(state.fringe)
         picks = select_lights(
             self.bank,
             delta,
             pool=pool,
-            pool_maps=pool_maps,
+            pool_maps=maps,
+            pool_ids=[light.id for light in lights],
+            pool_seen=np.array([light.missed == 0 for light in lights], dtype=bool),
             config=self.config.select,
             refine=refine,
             centre=self.centre,
-            fringe=self._fringe,
-            pool_seen=seen,
+            fringe=fringe,
         )
-        # Tracked picks carry their tracks' own maps (the same values), which the pixels
-        # lit by the other picks are remembered by.
-        tracks = self.tracker.tracks
-        picks = [
-            p if p.track is None else p._replace(visibility=tracks[p.track].visibility)
-            for p in picks
-        ]
-        fresh = {i for i, pick in enumerate(picks) if pick.track is None}
-        if fresh:
-            # The lights changed: only what was passed over given this frame's still holds.
-            self._fringe -= known_fringe
-        return picks, fresh
+        return Selection(picks, searches, frozenset(fringe - state.fringe))
 
-    def _held(self, delta: npt.NDArray[np.float32]) -> list[Pick] | None:
-        """The last frame's lights, as tracked picks in its order, if the ratio map has not
-        changed since they were selected but in the depth of shadows it had then and has
-        now (:mod:`lightest.solve.hold`), and each still correlates as selection would keep
-        it; None otherwise."""
-        if self._anchor is None or not self._last_ids:
-            return None
-        index = {track.id: k for k, track in enumerate(self.tracker.tracks)}
-        if any(i not in index for i in self._last_ids):
-            return None
-        shaded = 1.0 - self.config.hold.change
-        still_in_shadow = (delta < shaded) & (self._anchor < shaded)
-        if not unchanged(delta, self._anchor, self.blocks, self.config.hold, still_in_shadow):
-            return None
-        tracks = [index[i] for i in self._last_ids]
-        held = [self.tracker.tracks[k] for k in tracks]
-        correlations = sequential_correlations(np.stack([t.visibility for t in held]), delta)
-        if (correlations < self.config.select.keep_threshold).any():
-            return None
-        # The tracks' own maps, which stay the same arrays while the lights are held.
-        return [
-            Pick(k, None, float(r), track.fitted, track.visibility)
-            for k, track, r in zip(tracks, held, correlations, strict=True)
-        ]
+    def identify(self, state: SolverState, selection: Selection) -> tuple[SolverState, list[int]]:
+        """Ids of the picks: a tracked pick's own; a grid pick near a light not chosen this
+        frame is that light moved, the rest are new lights. Grid picks carry their
+        refinements from the selection. The fringe gains this frame's; a new light leaves
+        only those (the lights changed: what was passed over given them alone holds)."""
+        picks, searches = selection.picks, selection.searches
+        tracked = {p.track for p in picks if p.track is not None}
+        loose = [k for k, p in enumerate(picks) if p.track is None]
+        spare = [light for light in state.lights if light.id not in tracked]
+        matched = match_tracks([picks[k].position for k in loose], spare, self.config.track)
+        lights = list(state.lights)
+        index = state.index()
+        next_id = state.next_id
+        chosen: list[int] = []
+        fringe, joint_passes = state.fringe | selection.fringe, state.joint_passes
+        for k, pick in enumerate(picks):
+            if pick.track is not None:
+                chosen.append(pick.track)
+                continue
+            j = loose.index(k)
+            found = self._found(pick, searches.get(pick.candidate))  # type: ignore[arg-type]
+            if j in matched:
+                old = lights[index[matched[j]]]
+                found = self._at_distance_of(found, old)
+                if not self.config.refine.lateral:
+                    joint_passes = self.config.joint.passes  # its distance moved too
+                lights[index[old.id]] = dataclasses.replace(found, id=old.id, position=old.position)
+                chosen.append(old.id)
+            else:
+                # A new light: its distance is the shading's to fit.
+                joint_passes = self.config.joint.passes
+                lights.append(dataclasses.replace(found, id=next_id, missed=-1))
+                chosen.append(next_id)
+                next_id += 1
+                fringe = selection.fringe
+        state = dataclasses.replace(
+            state,
+            lights=tuple(lights),
+            next_id=next_id,
+            fringe=fringe,
+            joint_passes=joint_passes,
+        )
+        return state, chosen
 
-    def step(
-        self,
-        delta: npt.ArrayLike,
-        delta_rgb: npt.ArrayLike | None = None,
-        *,
-        frame: int,
-        timestamp: float,
-        lit_rgb: npt.ArrayLike | None = None,
-        shading: npt.ArrayLike | None = None,
-        shading_rgb: npt.ArrayLike | None = None,
-    ) -> LightEstimate:
-        """Lights of one frame.
+    def _at_distance_of(self, found: TrackedLight, old: TrackedLight) -> TrackedLight:
+        """``found``, a grid pick taken for the tracked light ``old`` moved, at ``old``'s
+        distance from the scene centre along its own direction, when searches leave
+        distances to the joint fit (``refine.lateral``): a moving lamp keeps its distance
+        better than a grid pick finds it."""
+        if not self.config.refine.lateral or self.centre is None or self.render is None:
+            return found
+        ray = found.fitted - self.centre
+        position = self.centre + ray * np.linalg.norm(old.fitted - self.centre) / np.linalg.norm(
+            ray
+        )
+        search = found.search
+        if search is not None:
+            search = search._replace(position=position, proposal=np.zeros((0, 3)))
+            if search.starts is not None:
+                search = search._replace(starts=position[None])
+        visibility = self.render(position[None])[0].astype(np.float32)
+        return dataclasses.replace(found, fitted=position, visibility=visibility, search=search)
 
-        ``delta``: (N,) illumination ratio (1 = fully lit, NaN = unknown), which the lights
-        are selected on; ``delta_rgb``: optional (N, 3) per linear RGB channel, for colours
-        in the paper's fit; ``lit_rgb``: (3,) linear irradiance colour of fully lit pixels,
-        up to scale (default white). ``shading``: (N,) measured irradiance, any scale (needs
-        ``falloff``), and ``shading_rgb`` (N, 3) per channel over ``lit_rgb``: the physical
-        fit's targets, used instead of ``delta`` and ``delta_rgb`` when given.
-        """
-        timing: dict[str, float] = {"refine": 0.0}
-        start = time.perf_counter()
-        delta = np.asarray(delta, dtype=np.float32)
-        falloff = self.falloff if shading is not None else None
-        target = delta
-        if falloff is not None:
-            target = np.asarray(shading, dtype=np.float64)
-            delta_rgb = shading_rgb
-        held = self._held(delta)
-        if held is None:
-            picks, fresh = self._select(delta, timing)
-        else:
-            picks, fresh = held, set()
-        if self.render is not None:
-            fresh |= self._follow_moves(picks, delta, timing)
-        if held is None or fresh:
-            self._anchor = delta.copy()  # the caller may reuse its buffer
-        if falloff is not None and self.render is not None and fresh:
-            begin = time.perf_counter()
-            fresh |= self._fit_positions(picks, target, falloff)
-            timing["refine"] += 1e3 * (time.perf_counter() - begin)
-        separated = _separated(picks, self.config.select, self.centre)
-        fresh = {k for k, i in enumerate(separated) if i in fresh}
-        picks = [picks[i] for i in separated]
-        mark = time.perf_counter()
-        timing["select"] = 1e3 * (mark - start) - timing["refine"]
+    def _found(self, pick: Pick, search: Search | None) -> TrackedLight:
+        """A light at a grid pick with its refinement (id and history set by the caller)."""
+        assert pick.candidate is not None
+        done = search is None or search_done(search, self.config.refine)
+        return TrackedLight(
+            -1,
+            pick.position,
+            pick.position,
+            np.asarray(pick.visibility, dtype=np.float32),
+            search=None if done else search,
+            candidate=None if done else pick.candidate,
+            anchor=pick.position if done else None,
+        )
 
-        # The fits run on a subsample of the pixels: build their columns there alone.
-        pixels = fit_pixels(target, self.config.intensity.max_pixels)
-        maps = self._fit_maps(picks, None if falloff is None else self._fit_gains, pixels)
-        fit = solve_intensities(maps, target[pixels], config=self.config.intensity)
-        timing["intensities"] = 1e3 * (time.perf_counter() - mark)
-
-        mark = time.perf_counter()
-        if delta_rgb is None:
-            colours = np.ones((len(picks) + 1, 3))
-            kelvin = np.full(len(picks) + 1, np.nan)
-            shares = fit.values
-        else:
-            channels = solve_channels(maps, np.take(delta_rgb, pixels, axis=0), fit.weights)
-            colours = light_colours(channels, lit_rgb)
-            kelvin = rgb_to_cct(colours)
-            shares = colour_shares(fit.values, colours)
-        timing["colour"] = 1e3 * (time.perf_counter() - mark)
-
-        mark = time.perf_counter()
-        tracks = self.tracker.update(picks)
-        self._last_ids = [track.id for track in tracks]
-        timing["track"] = 1e3 * (time.perf_counter() - mark)
-        if self.render is not None:
-            self._update_probes(tracks, picks, fresh, delta, timing)
-        reported = fit.values[1:] >= self.config.intensity.min_reported
-        lights = tuple(
-            Light(
-                track.id,
-                track.position,
-                shares[i + 1],
-                colours[i + 1],
-                kelvin[i + 1],
-                pick.correlation,
+    def follow(
+        self, state: SolverState, chosen: Sequence[int], delta: npt.NDArray[np.float32]
+    ) -> SolverState:
+        """Settled lights whose probes say they moved start a local refinement, a probe
+        offset long, from that probe and from where they were."""
+        if self.search is None:
+            return state
+        changed = []
+        for k, light_id in enumerate(chosen):
+            light = state.light(light_id)
+            if light.probes is None or not light.settled:
+                continue
+            lit = self._lit_by_others(state, chosen, k)
+            toward = moved(light.probes, delta, lit, self.config.drift)
+            if toward is None:
+                continue
+            if self.grid is not None and self.config.align.enabled:
+                changed.append(
+                    dataclasses.replace(light, aligning=True, steps=0, still=0, probes=None)
+                )
+                continue
+            offset = light.probes.offsets[toward]
+            lateral = self.config.refine.lateral
+            search = start_search(
+                np.stack([light.fitted + offset, light.fitted]),
+                step=float(np.linalg.norm(offset)),
+                axes=lateral_axes(light.fitted, self.centre) if lateral else None,
             )
-            for i, (track, pick) in enumerate(zip(tracks, picks, strict=True))
-            if reported[i]
+            changed.append(dataclasses.replace(light, search=search, probes=None))
+        return state.with_lights(changed)
+
+    def align(
+        self, state: SolverState, chosen: Sequence[int], delta: npt.NDArray[np.float32], units: int
+    ) -> tuple[SolverState, int]:
+        """A Gauss-Newton step of shadow-edge alignment (:mod:`lightest.solve.align`) for
+        the aligning lights the ``units`` pay for, each from where its last step would carry
+        it on; those whose steps stop moving them (or that took ``align.max_steps``) settle,
+        and the joint fit is due. The units left."""
+        if self.grid is None or self.render is None:
+            return state, units
+        config = self.config
+        cost = config.budget.align_cost
+        changed: list[TrackedLight] = []
+        joint_passes = state.joint_passes
+        for k, light_id in enumerate(chosen):
+            light = state.light(light_id)
+            if not light.aligning or light.search is not None:
+                continue
+            if units < cost:
+                break
+            units -= cost
+            start = light.fitted if light.velocity is None else light.fitted + light.velocity
+            alone = self._interior
+            others = self._lit_by_others(state, chosen, k)
+            if others is not None:
+                alone = alone & others
+            step = align_step(
+                start,
+                delta,
+                self.render,
+                self.grid,
+                alone=alone,
+                centre=self.centre,
+                config=config.align,
+            )
+            still = light.still + 1 if step.step < config.align.tol else 0
+            steps = light.steps + 1
+            settled = still >= config.align.still_steps or steps >= config.align.max_steps
+            if settled:
+                joint_passes = config.joint.passes
+            changed.append(
+                dataclasses.replace(
+                    light,
+                    fitted=step.position,
+                    visibility=step.visibility,
+                    aligning=not settled,
+                    still=still,
+                    steps=0 if settled else steps,
+                    velocity=None if settled else step.position - light.fitted,
+                    # The shadows' direction, which the joint fit holds the light near.
+                    anchor=step.position,
+                    probes=None,
+                )
+            )
+        state = dataclasses.replace(state.with_lights(changed), joint_passes=joint_passes)
+        return state, units
+
+    def refine(
+        self, state: SolverState, chosen: Sequence[int], delta: npt.NDArray[np.float32], units: int
+    ) -> tuple[SolverState, list[int], int]:
+        """The refinements in progress, a round on for each ``units``, a round for each
+        light in turn, each on the partial correlation given the other chosen lights' maps.
+        A light whose first refinement ends on another chosen light is dropped (its
+        candidate joins the fringe); the others that moved get their maps on the working
+        samples, and when one ends the joint fit is due. The units left."""
+        level = self.search
+        chosen = list(chosen)
+        if level is None:
+            return state, chosen, units
+        searches = self._advance(state, chosen, level.pool(delta), units)
+        units -= sum(
+            search.renders - _rounds(state.light(i).search) for i, search in searches.items()
         )
-        # What the faint lights add is as good as ambient, and the shares still sum to 1.
-        ambient = shares[0] + float(np.sum(shares[1:][~reported]))
-        timing["total"] = 1e3 * (time.perf_counter() - start)
-        return LightEstimate(
-            frame, timestamp, lights, ambient, colours[0], timing, held=held is not None
+        config = self.config
+        joint_passes, fringe = state.joint_passes, set(state.fringe)
+        lights, renders, dropped = [], [], set()
+        for light_id, search in searches.items():
+            light = state.light(light_id)
+            done = search_done(search, config.refine)
+            others = [state.light(i) for i in chosen if i != light_id]
+            near = _near(others, config.select, self.centre)
+            if done and light.candidate is not None and near(search.position):
+                # Its shadow's fringe: the grid pick is passed over from now on.
+                fringe.add(light.candidate)
+                chosen.remove(light_id)
+                dropped.add(light_id)
+                continue
+            if done:
+                joint_passes = config.joint.passes
+            if np.array_equal(search.position, light.fitted) and not done:
+                lights.append(dataclasses.replace(light, search=search))
+                continue
+            light = dataclasses.replace(
+                light,
+                fitted=search.position,
+                search=None if done else search,
+                candidate=None if done else light.candidate,
+                anchor=search.position if done else light.anchor,
+                probes=None,
+            )
+            lights.append(light)
+            renders.append(len(lights) - 1)
+        if renders:
+            maps = self._working_maps([searches[lights[k].id] for k in renders])
+            for k, visibility in zip(renders, maps, strict=True):
+                lights[k] = dataclasses.replace(lights[k], visibility=visibility)
+        state = state.with_lights(lights)
+        state = dataclasses.replace(
+            state,
+            lights=tuple(x for x in state.lights if x.id not in dropped),
+            joint_passes=joint_passes,
+            fringe=frozenset(fringe),
+        )
+        return state, chosen, units
+
+    def _advance(
+        self,
+        state: SolverState,
+        chosen: Sequence[int],
+        delta: npt.NDArray[np.floating],
+        rounds: int,
+    ) -> dict[int, Search]:
+        """The chosen lights' searches after ``rounds`` rounds in turn, by id (those that
+        ran)."""
+        level = self.search
+        assert level is not None
+        config = self.config
+        searching = [i for i in chosen if state.light(i).search is not None]
+        searches: dict[int, Search] = {}
+        objectives: dict[int, tuple[PartialCorrelation, Callable[[Array], bool] | None]] = {}
+        while rounds > 0:
+            active = [
+                i
+                for i in searching
+                if not search_done(searches.get(i, state.light(i).search), config.refine)
+            ]
+            if not active:
+                break
+            for light_id in active[:rounds]:
+                light = state.light(light_id)
+                if light_id not in objectives:
+                    others = [state.light(i) for i in chosen if i != light_id]
+                    maps = [level.pool(o.visibility) for o in others]
+                    near = _near(others, config.select, self.centre)
+                    objectives[light_id] = (
+                        PartialCorrelation(delta, maps),
+                        near if light.candidate is not None else None,
+                    )
+                objective, abandon = objectives[light_id]
+                search = searches.get(light_id, light.search)
+                assert search is not None
+                searches[light_id] = search_round(
+                    search,
+                    level.render,
+                    objective,
+                    config=config.refine,
+                    abandon=abandon,
+                    # Resumed on this frame's objective: the light's score is taken anew.
+                    rescore=light_id not in searches and search.starts is None,
+                )
+                rounds -= 1
+        return searches
+
+    def _working_maps(self, searches: Sequence[Search]) -> list[npt.NDArray[np.float32]]:
+        """The (N,) maps at the searches' positions on the working samples: their own when
+        they search there, else rendered in one call."""
+        assert self.render is not None and self.search is not None
+        if self.search.render is self.render:
+            return [np.asarray(search.visibility, dtype=np.float32) for search in searches]
+        maps = self.render(np.stack([search.position for search in searches]))
+        return list(maps.astype(np.float32))
+
+    def fit_jointly(
+        self, state: SolverState, chosen: Sequence[int], now: _Frame, units: int
+    ) -> tuple[SolverState, int]:
+        """While passes are due and no chosen light searches, the passes the ``units`` pay
+        for of the joint fit of their positions to the falloff of the shading
+        (:mod:`lightest.solve.joint`), on maps whose edge pixels the frame decides
+        (:mod:`lightest.solve.observed`), rendered anew at the fitted positions (aligning
+        lights take their distances from it, their directions from their shadows' edges).
+        The units left."""
+        config = self.config
+        lights = [state.light(i) for i in chosen]
+        cost = config.budget.joint_cost
+        if state.joint_passes <= 0:
+            return state, units
+        if self.render is None or self.falloff is None or not config.joint.enabled:
+            return dataclasses.replace(state, joint_passes=0), units
+        if not now.shaded or not 0 < len(lights) <= MAX_LIGHTS:
+            return state, units
+        passes = state.joint_passes
+        while passes > 0 and units >= cost:
+            units -= cost
+            positions = np.stack([light.fitted for light in lights])
+            fitted = self._joint_pass(lights, now.target)
+            moved_far = np.abs(fitted - positions).max(axis=1) > config.joint.pass_tol
+            if not moved_far.any():
+                passes = 0
+                break
+            passes -= 1
+            changed = np.flatnonzero(moved_far)
+            maps = self.render(fitted[changed])
+            for k, visibility in zip(changed, maps, strict=True):
+                search = lights[k].search
+                if search is not None and search.starts is None:
+                    # Its search goes on from there: the joint fit has its distance.
+                    search = search._replace(position=fitted[k], proposal=np.zeros((0, 3)))
+                lights[k] = dataclasses.replace(
+                    lights[k],
+                    fitted=fitted[k],
+                    visibility=visibility.astype(np.float32),
+                    search=search,
+                    probes=None,
+                )
+        return dataclasses.replace(state.with_lights(lights), joint_passes=passes), units
+
+    def _joint_pass(self, lights: Sequence[TrackedLight], target: Array) -> Array:
+        """One fit of the positions (K, 3) of ``lights`` to the falloff of ``target``; with
+        ``joint.decide_pixels``, all of it on that regular subsample of the pixels."""
+        assert self.falloff is not None
+        config = self.config
+        falloff, joint = self.falloff, config.joint
+        maps = np.stack([light.visibility for light in lights])
+        if joint.decide_pixels is not None:
+            pixels = fit_pixels(target, joint.decide_pixels)
+            target, maps = target[pixels], maps[:, pixels]
+            falloff = functools.partial(_on_pixels, self.falloff, pixels)
+            joint = dataclasses.replace(joint, max_pixels=None)
+        positions = np.stack([light.fitted for light in lights])
+        seen = maps.astype(np.float64)
+        gains = falloff(positions, None)
+        if config.observed.enabled and self.grid is not None:
+            band = config.observed.band
+            unsure = np.stack(
+                [self.grid.edge_band(light.visibility < SHADOW_LEVEL, band) for light in lights]
+            )
+            if config.joint.decide_pixels is not None:
+                unsure = unsure[:, pixels]
+            seen, excluded = observed_maps(
+                seen,
+                gains,
+                target,
+                unsure,
+                outlier_sigmas=config.observed.outlier_sigmas,
+                intensity=config.intensity,
+            )
+            target = np.where(excluded, np.nan, target)
+        shares = solve_intensities(list(gains * seen), target, config=config.intensity)
+        # Where the shadows put them: their directions, for the fit's prior.
+        anchors = np.stack(
+            [p if (p := light.anchor) is not None else light.fitted for light in lights]
+        )
+        return fit_positions(
+            falloff,
+            positions,
+            seen,
+            target,
+            shares.values[1:] >= config.joint.min_share,
+            anchors=anchors,
+            centre=self.centre,
+            config=joint,
         )
 
+    def probe(
+        self, state: SolverState, chosen: Sequence[int], delta: npt.NDArray[np.float32], units: int
+    ) -> tuple[SolverState, int]:
+        """The settled lights without probes that the ``units`` pay for get them, once no
+        joint pass is due (it would move them). The units left."""
+        if self.render is None or state.joint_passes > 0:
+            return state, units
+        cost = self.config.budget.probe_cost
+        changed = []
+        for k, light_id in enumerate(chosen):
+            light = state.light(light_id)
+            if light.probes is not None or not light.settled:
+                continue
+            if units < cost:
+                break
+            units -= cost
+            probes = make_probes(
+                light.fitted,
+                light.visibility,
+                delta,
+                self.render,
+                others_lit=self._lit_by_others(state, chosen, k),
+                centre=self.centre,
+                config=self.config.drift,
+            )
+            changed.append(dataclasses.replace(light, probes=probes))
+        return state.with_lights(changed), units
 
-def _separated(picks: list[Pick], config: SelectConfig, centre: Array | None) -> list[int]:
-    """Indices of ``picks`` not too near an earlier (better) one
-    (:func:`~lightest.solve.select.too_near`).
+    def separated(self, state: SolverState, chosen: Sequence[int]) -> list[int]:
+        """The chosen lights not too near an earlier (better) one
+        (:func:`~lightest.solve.select.too_near`).
 
-    Selection keeps new lights apart, but polishing moves them, and a tracked light is not
-    checked again: two picks this close are one light whose shadow the occluder mesh does
-    not quite reproduce, split in two to fill the difference.
-    """
-    kept: list[int] = []
-    for i, pick in enumerate(picks):
-        if not near_any([picks[k].position for k in kept], config, centre, pick.position):
-            kept.append(i)
-    return kept
+        Selection keeps new lights apart, but refinement moves them, and a tracked light is
+        not checked again: two lights this close are one whose shadow the occluder mesh does
+        not quite reproduce, split in two to fill the difference.
+        """
+        kept: list[int] = []
+        for light_id in chosen:
+            position = state.light(light_id).fitted
+            earlier = [state.light(i).fitted for i in kept]
+            if not near_any(earlier, self.config.select, self.centre, position):
+                kept.append(light_id)
+        return kept
+
+    def report(self, state: SolverState, chosen: Sequence[int]) -> SolverState:
+        """The frame's end: chosen lights' reported positions follow their fits, the others
+        miss a frame. A light unseen for longer than ``track.max_missed`` frames is retired,
+        and one not chosen before its first refinement ended at once: nothing confirmed it."""
+        config = self.config.track
+        kept = []
+        for light in state.lights:
+            if light.id in chosen:
+                previous = light.fitted if light.missed < 0 else light.position
+                position = smoothed(previous, light.fitted, config)
+                kept.append(dataclasses.replace(light, position=position, missed=0))
+            elif light.candidate is None and 0 <= light.missed < config.max_missed:
+                kept.append(dataclasses.replace(light, missed=light.missed + 1))
+        return dataclasses.replace(state, lights=tuple(kept), chosen=tuple(chosen))
+
+    # -- helpers --------------------------------------------------------------------------
+
+    def _design(
+        self, lights: Sequence[TrackedLight], pixels: npt.NDArray[np.intp], *, shaded: bool
+    ) -> list[Array]:
+        """The intensity fit's columns: each light's visibility on ``pixels``, times its
+        falloff there with the shading model (the last one's again while the lights and
+        pixels are the same, as in every held frame)."""
+        maps = [light.visibility[pixels] for light in lights]
+        if not shaded or not lights:
+            return maps
+        assert self.falloff is not None
+        positions = np.stack([light.fitted for light in lights])
+        key = positions.tobytes() + pixels.tobytes()
+        if self._gains is None or self._gains[0] != key:
+            self._gains = (key, self.falloff(positions, pixels))
+        return list(self._gains[1] * np.stack(maps))
+
+    def _lit_by_others(
+        self, state: SolverState, chosen: Sequence[int], k: int
+    ) -> npt.NDArray[np.bool_] | None:
+        """(N,) pixels that no chosen light but the ``k``-th shadows, more than
+        ``config.drift.clearance`` samples from the edges of those shadows (the real shadow
+        of a moving light overruns its map there, and would read as a move); None without
+        other lights."""
+        others = [state.light(i) for j, i in enumerate(chosen) if j != k]
+        if not others:
+            return None
+        key = b"".join(light.fitted.tobytes() for light in others)
+        if key not in self._others_lit:
+            shadowed = np.logical_or.reduce([o.visibility < SHADOW_LEVEL for o in others])
+            clearance = self.config.drift.clearance
+            if self.grid is not None and clearance > 0:
+                shadowed |= self.grid.edge_band(shadowed, clearance)
+            if len(self._others_lit) >= REMEMBERED_OTHERS_LIT:
+                self._others_lit.pop(next(iter(self._others_lit)))
+            self._others_lit[key] = ~shadowed
+        return self._others_lit[key]
+
+
+def _progress(state: SolverState) -> tuple[object, ...]:
+    """What refinement work changes in ``state``: equal before and after a frame's
+    refinement stages exactly when they did nothing."""
+    return state.joint_passes, tuple(
+        (
+            x.id,
+            x.fitted.tobytes(),
+            x.search and x.search.renders,
+            x.aligning,
+            x.still,
+            x.probes is None,
+        )
+        for x in state.lights
+    )
+
+
+def _on_pixels(
+    falloff: Falloff,
+    pixels: npt.NDArray[np.intp],
+    positions: Array,
+    index: npt.NDArray[np.intp] | None,
+) -> Array:
+    """``falloff`` on a subset of the pixels: ``index`` counts within ``pixels``."""
+    return falloff(positions, pixels if index is None else pixels[index])
+
+
+def _rounds(search: Search | None) -> int:
+    """Rounds ``search`` has run (0 for none)."""
+    return 0 if search is None else search.renders
+
+
+def _limit(count: int | None) -> int:
+    """A budget's count, a very large one for no limit."""
+    return 1 << 30 if count is None else count
+
+
+def _near(
+    others: Sequence[TrackedLight], config: SelectConfig, centre: Array | None
+) -> Callable[[Array], bool]:
+    """Whether a position is too near one of ``others`` to be another light."""
+    positions = [light.fitted for light in others]
+
+    def near(position: Array) -> bool:
+        return near_any(positions, config, centre, position)
+
+    return near

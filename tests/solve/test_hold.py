@@ -6,9 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lightest.solve import LightSolver
+from lightest.interfaces import FrameRatios
+from lightest.solve import BudgetConfig, LightSolver
 from lightest.solve.hold import HoldConfig, sample_blocks, unchanged
 from lightest.solve.solver import SolverConfig
+
+UNBOUNDED = SolverConfig(budget=BudgetConfig.unbounded())
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +41,12 @@ def test_noise_and_outliers_are_no_change_but_a_weak_new_shadow_is(scene, truth,
 def test_held_frames_give_the_lights_of_a_full_selection(scene, truth, blocks):
     a, b = truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)
     solvers = [
-        LightSolver(scene.bank, scene.render, blocks=blocks),
-        LightSolver(scene.bank, scene.render, config=SolverConfig(hold=HoldConfig(enabled=False))),
+        LightSolver(scene.bank, scene.render, blocks=blocks, config=UNBOUNDED),
+        LightSolver(
+            scene.bank,
+            scene.render,
+            config=SolverConfig(hold=HoldConfig(enabled=False), budget=UNBOUNDED.budget),
+        ),
     ]
     runs: list[list] = [[], []]
     for frame in range(14):
@@ -47,7 +54,7 @@ def test_held_frames_give_the_lights_of_a_full_selection(scene, truth, blocks):
         shares = [0.4, 0.3][: len(lights)]
         delta = truth.ratio_map(scene.maps(lights), shares, np.random.default_rng(frame))
         for solver, run in zip(solvers, runs, strict=True):
-            run.append(solver.step(delta, frame=frame, timestamp=frame / 30))
+            run.append(solver.step(FrameRatios(delta), frame=frame, timestamp=frame / 30))
     held, selected = runs
     assert [e.held for e in held] == [False] + [True] * 7 + [False] + [True] * 5
     assert not any(e.held for e in selected)
@@ -63,12 +70,12 @@ def test_held_frames_give_the_lights_of_a_full_selection(scene, truth, blocks):
 def test_a_dimming_light_is_held_and_one_going_out_is_not(scene, truth, blocks):
     a, b = truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)
     maps = scene.maps(np.stack([a, b]))
-    solver = LightSolver(scene.bank, scene.render, blocks=blocks)
+    solver = LightSolver(scene.bank, scene.render, blocks=blocks, config=UNBOUNDED)
     dims = [0.3, 0.3, 0.25, 0.2, 0.15, 0.1, 0.15]
     estimates = []
     for frame, share in enumerate(dims):
         delta = truth.ratio_map(maps, [0.4, share], np.random.default_rng(frame))
-        estimates.append(solver.step(delta, frame=frame, timestamp=frame / 30))
+        estimates.append(solver.step(FrameRatios(delta), frame=frame, timestamp=frame / 30))
     # Only the dimming shadow changed: no new selection, the intensities follow.
     assert [e.held for e in estimates] == [False] + [True] * (len(dims) - 1)
     for estimate, share in zip(estimates, dims, strict=True):
@@ -77,7 +84,7 @@ def test_a_dimming_light_is_held_and_one_going_out_is_not(scene, truth, blocks):
         assert by_distance[0].intensity == pytest.approx(share, abs=0.03)
     # Gone out: its shadow no longer correlates, so the lights are selected anew.
     delta = truth.ratio_map(maps[:1], [0.4], np.random.default_rng(len(dims)))
-    out = solver.step(delta, frame=len(dims), timestamp=len(dims) / 30)
+    out = solver.step(FrameRatios(delta), frame=len(dims), timestamp=len(dims) / 30)
     assert not out.held
     assert len(out.lights) == 1
     assert np.linalg.norm(out.lights[0].position - a) < 0.3

@@ -8,13 +8,26 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
+from lightest.interfaces import FrameRatios
 from lightest.ratio.color import LUMINANCE_WEIGHTS
-from lightest.solve import LightSolver, PartialCorrelation, SelectConfig, refine_position
+from lightest.solve import (
+    BudgetConfig,
+    LightSolver,
+    PartialCorrelation,
+    SelectConfig,
+    SolverState,
+    TrackConfig,
+    TrackedLight,
+    refine_position,
+)
 from lightest.solve.drift import DriftConfig, make_probes, moved
 from lightest.solve.intensities import IntensityConfig
-from lightest.solve.select import Pick
 from lightest.solve.solver import SolverConfig
 from lightest.synth.colorimetry import cct_to_rgb
+
+#: Every refinement run to its end in the frame it is due in (the paper's solver, and the
+#: figures these tests hold it to); the bounded budget has tests of its own below.
+UNBOUNDED = SolverConfig(budget=BudgetConfig.unbounded())
 
 
 def _random_lights(rng: np.random.Generator, truth, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -79,7 +92,8 @@ def test_accuracy_on_random_scenes(scene, truth) -> None:
     for _ in range(10):
         lights, intensities = _random_lights(rng, truth, int(rng.integers(1, 4)))
         delta = truth.ratio_map(scene.maps(lights), intensities, rng)
-        estimate = LightSolver(scene.bank, scene.render).step(delta, frame=0, timestamp=0.0)
+        solver = LightSolver(scene.bank, scene.render, config=UNBOUNDED)
+        estimate = solver.step(FrameRatios(delta), frame=0, timestamp=0.0)
         rows, cols = _match(estimate, lights)
         found, expected, correct = (
             found + len(estimate.lights),
@@ -106,8 +120,9 @@ def test_tinted_light_colours(scene, truth) -> None:
         delta_rgb, lit = truth.ratio_map_rgb(maps, intensities, colours, cct_to_rgb(6500), rng)
         # The grey ratio is the luminance's, as the pipeline's.
         grey = (delta_rgb * lit) @ LUMINANCE_WEIGHTS / (lit @ LUMINANCE_WEIGHTS)
-        solver = LightSolver(scene.bank, scene.render)
-        estimate = solver.step(grey, delta_rgb, frame=0, timestamp=0.0, lit_rgb=lit)
+        solver = LightSolver(scene.bank, scene.render, config=UNBOUNDED)
+        ratios = FrameRatios(grey, lit_rgb=lit, delta_rgb=delta_rgb)
+        estimate = solver.step(ratios, frame=0, timestamp=0.0)
         rows, cols = _match(estimate, lights)
         assert len(rows) == 2
         for r, c in zip(rows, cols, strict=True):
@@ -132,11 +147,11 @@ def test_tracking_sequence(scene, truth) -> None:
         intensities = [intensity_a] + ([0.25] if on_b else [])
         timeline.append((np.stack(lights), np.array(intensities)))
 
-    solver = LightSolver(scene.bank, scene.render)
+    solver = LightSolver(scene.bank, scene.render, config=UNBOUNDED)
     estimates = []
     for frame, (lights, intensities) in enumerate(timeline):
         delta = truth.ratio_map(scene.maps(lights), intensities, rng)
-        estimates.append(solver.step(delta, frame=frame, timestamp=frame / 30))
+        estimates.append(solver.step(FrameRatios(delta), frame=frame, timestamp=frame / 30))
 
     def light_near(estimate, position):
         near = [x for x in estimate.lights if np.linalg.norm(x.position - position) < 0.15]
@@ -176,14 +191,14 @@ def test_a_move_shorter_than_the_grid_is_followed(scene, truth) -> None:
     light = truth.light_at(2.0, 60, 30)
     side = np.cross(light, [1.0, 0.0, 0.0])
     moved = light + 0.12 * side / np.linalg.norm(side)
-    config = SolverConfig(select=SelectConfig(track_margin=1.0))
+    config = dataclasses.replace(UNBOUNDED, select=SelectConfig(track_margin=1.0))
     solver = LightSolver(scene.bank, scene.render, config=config)
     estimates = []
     for frame in range(22):
         position = light if frame < 8 else moved
         intensity = 0.4 if frame < 16 else 0.2
         delta = truth.ratio_map(scene.maps(position[None]), [intensity], rng)
-        estimates.append(solver.step(delta, frame=frame, timestamp=frame / 30))
+        estimates.append(solver.step(FrameRatios(delta), frame=frame, timestamp=frame / 30))
     first = estimates[7].lights[0]
     assert np.linalg.norm(first.position - light) < 0.05
     for e in estimates[11:]:
@@ -198,13 +213,13 @@ def test_another_light_switching_leaves_a_static_light_alone(scene, truth) -> No
     # coefficients unlike the light's own: read as a move, that was a refit every switch.
     rng = np.random.default_rng(5)
     a, b = truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 60)
-    solver = LightSolver(scene.bank, scene.render)
+    solver = LightSolver(scene.bank, scene.render, config=UNBOUNDED)
     estimates = []
     for frame in range(24):
         on_b = not 8 <= frame < 16
         lights = np.stack([a, b] if on_b else [a])
         delta = truth.ratio_map(scene.maps(lights), [0.4, 0.3][: len(lights)], rng)
-        estimates.append(solver.step(delta, frame=frame, timestamp=frame / 30))
+        estimates.append(solver.step(FrameRatios(delta), frame=frame, timestamp=frame / 30))
     id_a = next(x.id for x in estimates[0].lights if np.linalg.norm(x.position - a) < 0.1)
     positions = [x.position for e in estimates for x in e.lights if x.id == id_a]
     assert len(positions) == len(estimates)
@@ -221,8 +236,8 @@ def _shaded_solver(scene, truth, rng: np.random.Generator, config: SolverConfig 
         scene.render,
         falloff=falloff,
         centre=np.zeros(3),
-        edge_band=scene.edge_band,
-        config=config,
+        grid=scene.grid,
+        config=UNBOUNDED if config is None else config,
     )
 
     def step(frame: int, lights: np.ndarray):
@@ -231,22 +246,27 @@ def _shaded_solver(scene, truth, rng: np.random.Generator, config: SolverConfig 
         delta = truth.ratio_map(maps, intensities, rng)
         shading = 1 - intensities.sum() + intensities @ (falloff(lights) * maps)
         shading *= 1 + rng.normal(0.0, 0.01, shading.shape)
-        return solver.step(delta, frame=frame, timestamp=frame / 30, shading=shading)
+        ratios = FrameRatios(delta, shading=shading)
+        return solver.step(ratios, frame=frame, timestamp=frame / 30)
 
     return solver, step
 
 
 def _misplace(solver: LightSolver, scene, estimate, light: np.ndarray, position: np.ndarray) -> int:
-    """Put the track of the estimated light nearest ``light`` at ``position``; its id."""
-    track_id = min(estimate.lights, key=lambda x: np.linalg.norm(x.position - light)).id
-    index = next(k for k, track in enumerate(solver.tracker.tracks) if track.id == track_id)
-    solver.tracker.tracks[index] = dataclasses.replace(
-        solver.tracker.tracks[index],
-        position=position,
-        fitted=position,
-        visibility=scene.render(position[None])[0].astype(np.float32),
+    """Put the tracked light estimated nearest ``light`` at ``position``; its id."""
+    light_id = min(estimate.lights, key=lambda x: np.linalg.norm(x.position - light)).id
+    tracked = solver.state.light(light_id)
+    solver.state = solver.state.with_lights(
+        [
+            dataclasses.replace(
+                tracked,
+                position=position,
+                fitted=position,
+                visibility=scene.render(position[None])[0].astype(np.float32),
+            )
+        ]
     )
-    return track_id
+    return light_id
 
 
 def test_a_kept_light_is_refitted_when_another_changes(scene, truth) -> None:
@@ -275,10 +295,10 @@ def test_a_faint_shadow_is_tracked_but_not_reported(scene, truth) -> None:
     )
     estimates, tracked = [], []
     for floor in (IntensityConfig().min_reported, 0.0):
-        config = SolverConfig(intensity=IntensityConfig(min_reported=floor))
+        config = dataclasses.replace(UNBOUNDED, intensity=IntensityConfig(min_reported=floor))
         solver = LightSolver(scene.bank, scene.render, config=config)
-        estimates.append(solver.step(delta, frame=0, timestamp=0.0))
-        tracked.append(len(solver.tracker.tracks))
+        estimates.append(solver.step(FrameRatios(delta), frame=0, timestamp=0.0))
+        tracked.append(len(solver.state.lights))
     shown, everything = estimates
     assert tracked == [2, 2]
     assert len(shown.lights) == 1 and shown.lights[0].intensity == pytest.approx(0.4, abs=0.01)
@@ -292,17 +312,22 @@ def test_drift_is_read_clear_of_the_other_lights_shadow_edges(scene, truth) -> N
     # (the default recording lost its static light so). Those pixels are left out.
     a, b = truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)
     maps = scene.maps(np.stack([a, b])).astype(np.float32)
-    picks = [Pick(None, None, 0.9, light, m) for light, m in zip((a, b), maps, strict=True)]
+    state = SolverState(
+        lights=tuple(
+            TrackedLight(k, light, light, m)
+            for k, (light, m) in enumerate(zip((a, b), maps, strict=True))
+        )
+    )
     shadow_a = maps[0] < 0.5
     for clearance in (0, 4):
         config = SolverConfig(drift=DriftConfig(clearance=clearance))
-        solver = LightSolver(scene.bank, scene.render, edge_band=scene.edge_band, config=config)
-        lit = solver._lit_by_others(picks, 1)
+        solver = LightSolver(scene.bank, scene.render, grid=scene.grid, config=config)
+        lit = solver._lit_by_others(state, [0, 1], 1)
         assert not lit[shadow_a].any()
         near_edge = ~shadow_a & scene.edge_band(shadow_a, clearance or 1)
         assert lit[near_edge].any() == (clearance == 0)
         assert lit[~shadow_a & ~scene.edge_band(shadow_a, 5)].all()
-    assert LightSolver(scene.bank, scene.render)._lit_by_others(picks[:1], 0) is None
+    assert LightSolver(scene.bank, scene.render)._lit_by_others(state, [0], 0) is None
 
 
 def test_the_probes_of_a_light_gone_out_say_nothing(scene, truth) -> None:
@@ -317,3 +342,114 @@ def test_the_probes_of_a_light_gone_out_say_nothing(scene, truth) -> None:
     assert [moved(probes, frame) for frame in frames] == [None] * 8
     anything = DriftConfig(min_correlation=-np.inf)
     assert any(moved(probes, frame, config=anything) is not None for frame in frames)
+
+
+def _counting(render):
+    """``render`` that also counts the maps it renders, in ``counting.maps``."""
+
+    def counted(positions):
+        maps = render(positions)
+        counted.maps += len(maps)
+        return maps
+
+    counted.maps = 0
+    return counted
+
+
+def _bounded_solver(scene, truth, units: int, render=None):
+    """A shaded solver with ``units`` of work a frame, its searches across directions."""
+    config = SolverConfig(
+        refine=dataclasses.replace(SolverConfig().refine, lateral=True, min_step=0.008),
+        budget=BudgetConfig(units=units, select_rounds=1),
+    )
+    return LightSolver(
+        scene.bank,
+        render or scene.render,
+        falloff=truth.falloff(scene.points),
+        centre=np.zeros(3),
+        grid=scene.grid,
+        config=config,
+    )
+
+
+def _shaded_frame(scene, truth, rng, lights: np.ndarray, shares: np.ndarray) -> FrameRatios:
+    maps = scene.maps(lights)
+    delta = truth.ratio_map(maps, shares, rng)
+    shading = 1 - shares.sum() + shares @ (truth.falloff(scene.points)(lights) * maps)
+    return FrameRatios(delta, shading=shading * (1 + rng.normal(0.0, 0.01, shading.shape)))
+
+
+def test_a_bounded_budget_bounds_every_frames_renders_and_settles(scene, truth) -> None:
+    # A round of a search across a direction renders at most 10 maps (8 probes, the last
+    # round's model maximiser, the light's own map scored anew on a later frame), and no unit
+    # of work costs more than a round: a frame renders at most what its units and the
+    # selection's rounds (one for each new light, three lights at most) pay for.
+    units = 6
+    bound = units * 10 + 3 * (10 + 2)
+    with pytest.raises(ValueError, match="cannot pay"):
+        BudgetConfig(units=4)
+    rng = np.random.default_rng(9)
+    light, share = truth.light_at(2.2, 55, 120), np.array([0.4])
+    frames = [_shaded_frame(scene, truth, rng, light[None], share) for _ in range(14)]
+    render = _counting(scene.render)
+    solver = _bounded_solver(scene, truth, units, render)
+    estimates, maps = [], []
+    for frame, ratios in enumerate(frames):
+        before = render.maps
+        estimates.append(solver.step(ratios, frame=frame, timestamp=frame / 30))
+        maps.append(render.maps - before)
+    assert max(maps) <= bound, maps
+    # Reported from the first frame on, under one id, and within 5 cm after ten frames.
+    assert all(len(e.lights) == 1 for e in estimates)
+    assert len({e.lights[0].id for e in estimates}) == 1
+    errors = [np.linalg.norm(e.lights[0].position - light) for e in estimates]
+    assert max(errors[10:]) < 0.05, errors
+    # Run to its end, the same light's first frame renders far more (188 maps when written).
+    render = _counting(scene.render)
+    falloff = truth.falloff(scene.points)
+    unbounded = LightSolver(
+        scene.bank, render, falloff=falloff, centre=np.zeros(3), grid=scene.grid, config=UNBOUNDED
+    )
+    unbounded.step(frames[0], frame=0, timestamp=0.0)
+    assert render.maps > 1.5 * bound
+
+
+def test_a_bounded_run_is_the_same_run_twice(scene, truth) -> None:
+    runs = []
+    for _ in range(2):
+        solver = _bounded_solver(scene, truth, 5)
+        rng = np.random.default_rng(10)
+        lights = np.stack([truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)])
+        run = []
+        for frame in range(8):
+            ratios = _shaded_frame(scene, truth, rng, lights, np.array([0.35, 0.3]))
+            estimate = solver.step(ratios, frame=frame, timestamp=frame / 30)
+            run.append([(x.id, x.position.tolist(), x.intensity) for x in estimate.lights])
+        runs.append(run)
+    assert runs[0] == runs[1]
+
+
+def test_a_light_that_jumps_keeps_its_id(scene, truth) -> None:
+    # 0.8 m between two frames: past the gate of a light missed for a while, within that of
+    # one chosen in the last frame.
+    rng = np.random.default_rng(11)
+    before, after = truth.light_at(2.0, 60, 30), truth.light_at(2.0, 55, 70)
+    assert 0.5 < np.linalg.norm(after - before) < 1.5
+    config = dataclasses.replace(UNBOUNDED, track=TrackConfig(moved_gate=1.5))
+    solver = LightSolver(scene.bank, scene.render, config=config)
+    ids = []
+    for frame in range(6):
+        light = before if frame < 3 else after
+        delta = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
+        estimate = solver.step(FrameRatios(delta), frame=frame, timestamp=frame / 30)
+        assert len(estimate.lights) == 1
+        ids.append(estimate.lights[0].id)
+        assert np.linalg.norm(estimate.lights[0].position - light) < 0.1
+    assert len(set(ids)) == 1
+    # Within the gate alone, it is another light.
+    solver = LightSolver(scene.bank, scene.render, config=UNBOUNDED)
+    for frame in range(6):
+        light = before if frame < 3 else after
+        delta = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
+        ids[frame] = solver.step(FrameRatios(delta), frame=frame, timestamp=0.0).lights[0].id
+    assert len(set(ids)) == 2
