@@ -201,9 +201,8 @@ class LightSolver:
     selection's to hold the lights (:mod:`lightest.solve.hold`); None compares pixels.
     ``grid``: the samples' layout on their image grid, for what needs neighbours: with it
     the positions are fitted on maps whose edges the frame decides
-    (:mod:`lightest.solve.observed`), a light's refinement ends by aligning its shadow's
-    edges with the frame's, and a light that moves is followed so
-    (:mod:`lightest.solve.align`).
+    (:mod:`lightest.solve.observed`), and a light that moves a little can be followed by
+    aligning its shadow's edges with the frame's (:mod:`lightest.solve.align`).
 
     :attr:`state` is all the solver carries between frames; :meth:`step` replaces it.
     """
@@ -274,6 +273,31 @@ class LightSolver:
                 state = dataclasses.replace(state, anchor=now.delta.copy())
         chosen = self.separated(state, chosen)
         lights = [state.light(i) for i in chosen]
+        shares, colours, kelvin, reported = self.intensities(lights, now, clock)
+        correlations = (
+            sequential_correlations(np.stack([light.visibility for light in lights]), now.delta)
+            if lights
+            else np.zeros(0)
+        )
+        self.state = state = self.report(state, chosen)
+        clock.lap("track")
+        out = tuple(
+            Light(i, state.light(i).position, shares[k + 1], colours[k + 1], kelvin[k + 1], r)
+            for k, (i, r) in enumerate(zip(chosen, correlations, strict=True))
+            if reported[k]
+        )
+        # What the faint lights add is as good as ambient, and the shares still sum to 1.
+        ambient = shares[0] + float(np.sum(shares[1:][~reported]))
+        timing = clock.timing
+        timing["total"] = 1e3 * (time.perf_counter() - start)
+        return LightEstimate(frame, timestamp, out, ambient, colours[0], timing, held=held)
+
+    def intensities(
+        self, lights: Sequence[TrackedLight], now: _Frame, clock: _Clock
+    ) -> tuple[Array, Array, Array, npt.NDArray[np.bool_]]:
+        """The robust constrained intensities (ambient first), per-channel colours when the
+        frame has them (the shares are then of ``intensity x color``), their colour
+        temperatures, and which lights are bright enough to report."""
         pixels = fit_pixels(now.target, self.config.intensity.max_pixels)
         maps = self._design(lights, pixels, shaded=now.shaded)
         fit = solve_intensities(maps, now.target[pixels], config=self.config.intensity)
@@ -288,32 +312,7 @@ class LightSolver:
             kelvin = rgb_to_cct(colours)
             shares = colour_shares(fit.values, colours)
         clock.lap("colour")
-        correlations = (
-            sequential_correlations(np.stack([light.visibility for light in lights]), now.delta)
-            if lights
-            else np.zeros(0)
-        )
-        state = self.report(state, chosen)
-        clock.lap("track")
-        self.state = state
-        reported = fit.values[1:] >= self.config.intensity.min_reported
-        out = tuple(
-            Light(
-                light_id,
-                state.light(light_id).position,
-                shares[k + 1],
-                colours[k + 1],
-                kelvin[k + 1],
-                correlations[k],
-            )
-            for k, light_id in enumerate(chosen)
-            if reported[k]
-        )
-        # What the faint lights add is as good as ambient, and the shares still sum to 1.
-        ambient = shares[0] + float(np.sum(shares[1:][~reported]))
-        timing = clock.timing
-        timing["total"] = 1e3 * (time.perf_counter() - start)
-        return LightEstimate(frame, timestamp, out, ambient, colours[0], timing, held=held)
+        return shares, colours, kelvin, fit.values[1:] >= self.config.intensity.min_reported
 
     def _frame(self, ratios: FrameRatios) -> _Frame:
         delta = np.asarray(ratios.delta, dtype=np.float32)
