@@ -39,7 +39,6 @@ from lightest.solve import (
     ShadowBank,
     SolverConfig,
 )
-from lightest.solve.align import AlignConfig
 from lightest.solve.hold import sample_blocks
 from lightest.solve.joint import JointConfig
 
@@ -86,7 +85,6 @@ FALLOFF_BLOCK = 16384
 SHADED_SOLVER = SolverConfig(
     select=SelectConfig(threshold=0.17),
     refine=RefineConfig(min_step=0.008, max_rounds=12),
-    align=AlignConfig(enabled=False),
     budget=BudgetConfig.unbounded(),
 )
 

@@ -40,7 +40,10 @@ class AlignConfig:
     noticed again by its probes); ``min_edge``: fewest observed edge samples a step
     needs; ``min_depth``: least ratio step between lit and the light's shadow (less is no
     shadow); ``damping``: Levenberg-Marquardt damping, relative to the normal matrix's trace.
-    ``enabled``: off, a light that moved is refined by a local search instead."""
+    ``enabled``: on, a light whose probes say it moved is followed by these steps instead
+    of a local search (off by default: on the motion suite's tuned seeds, with a budget of
+    6, it followed a moving light 3.4 cm off at the median against 3.0 cm, the first
+    estimate after a jump 0.13 m off against 0.21 m, settling in 8 frames against 6)."""
 
     offset: float = 0.06
     band: float = 6.0
@@ -52,7 +55,7 @@ class AlignConfig:
     min_edge: int = 24
     min_depth: float = 0.05
     damping: float = 1e-3
-    enabled: bool = True
+    enabled: bool = False
 
 
 class Aligned(NamedTuple):

@@ -20,6 +20,7 @@ from lightest.solve import (
     TrackedLight,
     refine_position,
 )
+from lightest.solve.align import AlignConfig
 from lightest.solve.drift import DriftConfig, make_probes, moved
 from lightest.solve.intensities import IntensityConfig
 from lightest.solve.solver import SolverConfig
@@ -453,3 +454,32 @@ def test_a_light_that_jumps_keeps_its_id(scene, truth) -> None:
         delta = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
         ids[frame] = solver.step(FrameRatios(delta), frame=frame, timestamp=0.0).lights[0].id
     assert len(set(ids)) == 2
+
+
+def test_a_short_move_followed_by_aligning_the_shadows_edges(scene, truth) -> None:
+    # As above, a track margin no candidate can win by stands for a mesh that never
+    # reproduces a shadow exactly; the probes notice the move, then a step a frame of
+    # shadow-edge alignment (three maps) brings the light there.
+    rng = np.random.default_rng(4)
+    light = truth.light_at(2.0, 60, 30)
+    side = np.cross(light, [1.0, 0.0, 0.0])
+    moved = light + 0.12 * side / np.linalg.norm(side)
+    config = dataclasses.replace(
+        UNBOUNDED, select=SelectConfig(track_margin=1.0), align=AlignConfig(enabled=True)
+    )
+    render = _counting(scene.render)
+    solver = LightSolver(scene.bank, render, grid=scene.grid, config=config)
+    estimates, maps = [], []
+    for frame in range(24):
+        position = light if frame < 8 else moved
+        delta = truth.ratio_map(scene.maps(position[None]), [0.4], rng)
+        before = render.maps
+        estimates.append(solver.step(FrameRatios(delta), frame=frame, timestamp=frame / 30))
+        maps.append(render.maps - before)
+    first = estimates[7].lights[0]
+    assert np.linalg.norm(first.position - light) < 0.05
+    for e in estimates[16:]:
+        assert len(e.lights) == 1 and e.lights[0].id == first.id
+        assert np.linalg.norm(e.lights[0].position - moved) < 0.05
+    # After the move, no frame renders more than a step and the probes made anew.
+    assert max(maps[9:]) <= 3 + 6, maps
