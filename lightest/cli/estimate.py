@@ -146,8 +146,12 @@ def run(args: argparse.Namespace) -> int:
         if args.viz and history:
             save_png(args.viz / "intensities.png", intensity_plot(history))
     totals = [e.timing_ms["total"] for e in history]
-    median = f", median {np.median(totals):.1f} ms per frame" if totals else ""
-    print(f"wrote {len(history)} estimates to {args.out}{median}")
+    timing = ""
+    if totals:
+        timing = (
+            f", median {np.median(totals):.1f} ms per frame, p99 {np.percentile(totals, 99):.1f} ms"
+        )
+    print(f"wrote {len(history)} estimates to {args.out}{timing}")
     return 0
 
 
