@@ -74,10 +74,11 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         type=int,
         metavar="UNITS",
         help="refinement work per frame, in units of about one search round (3 ms on a "
-        "2-core CPU renderer; 6 is a round trip of the whole refinement in 10 frames): a "
+        "2-core CPU renderer; 6 settled a new light within about 10 frames on the bench): a "
         "light that appears or moves is reported at once and refined over the next frames, "
-        "so no frame stalls; counted, not timed, so runs repeat exactly. Default: each "
-        "refinement runs to its end in the frame that needs it (most accurate, slowest frames)",
+        "so no frame stalls, at some cost in accuracy; counted, not timed, so runs repeat "
+        "exactly. Default: each refinement runs to its end in the frame that needs it (most "
+        "accurate, slowest frames)",
     )
     parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -92,9 +92,10 @@ SHADED_SOLVER = SolverConfig(
 def bounded_solver(units: int) -> SolverConfig:
     """:data:`SHADED_SOLVER` with ``units`` of refinement work a frame
     (:class:`~lightest.solve.BudgetConfig`). A new light's search runs across its direction
-    alone, a few rounds a frame, and the joint fit, on a quarter of the pixels, a pass a
-    frame gives its distance: on six bench recordings the first estimate was off by 0.4-2 m
-    along the direction when the search ran in space, 4-13 mm once the joint fit ran."""
+    alone, a few rounds a frame, and the joint fit, its edge states decided on 4096 pixels,
+    gives its distance: searched in space over a few frames, with the joint fit waiting for
+    the search's end, the first light of a bench recording stayed 1.4 m off along its
+    direction for 14 frames; searched across it, it was 4 mm off from its first frame."""
     return dataclasses.replace(
         SHADED_SOLVER,
         refine=dataclasses.replace(SHADED_SOLVER.refine, lateral=True),
