@@ -60,7 +60,8 @@ class ServeOptions:
     ``realtime``: pace frames by their timestamps; else as fast as the estimator goes.
     ``loop``: replay forever, forgetting the tracks at each wrap. ``publish_frames``: also put
     JPEG color frames. ``wait_subscriber``: seconds to wait for a lights subscriber before the
-    first frame (0: start at once). ``cache``: shadow-map cache folder.
+    first frame (0: start at once). ``cache``: shadow-map cache folder. ``budget``: the
+    solver's refinement work per frame (None: each refinement runs to its end).
     """
 
     reference_frames: tuple[int, int | None] | None = None
@@ -71,6 +72,7 @@ class ServeOptions:
     publish_frames: bool = False
     wait_subscriber: float = 0.0
     cache: Path | None = None
+    budget: int | None = None
 
 
 def load_config(
@@ -97,6 +99,8 @@ def main(
     options = options or ServeOptions()
     keys = stream_keys(stream)
     config = EstimatorConfig(cache_dir=options.cache)
+    if options.budget is not None:
+        config = config.with_budget(options.budget)
     # From the start: a signal during the set-up ends the service once it is done.
     with _stop_on_signals() as stop, open_recording(recording) as source:
         span = clamp_span(options.frames or (0, None), len(source), "--frames")

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from tqdm import tqdm
 
-from lightest.cli.options import add_recording_arguments
+from lightest.cli.options import add_budget_argument, add_recording_arguments
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.pipeline.setup import clamp_span, prepare_scene
 from lightest.ratio import save_png
@@ -69,17 +69,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     parser.add_argument(
         "--no-refine", action="store_true", help="keep positions on the candidate grid"
     )
-    parser.add_argument(
-        "--budget",
-        type=int,
-        metavar="UNITS",
-        help="refinement work per frame, in units of about one search round (3 ms on a "
-        "2-core CPU renderer; 6 settled a new light within about 10 frames on the bench): a "
-        "light that appears or moves is reported at once and refined over the next frames, "
-        "so no frame stalls, at some cost in accuracy; counted, not timed, so runs repeat "
-        "exactly. Default: each refinement runs to its end in the frame that needs it (most "
-        "accurate, slowest frames)",
-    )
+    add_budget_argument(parser)
     parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
@@ -93,11 +83,10 @@ def estimate_line(estimate: LightEstimate) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    budget_ok = args.budget is None or args.budget >= 1
-    if args.max_lights < 0 or args.candidates < 1 or args.pool < 1 or not budget_ok:
+    if args.max_lights < 0 or args.candidates < 1 or args.pool < 1:
         from lightest.cli import UsageError
 
-        msg = "--max-lights must be >= 0, --candidates, --pool and --budget >= 1"
+        msg = "--max-lights must be >= 0, --candidates and --pool >= 1"
         raise UsageError(msg)
     config = EstimatorConfig(
         candidates=args.candidates,

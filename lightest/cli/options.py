@@ -37,3 +37,30 @@ def add_recording_arguments(parser: argparse.ArgumentParser, *, topics: bool = T
     if topics:
         parser.add_argument("--color-topic", help="color image topic (generic ROS bags)")
         parser.add_argument("--depth-topic", help="depth image topic (generic ROS bags)")
+
+
+def budget_units(text: str) -> int:
+    """A positive whole number of work units; argparse reports errors."""
+    try:
+        units = int(text)
+    except ValueError:
+        units = 0
+    if units < 1:
+        msg = f"expected a whole number >= 1, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return units
+
+
+def add_budget_argument(parser: argparse.ArgumentParser) -> None:
+    """``--budget UNITS``: the light solver's refinement work per frame."""
+    parser.add_argument(
+        "--budget",
+        type=budget_units,
+        metavar="UNITS",
+        help="refinement work per frame, in units of about one search round (3 ms on a "
+        "2-core CPU renderer; 6 settled a new light within about 10 frames on the bench): a "
+        "light that appears or moves is reported at once and refined over the next frames, "
+        "so no frame stalls, at some cost in accuracy; counted, not timed, so runs repeat "
+        "exactly. Default: each refinement runs to its end in the frame that needs it (most "
+        "accurate, slowest frames)",
+    )

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lightest.cli.options import add_recording_arguments
+from lightest.cli.options import add_budget_argument, add_recording_arguments
 
 if TYPE_CHECKING:
     import argparse
@@ -77,6 +77,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         metavar="S",
         help="wait up to S seconds for a lights subscriber before the first frame",
     )
+    add_budget_argument(parser)
     parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
     parser.set_defaults(run=run)
 
@@ -104,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
         publish_frames=args.publish_frames,
         wait_subscriber=args.wait_subscriber,
         cache=args.cache,
+        budget=args.budget,
     )
     try:
         conf = load_config(args.config, listen=args.listen, connect=args.connect)

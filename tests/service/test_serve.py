@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import zenoh
 
 from lightest.synth import load_truth
@@ -56,7 +57,10 @@ def _served_frames(recording: Path) -> list[int]:
     return list(range(truth.reference_frames[1], len(truth.frames)))
 
 
-def test_subscriber_receives_every_frame_valid(short_recording: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("budget", [(), ("--budget", "6")], ids=["unbounded", "budget"])
+def test_subscriber_receives_every_frame_valid(
+    short_recording: Path, tmp_path: Path, budget: tuple[str, ...]
+) -> None:
     # At the recording's rate: frames go out with CongestionControl.DROP, so that a slow
     # client loses samples rather than slowing the loop, and as fast as the estimator goes
     # (a held frame takes 10 ms) one JPEG in 20 was dropped on two busy cores.
@@ -65,6 +69,7 @@ def test_subscriber_receives_every_frame_valid(short_recording: Path, tmp_path: 
         short_recording,
         *("--listen", _endpoint(port), "--wait-subscriber", "60"),
         "--publish-frames",
+        *budget,
     )
     expect = str(len(_served_frames(short_recording)))
     client = _subscribe(
