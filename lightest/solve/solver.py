@@ -248,9 +248,11 @@ class LightSolver:
         clock = _Clock()
         now = self._frame(ratios)
         state = self.state
-        chosen = self.held(state, now.delta)
-        held = chosen is not None
-        if chosen is None:
+        kept = self.held(state, now.delta)
+        held = kept is not None
+        # A held frame's coefficients are the estimate's while no refinement changes a map.
+        chosen, correlations = kept if kept is not None else ([], None)
+        if kept is None:
             state, chosen = self.identify(state, self.select(state, now.delta))
             state = dataclasses.replace(state, anchor=now.delta.copy())
         clock.lap("select")
@@ -269,16 +271,21 @@ class LightSolver:
             clock.timing["refine"] = 0.0
         else:
             clock.lap("refine")
+            correlations = None
             if held:  # the lights moved: later frames are held against this one
                 state = dataclasses.replace(state, anchor=now.delta.copy())
-        chosen = self.separated(state, chosen)
+        separated = self.separated(state, chosen)
+        if separated != chosen:
+            correlations = None
+        chosen = separated
         lights = [state.light(i) for i in chosen]
         shares, colours, kelvin, reported = self.intensities(lights, now, clock)
-        correlations = (
-            sequential_correlations(np.stack([light.visibility for light in lights]), now.delta)
-            if lights
-            else np.zeros(0)
-        )
+        if correlations is None:
+            correlations = (
+                sequential_correlations(np.stack([x.visibility for x in lights]), now.delta)
+                if lights
+                else np.zeros(0)
+            )
         self.state = state = self.report(state, chosen)
         clock.lap("track")
         out = tuple(
@@ -323,10 +330,12 @@ class LightSolver:
 
     # -- stages ---------------------------------------------------------------------------
 
-    def held(self, state: SolverState, delta: npt.NDArray[np.float32]) -> list[int] | None:
-        """The last frame's lights, if the ratio map has not changed since they were
-        selected but in the depth of shadows it had then and has now, and each still
-        correlates as selection would keep it; None otherwise."""
+    def held(
+        self, state: SolverState, delta: npt.NDArray[np.float32]
+    ) -> tuple[list[int], Array] | None:
+        """The last frame's lights and their coefficients, if the ratio map has not changed
+        since they were selected but in the depth of shadows it had then and has now, and
+        each still correlates as selection would keep it; None otherwise."""
         if state.anchor is None or not state.chosen:
             return None
         index = state.index()
@@ -337,16 +346,16 @@ class LightSolver:
         if not unchanged(delta, state.anchor, self.blocks, self.config.hold, still_in_shadow):
             return None
         maps = np.stack([state.light(i).visibility for i in state.chosen])
-        if (sequential_correlations(maps, delta) < self.config.select.keep_threshold).any():
+        correlations = sequential_correlations(maps, delta)
+        if (correlations < self.config.select.keep_threshold).any():
             return None
-        return list(state.chosen)
+        return list(state.chosen), correlations
 
     def select(self, state: SolverState, delta: npt.NDArray[np.float32]) -> Selection:
         """The greedy selection over the grid and the tracked lights' maps. Each grid pick's
         refinement runs its first ``budget.select_rounds`` rounds before the pixels in its
-        shadow are dropped,
-        so the lights after it are chosen on what it leaves, and a pick that runs onto a
-        light already chosen is passed over at once (it is that light's fringe)."""
+        shadow are dropped, so the lights after it are chosen on what it leaves, and a pick
+        that runs onto a light already chosen is passed over at once (that light's fringe)."""
         lights = state.lights
         pool = np.stack([light.fitted for light in lights]) if lights else None
         maps = np.stack([light.visibility for light in lights]) if lights else None
@@ -477,8 +486,9 @@ class LightSolver:
     def follow(
         self, state: SolverState, chosen: Sequence[int], delta: npt.NDArray[np.float32]
     ) -> SolverState:
-        """Settled lights whose probes say they moved start a local refinement, a probe
-        offset long, from that probe and from where they were."""
+        """Settled lights whose probes say they moved start aligning (``align.enabled``,
+        with a grid) or a local search, a probe offset long, from that probe and from where
+        they were."""
         if self.search is None:
             return state
         changed = []
@@ -679,12 +689,11 @@ class LightSolver:
     def fit_jointly(
         self, state: SolverState, chosen: Sequence[int], now: _Frame, units: int
     ) -> tuple[SolverState, int]:
-        """While passes are due and no chosen light searches, the passes the ``units`` pay
-        for of the joint fit of their positions to the falloff of the shading
-        (:mod:`lightest.solve.joint`), on maps whose edge pixels the frame decides
-        (:mod:`lightest.solve.observed`), rendered anew at the fitted positions (aligning
-        lights take their distances from it, their directions from their shadows' edges).
-        The units left."""
+        """While passes are due, the passes the ``units`` pay for of the joint fit of the
+        chosen lights' positions to the falloff of the shading (:mod:`lightest.solve.joint`),
+        on maps whose edge pixels the frame decides
+        (:mod:`lightest.solve.observed`), rendered anew at the fitted positions; a light
+        still searching goes on from its fitted position. The units left."""
         config = self.config
         lights = [state.light(i) for i in chosen]
         cost = config.budget.joint_cost
