@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
@@ -14,13 +13,6 @@ from lightest.geometry import GeometryError
 from lightest.pipeline.setup import clamp_span, prepare_scene
 from lightest.ratio import VARIANTS, RatioConfig, RatioEstimator, ratio_image, save_npy, save_png
 from lightest.recordings import open_recording
-
-if TYPE_CHECKING:
-    pass
-
-
-#: Depth frames whose median gives the geometry (the first ones of the chosen range).
-GEOMETRY_FRAMES = 15
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
