@@ -2,13 +2,15 @@
 
 Contexts are headless EGL (Mesa llvmpipe on a CPU-only machine, the GPU driver when present).
 Shaders live as files, one per stage (``NAME.vert``, ``NAME.frag``, optional ``NAME.geom``),
-in the ``shaders/`` folder at the root of the source checkout (found from an editable
-install); the environment variable ``LIGHTEST_SHADERS`` names another folder instead.
+in the ``shaders/`` folder at the root of the source checkout, which a wheel carries as the
+package's ``lightest/shaders/`` (pyproject.toml maps it there); the environment variable
+``LIGHTEST_SHADERS`` names another folder instead.
 """
 
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -16,8 +18,9 @@ import moderngl
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
+    from importlib.resources.abc import Traversable
 
-#: Environment variable naming the shader folder (overrides the checkout's ``shaders/``).
+#: Environment variable naming the shader folder (overrides the package's or checkout's).
 SHADERS_ENV = "LIGHTEST_SHADERS"
 
 #: System packages providing headless EGL rendering on Debian/Ubuntu.
@@ -49,18 +52,29 @@ def create_context(*, require: int = 330, libegl: str | None = None) -> moderngl
         raise GLError(msg) from err
 
 
-def shader_dir() -> Path:
-    """The folder holding the GLSL files; raises :class:`GLError` if it is missing."""
+def shader_dir() -> Traversable:
+    """The folder holding the GLSL files; raises :class:`GLError` if it is missing.
+
+    Installed from a wheel, the package's ``shaders`` resource; else the ``shaders/`` of the
+    source checkout holding this module (editable install, or the checkout on ``sys.path``):
+    both belong to the ``lightest`` actually imported, never to another copy.
+    """
     override = os.environ.get(SHADERS_ENV)
-    path = Path(override) if override else Path(__file__).resolve().parent.parent / "shaders"
-    if not path.is_dir():
-        origin = f"${SHADERS_ENV}" if override else "the source checkout"
-        msg = (
-            f"shader folder {path} (from {origin}) is missing: "
-            f"set {SHADERS_ENV} to the shaders/ folder of a lightest checkout"
-        )
-        raise GLError(msg)
-    return path
+    if override:
+        places: tuple[Traversable, ...] = (Path(override),)
+        origin = f"${SHADERS_ENV}"
+    else:
+        checkout = Path(__file__).resolve().parent.parent / "shaders"
+        places = (resources.files("lightest") / "shaders", checkout)
+        origin = "the installed package, else the source checkout"
+    for path in places:
+        if path.is_dir():
+            return path
+    msg = (
+        f"shader folder {' or '.join(map(str, places))} (from {origin}) is missing: "
+        f"set {SHADERS_ENV} to the shaders/ folder of a lightest checkout"
+    )
+    raise GLError(msg)
 
 
 def shader_sources(name: str) -> Mapping[str, str]:
