@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -80,3 +81,42 @@ def test_info_json_reads_a_librealsense_recording() -> None:
     np.testing.assert_allclose(
         info["depth_to_color"]["translation"], expected["played_translation"], atol=1e-6
     )
+
+
+THREADS = """
+import json, os, sys
+import cv2
+from threadpoolctl import threadpool_info
+import lightest.cli, lightest.pipeline.estimator
+names = ("OPENBLAS_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
+imported = {name: os.environ.get(name) for name in names}
+lightest.cli.main(["info", sys.argv[1]])
+blas = sorted({i["num_threads"] for i in threadpool_info() if i["internal_api"] == "openblas"})
+after = {name: os.environ.get(name) for name in names}
+print(json.dumps({"imported": imported, "after": after, "blas": blas, "cv2": cv2.getNumThreads()}))
+"""
+
+
+@pytest.mark.parametrize(("given", "threads"), [(None, 1), ("2", 2)])
+def test_the_command_line_limits_threads_not_the_import(given: str | None, threads: int) -> None:
+    """Importing lightest leaves the environment alone; ``main`` gives OpenBLAS and OpenCV one
+    worker thread each (and says so to child processes), unless the environment names a number.
+    """
+    names = ("OPENBLAS_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
+    env = {k: v for k, v in os.environ.items() if k not in names}
+    if given is not None:
+        env |= dict.fromkeys(names, given)
+    fixture = Path(__file__).parent / "fixtures" / "librealsense" / "rs259.db3"
+    result = subprocess.run(
+        [sys.executable, "-c", THREADS, str(fixture)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout.splitlines()[-1])
+    assert report["imported"] == dict.fromkeys(names, given)
+    assert report["after"] == dict.fromkeys(names, given or "1")
+    assert report["blas"] == [threads]
+    assert report["cv2"] == threads

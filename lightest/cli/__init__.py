@@ -5,7 +5,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
+
+import cv2
+from threadpoolctl import ThreadpoolController
 
 from lightest.geometry.errors import GeometryError
 from lightest.pipeline.setup import SetupError
@@ -34,7 +38,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def limit_threads() -> None:
+    """One OpenBLAS and one OpenCV worker thread, unless the environment already says how many.
+
+    The per-frame path is many small matrix products and image resizes on a few cores that
+    also run the frame decoding threads and the llvmpipe rasterizer; OpenBLAS's and OpenCV's
+    own worker threads only contend with those (OpenBLAS's spin between calls). Measured on
+    the 2-core reference machine, lights suite: OpenBLAS, per-frame median 37 -> 34 ms, p99
+    2.3 -> 1.9 s; OpenCV (two of the recordings), ratio stage median 18 -> 16.5 ms, per-frame
+    42.5 -> 40.5 ms. The libraries loaded already are limited at run time; the variables are
+    set too, for the OpenBLAS copies loaded later and for child processes.
+    """
+    if "OPENBLAS_NUM_THREADS" not in os.environ:
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
+        ThreadpoolController().select(internal_api="openblas").limit(limits=1)
+    if "OPENCV_FOR_THREADS_NUM" not in os.environ:
+        os.environ["OPENCV_FOR_THREADS_NUM"] = "1"
+        cv2.setNumThreads(1)
+
+
 def main(argv: list[str] | None = None) -> int:
+    limit_threads()
     parser = build_parser()
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)
