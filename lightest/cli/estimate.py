@@ -9,12 +9,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from tqdm import tqdm
 
+from lightest.atomic import atomic_lines
 from lightest.cli.options import add_budget_argument, add_recording_arguments
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.pipeline.setup import clamp_span, prepare_scene
 from lightest.ratio import save_png
 from lightest.recordings import open_recording
-from lightest.recordings.atomic import atomic_lines
 from lightest.viz import draw_shadow_contours, plot_series
 from lightest.viz.contours import light_color
 

@@ -10,11 +10,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lightest.atomic import atomic_path
 from lightest.cli import UsageError
 from lightest.geometry import scene_geometry
 from lightest.ratio.drawing import save_png
 from lightest.recordings import open_recording
-from lightest.recordings.atomic import atomic_path
 from lightest.sun import SHADOW, SUNLIT, SunEstimator, SunPath, stack_pass
 
 if TYPE_CHECKING:

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from lightest.recordings.atomic import write_atomic
+from lightest.atomic import write_atomic
 
 if TYPE_CHECKING:
     import numpy.typing as npt

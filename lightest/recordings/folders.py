@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import cv2
 import numpy as np
 
+from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.recordings.atomic import atomic_path
 from lightest.recordings.errors import RecordingError
 from lightest.recordings.registration import DepthRegistration
 from lightest.recordings.source import SourceInfo, StampedImage, StreamInfo

@@ -21,9 +21,9 @@ from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.msg import TypesysError
 
+from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics
 from lightest.recordings import librealsense_common as rs
-from lightest.recordings.atomic import atomic_path
 from lightest.recordings.errors import RecordingError
 from lightest.recordings.ros_images import ImageDecodeError, decode_raw, intrinsics_from_camera_info
 from lightest.recordings.source import StampedImage

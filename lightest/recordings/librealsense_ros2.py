@@ -24,9 +24,9 @@ import numpy as np
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 
+from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.recordings import librealsense_common as rs
-from lightest.recordings.atomic import atomic_path
 from lightest.recordings.errors import RecordingError
 from lightest.recordings.ros_images import (
     COMPRESSED_DEPTH_HEADER,

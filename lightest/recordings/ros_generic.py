@@ -27,8 +27,8 @@ from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 from scipy.spatial.transform import Rotation
 
+from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.recordings.atomic import atomic_path
 from lightest.recordings.errors import RecordingError
 from lightest.recordings.folders import measured_fps, quantize_depth
 from lightest.recordings.ros_images import (

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lightest.recordings.atomic import write_atomic
+from lightest.atomic import write_atomic
 from lightest.shadows.render import ShadowRenderer
 
 if TYPE_CHECKING:

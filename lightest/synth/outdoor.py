@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lightest.recordings.atomic import atomic_path
+from lightest.atomic import atomic_path
 from lightest.solar import day_samples, enu_basis, solar_position, sun_vector, unix_time
 from lightest.synth.scene import FrameState, Light, LightState, SceneConfig, Segment
 from lightest.synth.scene import generate_scene as generate_base

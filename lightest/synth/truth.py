@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.recordings.atomic import atomic_path
 from lightest.recordings.errors import RecordingError
 from lightest.synth.scene import FrameState, Light, Segment
 from lightest.synth.shapes import Occluder, Plane
