@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from lightest.camera import pixel_rays
 from lightest.geometry.errors import GeometryError
-from lightest.recordings.registration import pixel_rays
 
 if TYPE_CHECKING:
     from collections.abc import Iterable

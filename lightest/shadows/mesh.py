@@ -22,8 +22,8 @@ import open3d as o3d
 from scipy import ndimage, sparse
 from scipy.sparse.csgraph import connected_components
 
+from lightest.camera import project
 from lightest.geometry.plane import plane_axes
-from lightest.recordings.registration import project
 
 if TYPE_CHECKING:
     from collections.abc import Callable

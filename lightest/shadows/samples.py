@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from lightest.recordings.registration import pixel_rays
+from lightest.camera import pixel_rays
 
 if TYPE_CHECKING:
     import numpy.typing as npt

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from lightest.recordings.registration import pixel_rays
+from lightest.camera import pixel_rays
 from lightest.synth.scene import centre_irradiance
 from lightest.synth.sensor import DepthSensor, encode_color
 from lightest.synth.shapes import nearest_hit, segment_blocked, surface_normals

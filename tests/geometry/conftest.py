@@ -9,8 +9,8 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 import pytest
 
+from lightest.camera import pixel_rays
 from lightest.interfaces import Intrinsics
-from lightest.recordings.registration import pixel_rays
 
 if TYPE_CHECKING:
     from collections.abc import Callable

@@ -5,8 +5,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
+from lightest.camera import pixel_rays
 from lightest.interfaces import Intrinsics
-from lightest.recordings.registration import pixel_rays
 from lightest.shadows import Mesh, occluder_mesh
 
 if TYPE_CHECKING:

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lightest.camera import pixel_rays
 from lightest.recordings import open_recording
-from lightest.recordings.registration import pixel_rays
 from lightest.sun import BoundaryFinder, ScenePoints, SunEstimator, SunPath, stack_pass
 from lightest.synth import load_truth
 from lightest.synth.outdoor import OutdoorConfig, generate_outdoor, load_outdoor, write_outdoor

@@ -6,7 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from lightest.recordings.registration import DepthRegistration, pixel_rays
+from lightest.camera import pixel_rays
+from lightest.recordings.registration import DepthRegistration
 from lightest.synth import Renderer, SceneConfig, cct_to_rgb, generate_scene
 
 #: Small cameras keep every test well under a second of rendering.
