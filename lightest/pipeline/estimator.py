@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lightest.color import LUMINANCE_WEIGHTS
 from lightest.interfaces import FrameRatios
 from lightest.ratio import RatioConfig, RatioEstimator
-from lightest.ratio.color import LUMINANCE_WEIGHTS
 from lightest.shadows import (
     SampleGrid,
     ShadowRenderer,

@@ -7,14 +7,6 @@ dense fill propagates ratios to unvoted pixels with the matting Laplacian.
 
 from __future__ import annotations
 
-from lightest.ratio.color import (
-    lightness,
-    luminance,
-    luminance_image,
-    luminance_of_lightness,
-    srgb_to_lab,
-    srgb_to_linear,
-)
 from lightest.ratio.dense import dense_fill, matting_laplacian
 from lightest.ratio.drawing import ratio_image, save_npy, save_png
 from lightest.ratio.estimator import VARIANTS, RatioConfig, RatioEstimator, RatioMap
@@ -33,11 +25,7 @@ __all__ = [
     "dense_fill",
     "exposure_gain",
     "find_reference_frames",
-    "lightness",
     "load_reference_image",
-    "luminance",
-    "luminance_image",
-    "luminance_of_lightness",
     "matting_laplacian",
     "mean_color",
     "random_partners",
@@ -45,6 +33,4 @@ __all__ = [
     "ratio_of_ratios_votes",
     "save_npy",
     "save_png",
-    "srgb_to_lab",
-    "srgb_to_linear",
 ]

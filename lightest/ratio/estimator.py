@@ -14,16 +14,16 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from lightest.geometry import GeometryError
-from lightest.ratio.color import (
+from lightest.color import (
     LUMINANCE_WEIGHTS,
     SRGB_TABLE,
     lightness,
     luminance,
     luminance_of_lightness,
+    srgb8_to_linear,
     srgb_to_lab,
-    srgb_to_linear,
 )
+from lightest.geometry import GeometryError
 from lightest.ratio.dense import fill_samples
 from lightest.ratio.pairs import albedo_pairs, random_partners
 from lightest.ratio.voting import brighter_partner_votes, exposure_gain, ratio_of_ratios_votes
@@ -130,7 +130,7 @@ class RatioEstimator:
             np.asarray(reference, dtype=np.float32), self.work_size, interpolation=cv2.INTER_AREA
         ).reshape(-1, 3)[self.samples]
         self.reference_luminance = luminance(small_ref)
-        self.reference_linear = srgb_to_linear(small_ref)
+        self.reference_linear = srgb8_to_linear(small_ref)
         if config.variant == "ratio":
             self.table = random_partners(len(self.samples), k=config.partners, rng=rng)
         else:

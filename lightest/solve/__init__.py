@@ -8,7 +8,7 @@ explicit :class:`SolverState`; the stages underneath are pure functions.
 
 from __future__ import annotations
 
-from lightest.solve.colour import light_colours, rgb_to_cct, rgb_to_xy, xy_to_cct
+from lightest.solve.colour import light_colours
 from lightest.solve.correlate import Matching, ShadowBank, pearson
 from lightest.solve.intensities import (
     IntensityConfig,
@@ -45,12 +45,9 @@ __all__ = [
     "light_colours",
     "pearson",
     "refine_position",
-    "rgb_to_cct",
-    "rgb_to_xy",
     "select_lights",
     "simplex_qp",
     "solve_channels",
     "solve_intensities",
     "subgrid_position",
-    "xy_to_cct",
 ]

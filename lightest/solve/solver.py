@@ -46,8 +46,9 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from lightest.color import rgb_to_cct
 from lightest.solve.align import AlignConfig, align_step, lateral_axes
-from lightest.solve.colour import colour_shares, light_colours, rgb_to_cct
+from lightest.solve.colour import colour_shares, light_colours
 from lightest.solve.correlate import SHADOW_LEVEL, sequential_correlations
 from lightest.solve.drift import DriftConfig, make_probes, moved
 from lightest.solve.hold import HoldConfig, unchanged

@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from lightest.color import luminance_image
 from lightest.geometry.points import block_mean, organized_normals, organized_points
-from lightest.ratio.color import luminance_image
 from lightest.ratio.dense import dense_fill
 from lightest.ratio.pairs import random_partners
 from lightest.ratio.voting import ratio_of_ratios_votes

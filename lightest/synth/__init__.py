@@ -8,7 +8,6 @@ those back.
 
 from __future__ import annotations
 
-from lightest.synth.colorimetry import cct_to_rgb
 from lightest.synth.render import Renderer, SynthFrame, render
 from lightest.synth.scene import (
     PRESETS,
@@ -37,7 +36,6 @@ __all__ = [
     "Segment",
     "SynthFrame",
     "Truth",
-    "cct_to_rgb",
     "generate_scene",
     "load_truth",
     "render",

@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lightest.color import cct_to_rgb
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.synth.colorimetry import cct_to_rgb
 from lightest.synth.shapes import KINDS, Occluder, Plane
 from lightest.synth.textures import TEXTURES, Patch, PlaneMaterial
 

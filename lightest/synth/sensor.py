@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from lightest.synth.colorimetry import linear_to_srgb
+from lightest.color import linear_to_srgb
 
 if TYPE_CHECKING:
     import numpy.typing as npt

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
+from lightest.color import LUMINANCE_WEIGHTS, cct_to_rgb
 from lightest.interfaces import FrameRatios
-from lightest.ratio.color import LUMINANCE_WEIGHTS
 from lightest.solve import (
     BudgetConfig,
     LightSolver,
@@ -24,7 +24,6 @@ from lightest.solve.align import AlignConfig
 from lightest.solve.drift import DriftConfig, make_probes, moved
 from lightest.solve.intensities import IntensityConfig
 from lightest.solve.solver import SolverConfig
-from lightest.synth.colorimetry import cct_to_rgb
 
 #: Every refinement run to its end in the frame it is due in (the paper's solver, and the
 #: figures these tests hold it to); the bounded budget has tests of its own below.
