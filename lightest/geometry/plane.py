@@ -20,6 +20,7 @@ from scipy.sparse import csgraph
 from lightest.geometry.errors import GeometryError
 from lightest.geometry.points import block_mean, organized_normals, organized_points
 from lightest.interfaces import Extrinsics
+from lightest.stats import robust_sigma
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -316,7 +317,7 @@ def _refine(
             chosen = chosen[rng.integers(0, chosen.size, size=max_fit_points)]
         normal, offset = fit_plane(flat[chosen])
         residual = np.abs(flat[chosen] @ normal + offset)
-        noise = max(1.4826 * float(np.median(residual / z[chosen] ** 2)), 1e-4)
+        noise = max(robust_sigma(residual / z[chosen] ** 2), 1e-4)
     mask = np.zeros(valid.shape, dtype=bool)
     mask[valid] = np.abs(flat @ normal + offset) <= _tolerance(z, noise, sigmas)
     return normal, offset, mask, noise

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lightest.solve.intensities import MAD_TO_SIGMA
+from lightest.stats import robust_sigma
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -65,7 +65,7 @@ def unchanged(
     if not len(shift):
         return False
     # Most samples did not move: the median shift is the noise's (a subsample is as good).
-    noise = MAD_TO_SIGMA * float(np.median(shift[:: max(1, len(shift) // NOISE_SAMPLES)]))
+    noise = robust_sigma(shift[:: max(1, len(shift) // NOISE_SAMPLES)])
     moved = shift > max(config.change, config.noise_sigmas * noise)
     if explained is not None:
         moved &= ~explained[known]

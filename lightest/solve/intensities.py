@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from lightest.stats import robust_sigma
+
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
@@ -30,8 +32,6 @@ if TYPE_CHECKING:
 
 #: Tukey bisquare tuning constant: 95 % efficiency under Gaussian noise.
 TUKEY_C = 4.685
-#: MAD to standard deviation under Gaussian noise.
-MAD_TO_SIGMA = 1.4826
 
 
 def simplex_qp(
@@ -151,12 +151,6 @@ def tukey_weights(residual: Array, cutoff: float) -> Array:
     return np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
 
 
-def _median(values: Array) -> float:
-    """Median (the upper one for an even count), by a single partition."""
-    middle = len(values) // 2
-    return float(np.partition(values, middle)[middle])
-
-
 def fit_pixels(delta: npt.ArrayLike, max_pixels: int | None) -> npt.NDArray[np.intp]:
     """Indices of the pixels a fit runs on: the finite ones of (N,) ``delta``, a regular
     subsample of at most ``max_pixels`` (all if None). Callers that build costly design
@@ -190,7 +184,7 @@ def solve_intensities(
     for _ in range(config.iterations):
         residual = d - values @ at
         # MAD about zero: the ambient column already centres the residuals.
-        scale = max(MAD_TO_SIGMA * _median(np.abs(residual)), config.min_scale)
+        scale = max(robust_sigma(residual, upper_median=True), config.min_scale)
         w = tukey_weights(residual, config.tukey_c * scale)
         kept = w >= config.drop_weight
         if not kept.all():

@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lightest.solve.intensities import MAD_TO_SIGMA, TUKEY_C, fit_pixels, tukey_weights
+from lightest.solve.intensities import TUKEY_C, fit_pixels, tukey_weights
+from lightest.stats import robust_sigma
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -109,7 +110,7 @@ def _weighted_lstsq(design: Array, target: Array, weights: Array) -> Array:
 def _bisquare(residual: Array, tukey_c: float) -> tuple[Array, float]:
     """Tukey weights and the robust sigma they are scaled by."""
     # MAD about zero: the ambient column already centres the residuals.
-    scale = max(MAD_TO_SIGMA * float(np.median(np.abs(residual))), 1e-12)
+    scale = max(robust_sigma(residual), 1e-12)
     return tukey_weights(residual, tukey_c * scale), scale
 
 

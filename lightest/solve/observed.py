@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from lightest.solve.intensities import MAD_TO_SIGMA, solve_intensities
+from lightest.solve.intensities import solve_intensities
+from lightest.stats import robust_sigma
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -103,7 +104,7 @@ def observed_maps(
     visibility = maps.copy()
     visibility[:, pixels] = states[best].T
     fitted = scale * (ambient + np.einsum("p,pn->n", lights, columns))
-    sigma = MAD_TO_SIGMA * float(np.nanmedian(np.abs(shading - fitted)))
+    sigma = robust_sigma(shading - fitted, ignore_nan=True)
     excluded = np.zeros(len(shading), dtype=bool)
     excluded[pixels[residual > outlier_sigmas * sigma]] = True
     return ObservedMaps(visibility, excluded)
