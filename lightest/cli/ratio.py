@@ -19,10 +19,6 @@ if TYPE_CHECKING:
     pass
 
 
-#: Depth frames whose median gives the geometry (the first ones of the chosen range).
-GEOMETRY_FRAMES = 15
-
-
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = sub.add_parser(
         "ratio",

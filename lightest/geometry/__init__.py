@@ -18,6 +18,7 @@ from lightest.geometry.plane import (
     scene_geometry,
 )
 from lightest.geometry.points import (
+    GEOMETRY_FRAMES,
     average_depth,
     block_mean,
     organized_normals,
@@ -25,6 +26,7 @@ from lightest.geometry.points import (
 )
 
 __all__ = [
+    "GEOMETRY_FRAMES",
     "NOISE_COEFFICIENT",
     "GeometryError",
     "Plane",

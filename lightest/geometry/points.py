@@ -22,6 +22,9 @@ if TYPE_CHECKING:
 
     from lightest.interfaces import Intrinsics
 
+#: Depth frames whose median gives the static geometry (the first ones of the chosen range).
+GEOMETRY_FRAMES = 15
+
 
 def average_depth(
     depths: Iterable[npt.NDArray[np.floating]],

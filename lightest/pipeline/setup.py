@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lightest.geometry import GeometryError, average_depth, scene_geometry
+from lightest.geometry import GEOMETRY_FRAMES, GeometryError, average_depth, scene_geometry
 from lightest.ratio import find_reference_frames, load_reference_image, mean_color
 from lightest.ratio.reference import IMAGE_SUFFIXES
 from lightest.recordings import open_recording
@@ -20,9 +20,6 @@ if TYPE_CHECKING:
     from lightest.geometry import SceneGeometry
     from lightest.interfaces import RGBDFrame
     from lightest.recordings import Recording
-
-#: Depth frames whose median gives the geometry (the first ones of the chosen range).
-GEOMETRY_FRAMES = 15
 
 Span = tuple[int, int | None]
 

@@ -23,7 +23,7 @@ from scipy import ndimage, sparse
 from scipy.sparse.csgraph import connected_components
 
 from lightest.camera import project
-from lightest.geometry.plane import plane_axes
+from lightest.geometry.plane import NOISE_COEFFICIENT, plane_axes
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -34,9 +34,6 @@ if TYPE_CHECKING:
 
     #: Whether the camera sees past each of (K, 3) points.
     SeenThrough = Callable[[npt.NDArray[np.float64]], npt.NDArray[np.bool_]]
-
-#: R200 depth noise: sigma ~= NOISE_COEFFICIENT * z**2 metres (z in metres).
-NOISE_COEFFICIENT = 0.003
 
 
 class Mesh(NamedTuple):

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from lightest.geometry.points import average_depth
+from lightest.geometry.points import GEOMETRY_FRAMES, average_depth
 from lightest.solar import day_samples, enu_basis, solar_position, sun_vector, unix_time
 from lightest.sun.boundary import BoundaryConfig, BoundaryFinder
 from lightest.sun.direction import (
@@ -35,9 +35,6 @@ if TYPE_CHECKING:
     from lightest.sun.labels import ScenePoints
 
     Array = npt.NDArray[np.float64]
-
-#: Frames whose depth is averaged into the static geometry.
-DEPTH_FRAMES = 15
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -122,13 +119,13 @@ def stack_pass(
     frames: Iterable[RGBDFrame], intrinsics: Intrinsics, *, config: SunConfig | None = None
 ) -> StackPass:
     """Read ``frames`` once: cell luminances of each, the median depth of the first
-    :data:`DEPTH_FRAMES`, and the scene points from that depth."""
+    :data:`~lightest.geometry.GEOMETRY_FRAMES`, and the scene points from that depth."""
     config = config or SunConfig()
     stride = grid_stride(intrinsics.width, intrinsics.height, config.labels.max_samples)
     cells, depths, indices, stamps = [], [], [], []
     for frame in frames:
         cells.append(cell_luminance(frame.color, stride))
-        if len(depths) < DEPTH_FRAMES:
+        if len(depths) < GEOMETRY_FRAMES:
             depths.append(frame.depth)
         indices.append(frame.index)
         stamps.append(frame.timestamp)
