@@ -1,6 +1,6 @@
 """The headless compositor: virtual objects on the real plane, shadowed by estimated lights."""
 
-from lightest.composite.meshes import Mesh, scene_mesh
+from lightest.composite.meshes import TriangleSoup, scene_mesh
 from lightest.composite.renderer import Composite, Compositor, Lighting, PointLight
 from lightest.composite.scene import SHAPES, VirtualObject, load_scene, parse_scene
 
@@ -9,8 +9,8 @@ __all__ = [
     "Composite",
     "Compositor",
     "Lighting",
-    "Mesh",
     "PointLight",
+    "TriangleSoup",
     "VirtualObject",
     "load_scene",
     "parse_scene",

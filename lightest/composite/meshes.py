@@ -25,8 +25,10 @@ RINGS = 24
 SEGMENTS = 48
 
 
-class Mesh(NamedTuple):
-    """Triangle soup: ``positions``, ``normals`` (unit) and ``albedos``, each (3T, 3) float32."""
+class TriangleSoup(NamedTuple):
+    """The virtual objects as the compositor draws them: ``positions``, ``normals`` (unit)
+    and ``albedos``, each (3T, 3) float32, three rows a triangle (the occluders' indexed
+    mesh is :class:`lightest.shadows.Mesh`)."""
 
     positions: npt.NDArray[np.float32]
     normals: npt.NDArray[np.float32]
@@ -44,7 +46,7 @@ def object_surface(obj: VirtualObject) -> tuple[npt.NDArray[np.float64], npt.NDA
     return _round(radius, straight)
 
 
-def scene_mesh(objects: Sequence[VirtualObject], plane_to_camera: Extrinsics) -> Mesh:
+def scene_mesh(objects: Sequence[VirtualObject], plane_to_camera: Extrinsics) -> TriangleSoup:
     """All ``objects`` in the camera frame, standing on the plane whose frame is given."""
     parts = []
     for obj in objects:
@@ -57,7 +59,9 @@ def scene_mesh(objects: Sequence[VirtualObject], plane_to_camera: Extrinsics) ->
         origin = plane_to_camera.apply(np.array([obj.position[0], obj.position[1], 0.0]))
         albedo = np.broadcast_to(np.asarray(obj.albedo), positions.shape)
         parts.append((positions @ rotation.T + origin, normals @ rotation.T, albedo))
-    return Mesh(*(np.concatenate(column).astype(np.float32) for column in zip(*parts, strict=True)))
+    return TriangleSoup(
+        *(np.concatenate(column).astype(np.float32) for column in zip(*parts, strict=True))
+    )
 
 
 def _box(size: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], ...]:

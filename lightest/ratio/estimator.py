@@ -167,8 +167,9 @@ class RatioEstimator:
             raise ValueError(msg)
         return cv2.resize(color, self.work_size, interpolation=cv2.INTER_AREA)
 
-    def sample_ratios(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
-        """(N,) float32 illumination ratios of the plane samples (NaN: no estimate)."""
+    def voted_ratios(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+        """(N,) float32 illumination ratios of the plane samples by the votes alone (NaN: no
+        estimate)."""
         return self.ratios(self.sample_linear(color))
 
     def ratios(
@@ -225,7 +226,7 @@ class RatioEstimator:
 
     def __call__(self, color: npt.NDArray[np.uint8], *, dense: bool = False) -> RatioMap:
         """The ratio map of one (H, W, 3) uint8 RGB frame; ``dense``: matting-Laplacian fill."""
-        sample_delta = self.sample_ratios(color)
+        sample_delta = self.voted_ratios(color)
         if not dense:
             return self.to_map(sample_delta)
         filled = fill_samples(sample_delta, self, color)

@@ -12,27 +12,27 @@ from lightest.synth.render import Renderer, SynthFrame, render
 from lightest.synth.scene import (
     PRESETS,
     FrameState,
-    Light,
     LightState,
     Scene,
     SceneConfig,
+    SceneLight,
     Segment,
     generate_scene,
 )
-from lightest.synth.shapes import Occluder, Plane
+from lightest.synth.shapes import Occluder, ScenePlane
 from lightest.synth.truth import Truth, load_truth
 from lightest.synth.writer import write_synth
 
 __all__ = [
     "PRESETS",
     "FrameState",
-    "Light",
     "LightState",
     "Occluder",
-    "Plane",
     "Renderer",
     "Scene",
     "SceneConfig",
+    "SceneLight",
+    "ScenePlane",
     "Segment",
     "SynthFrame",
     "Truth",

@@ -27,7 +27,7 @@ import numpy as np
 
 from lightest.atomic import atomic_path
 from lightest.solar import day_samples, enu_basis, solar_position, sun_vector, unix_time
-from lightest.synth.scene import FrameState, Light, LightState, SceneConfig, Segment
+from lightest.synth.scene import FrameState, LightState, SceneConfig, SceneLight, Segment
 from lightest.synth.scene import generate_scene as generate_base
 from lightest.synth.shapes import Occluder
 from lightest.synth.writer import write_synth
@@ -162,7 +162,7 @@ def generate_outdoor(config: OutdoorConfig, seed: int) -> Outdoor:
     occluders = _objects(config, base, rng)
     times = unix_time(jd)
     frames = _timeline(config, base, sun, position.elevation, times, rng)
-    light = Light(0, plane.centre + SUN_DISTANCE_M * sun[0], 1.0, 1.0, SUN_COLOR, None)
+    light = SceneLight(0, plane.centre + SUN_DISTANCE_M * sun[0], 1.0, 1.0, SUN_COLOR, None)
     scene = dataclasses.replace(
         base,
         occluders=occluders,

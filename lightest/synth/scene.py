@@ -16,7 +16,7 @@ import numpy as np
 
 from lightest.color import cct_to_rgb
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.synth.shapes import KINDS, Occluder, Plane
+from lightest.synth.shapes import KINDS, Occluder, ScenePlane
 from lightest.synth.textures import TEXTURES, Patch, PlaneMaterial
 
 if TYPE_CHECKING:
@@ -180,8 +180,9 @@ PRESETS: dict[str, SceneConfig] = {
 
 
 @dataclass(frozen=True, eq=False)
-class Light:
-    """A point light: its fixed colour and its home position.
+class SceneLight:
+    """A point light of a synthetic scene, as the truth has it: its fixed colour and its
+    home position (the estimated light is :class:`lightest.solve.Light`).
 
     ``power``: radiant intensity (irradiance × m²) such that, at ``position``, its
     unshadowed irradiance at the plane centre is ``intensity``.
@@ -205,7 +206,7 @@ class Light:
         }
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Light:
+    def from_dict(cls, data: dict[str, Any]) -> SceneLight:
         return cls(
             int(data["id"]),
             np.asarray(data["position"], dtype=np.float64),
@@ -323,10 +324,10 @@ class Scene:
     color: Intrinsics
     depth: Intrinsics
     depth_to_color: Extrinsics
-    plane: Plane
+    plane: ScenePlane
     material: PlaneMaterial
     occluders: tuple[Occluder, ...]
-    lights: tuple[Light, ...]
+    lights: tuple[SceneLight, ...]
     frames: tuple[FrameState, ...]
     segments: tuple[Segment, ...]
     #: Seeds the per-frame sensor noise of :func:`lightest.synth.render.render`.
@@ -411,7 +412,7 @@ def _rotation(angles: Array) -> Array:
     return rz @ ry @ rx
 
 
-def _plane(config: SceneConfig, rng: np.random.Generator) -> Plane:
+def _plane(config: SceneConfig, rng: np.random.Generator) -> ScenePlane:
     distance = rng.uniform(*config.plane_distance_m)
     pitch = math.radians(rng.uniform(*config.pitch_deg))
     roll = math.radians(rng.uniform(-1, 1) * config.roll_deg)
@@ -422,7 +423,9 @@ def _plane(config: SceneConfig, rng: np.random.Generator) -> Plane:
     forward = np.array([0.0, 0.0, 1.0]) - up * up[2]
     forward /= np.linalg.norm(forward)
     right = np.cross(forward, up)
-    return Plane(up, -float(up @ centre), centre, np.stack([right, forward]), config.plane_size_m)
+    return ScenePlane(
+        up, -float(up @ centre), centre, np.stack([right, forward]), config.plane_size_m
+    )
 
 
 def _albedo(rng: np.random.Generator, lo: float, hi: float) -> tuple[float, float, float]:
@@ -467,7 +470,7 @@ def _material(config: SceneConfig, rng: np.random.Generator) -> PlaneMaterial:
 
 
 def _occluders(
-    config: SceneConfig, plane: Plane, color: Intrinsics, rng: np.random.Generator
+    config: SceneConfig, plane: ScenePlane, color: Intrinsics, rng: np.random.Generator
 ) -> tuple[Occluder, ...]:
     """Occluders standing on the plane, apart from each other, near the image centre."""
     lo, hi = config.occluder_size_m
@@ -495,7 +498,7 @@ def _solid(
     kind: str,
     base: Array,
     up: Array,
-    plane: Plane,
+    plane: ScenePlane,
     lo: float,
     hi: float,
     rng: np.random.Generator,
@@ -542,7 +545,7 @@ def _in_view(occluder: Occluder, color: Intrinsics) -> bool:
     )
 
 
-def _light_position(plane: Plane, distance: float, azimuth: float, elevation: float) -> Array:
+def _light_position(plane: ScenePlane, distance: float, azimuth: float, elevation: float) -> Array:
     """Position of a light at ``distance`` from the plane centre; angles in radians,
     azimuth from the plane's u axis towards v (the camera is at azimuth -90°)."""
     u, v = plane.axes
@@ -552,7 +555,7 @@ def _light_position(plane: Plane, distance: float, azimuth: float, elevation: fl
     )
 
 
-def centre_irradiance(plane: Plane, position: Array) -> float:
+def centre_irradiance(plane: ScenePlane, position: Array) -> float:
     """Unshadowed cosine / r² factor of a unit-power light at ``position`` on the plane centre."""
     to_light = np.asarray(position) - plane.centre
     r = float(np.linalg.norm(to_light))
@@ -560,8 +563,8 @@ def centre_irradiance(plane: Plane, position: Array) -> float:
 
 
 def _lights(
-    config: SceneConfig, plane: Plane, rng: np.random.Generator
-) -> tuple[tuple[Light, ...], float, tuple[float, float, float]]:
+    config: SceneConfig, plane: ScenePlane, rng: np.random.Generator
+) -> tuple[tuple[SceneLight, ...], float, tuple[float, float, float]]:
     ambient = float(rng.uniform(*config.ambient))
     weights = 1.0 + rng.random(config.lights)
     intensities = (1.0 - ambient) * weights / weights.sum()
@@ -588,7 +591,7 @@ def _lights(
         rgb = cct_to_rgb(cct) if cct is not None else np.ones(3)
         intensity = float(intensities[i])
         lights.append(
-            Light(
+            SceneLight(
                 id=i,
                 position=position,
                 intensity=intensity,
@@ -631,8 +634,8 @@ def _exposures(config: SceneConfig, rng: np.random.Generator) -> Array:
 
 def _timeline(
     config: SceneConfig,
-    plane: Plane,
-    lights: tuple[Light, ...],
+    plane: ScenePlane,
+    lights: tuple[SceneLight, ...],
     ambient: float,
     ambient_color: tuple[float, float, float],
     segments: tuple[Segment, ...],

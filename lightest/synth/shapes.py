@@ -37,8 +37,9 @@ def _frozen(values: Any, shape: tuple[int, ...]) -> Array:
 
 
 @dataclass(frozen=True, eq=False)
-class Plane:
-    """A rectangle of the plane ``normal·x + offset = 0`` (normal towards the camera).
+class ScenePlane:
+    """The table of a synthetic scene: a rectangle of the plane ``normal·x + offset = 0``
+    (normal towards the camera); the fitted plane is :class:`lightest.geometry.Plane`.
 
     ``centre``: (3,) the point where the color camera's optical axis meets the plane.
     ``axes``: (2, 3) unit in-plane axes u (image right) and v (away from the camera), with
@@ -87,7 +88,7 @@ class Plane:
         }
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Plane:
+    def from_dict(cls, data: dict[str, Any]) -> ScenePlane:
         return cls(data["normal"], data["offset"], data["centre"], data["axes"], data["size"])
 
 
@@ -226,7 +227,7 @@ def _quadric(o: Array, d: Array, radius: float) -> tuple[Array, Array]:
 
 
 def nearest_hit(
-    plane: Plane, occluders: Sequence[Occluder], origins: Array, dirs: Array
+    plane: ScenePlane, occluders: Sequence[Occluder], origins: Array, dirs: Array
 ) -> tuple[Array, npt.NDArray[np.int16]]:
     """Ray parameter (N,) and label (N,) of the first surface: -1 none, 0 plane, k+1 occluder k."""
     t = plane.hit(origins, dirs)
@@ -240,7 +241,7 @@ def nearest_hit(
 
 
 def surface_normals(
-    plane: Plane, occluders: Sequence[Occluder], points: Array, labels: npt.NDArray[np.int16]
+    plane: ScenePlane, occluders: Sequence[Occluder], points: Array, labels: npt.NDArray[np.int16]
 ) -> Array:
     """Outward unit normals (N, 3) of surface points with their :func:`nearest_hit` labels."""
     normals = np.zeros_like(points)

@@ -19,8 +19,8 @@ import numpy as np
 from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.recordings.errors import RecordingError
-from lightest.synth.scene import FrameState, Light, Segment
-from lightest.synth.shapes import Occluder, Plane
+from lightest.synth.scene import FrameState, SceneLight, Segment
+from lightest.synth.shapes import Occluder, ScenePlane
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -47,9 +47,9 @@ class Truth:
     depth_to_color: Extrinsics
     depth_units: float
     fps: float
-    plane: Plane
+    plane: ScenePlane
     occluders: tuple[Occluder, ...]
-    lights: tuple[Light, ...]
+    lights: tuple[SceneLight, ...]
     segments: tuple[Segment, ...]
     frames: tuple[FrameState, ...]
     reference_frames: tuple[int, int]
@@ -179,9 +179,9 @@ def load_truth(directory: str | Path) -> Truth:
             ),
             depth_units=float(data["depth_units"]),
             fps=float(data["fps"]),
-            plane=Plane.from_dict(data["plane"]),
+            plane=ScenePlane.from_dict(data["plane"]),
             occluders=tuple(Occluder.from_dict(o) for o in data["occluders"]),
-            lights=tuple(Light.from_dict(light) for light in data["lights"]),
+            lights=tuple(SceneLight.from_dict(light) for light in data["lights"]),
             segments=tuple(Segment.from_dict(s) for s in data["segments"]),
             frames=tuple(FrameState.from_dict(f) for f in data["frames"]),
             reference_frames=(int(start), int(stop)),

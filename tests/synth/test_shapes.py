@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lightest.synth.shapes import Occluder, Plane, nearest_hit, segment_blocked
+from lightest.synth.shapes import Occluder, ScenePlane, nearest_hit, segment_blocked
 
 
 def _solid(kind: str, size: tuple[float, float, float]) -> Occluder:
@@ -54,7 +54,7 @@ def test_rotated_box_normals_and_blocking() -> None:
 
 
 def test_nearest_hit_prefers_the_closer_surface() -> None:
-    plane = Plane([0.0, 0.0, -1.0], 3.0, [0.0, 0.0, 3.0], [[1, 0, 0], [0, -1, 0]], (4.0, 4.0))
+    plane = ScenePlane([0.0, 0.0, -1.0], 3.0, [0.0, 0.0, 3.0], [[1, 0, 0], [0, -1, 0]], (4.0, 4.0))
     sphere = Occluder("sphere", [0.0, 0.0, 2.5], np.eye(3), [0.4] * 3, [0.5] * 3)
     dirs = np.array([[0.0, 0.0, 1.0], [0.5, 0.0, 1.0], [2.0, 0.0, 1.0]])
     t, labels = nearest_hit(plane, [sphere], np.zeros(3), dirs)
