@@ -5,7 +5,7 @@ estimate``) are matched per frame to the lights that are on, by Hungarian assign
 position distance with a gate. The estimator reports intensities as shares of the fully lit
 irradiance (with the ambient summing to 1), so the truth's plane-centre irradiances are
 normalized to shares per frame before they are compared. Positions are metres in the color
-camera frame; intensities and ambient are shares; colour temperatures kelvin.
+camera frame; intensities and ambient are shares; color temperatures kelvin.
 """
 
 from __future__ import annotations

@@ -174,8 +174,8 @@ class FrameRatios(NamedTuple):
     the reference's, relative to the lit level at the plane centre (per channel also over
     ``lit_rgb``): the physical model the intensities and distances are fitted to; None
     without a lit level (the fit is then the paper's, on ``delta`` and ``delta_rgb``).
-    ``lit_rgb`` (3,): linear irradiance colour of fully lit samples, up to scale (None:
-    white). ``delta_rgb`` (N, 3): the ratio per linear RGB channel, for colours in the
+    ``lit_rgb`` (3,): linear irradiance color of fully lit samples, up to scale (None:
+    white). ``delta_rgb`` (N, 3): the ratio per linear RGB channel, for colors in the
     paper's fit.
     """
 

@@ -19,9 +19,9 @@ uniform sampler2DShadow shadow_atlas; // tiles of 0.5 x 0.5 in atlas coordinates
 uniform vec4 plane;                   // n.x + d = 0, unit n toward the camera
 uniform int light_count;
 uniform vec3 light_position[MAX_LIGHTS];  // camera frame, metres
-uniform vec3 light_power[MAX_LIGHTS];     // share x colour x (r^2 / cos) at the plane centre
+uniform vec3 light_power[MAX_LIGHTS];     // share x color x (r^2 / cos) at the plane centre
 uniform mat4 light_clip[MAX_LIGHTS];      // camera frame -> light clip space
-uniform vec3 ambient;                     // ambient share x ambient colour
+uniform vec3 ambient;                     // ambient share x ambient color
 uniform float exposure;                   // linear value of white under the full light
 uniform float depth_bias;                 // in shadow-map depth units
 

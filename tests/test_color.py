@@ -51,7 +51,7 @@ def test_srgb_round_trip_and_both_input_ranges() -> None:
 
 
 @pytest.mark.parametrize("kelvin", [2000, 2700, 3000, 3500, 4000, 4500, 5000, 6500, 8000, 10000])
-def test_round_trip_with_synth_colorimetry(kelvin: float) -> None:
+def test_cct_round_trip(kelvin: float) -> None:
     assert rgb_to_cct(cct_to_rgb(kelvin)) == pytest.approx(kelvin, abs=3.0)
 
 
@@ -64,7 +64,7 @@ def test_locus_points_and_known_whites() -> None:
     assert xy_to_cct(np.array([0.44757, 0.40745])) == pytest.approx(2856, abs=15)
 
 
-def test_off_locus_colours_use_the_isotemperature_line() -> None:
+def test_off_locus_colors_use_the_isotemperature_line() -> None:
     # Points displaced from the locus perpendicularly in (u, v) keep the locus' CCT.
     x, y = planckian_xy(4000.0)
     u, v = 4 * x / (-2 * x + 12 * y + 3), 6 * y / (-2 * x + 12 * y + 3)

@@ -27,14 +27,14 @@ if TYPE_CHECKING:
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = sub.add_parser(
         "estimate",
-        help="estimate point lights (position, intensity, colour) and ambient per frame",
+        help="estimate point lights (position, intensity, color) and ambient per frame",
         description=(
             "Set up once (reference image, main plane, occluder mesh, candidate lights and "
             "their shadow maps, cached), then for each frame write one JSON object to --out: "
             '{"frame", "timestamp", "lights": [{"id", "position" [x, y, z] m in the color '
             'camera optical frame, "intensity", "color", "cct_k", "correlation"}], "ambient", '
             '"ambient_color", "held" (true: the scene had not changed but in the depth of its '
-            "shadows, the lights are the previous frame's, intensities and colours fitted "
+            "shadows, the lights are the previous frame's, intensities and colors fitted "
             'anew), "timing_ms"}. Reference '
             "frames produce no line. Lines are flushed as they come; the file takes its final "
             "name when the run ends."

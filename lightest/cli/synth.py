@@ -65,15 +65,15 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         metavar="X",
         help="auto-exposure wander: gain within exp(+-X) (0: fixed exposure; default 0.25)",
     )
-    colour = parser.add_mutually_exclusive_group()
-    colour.add_argument(
+    color = parser.add_mutually_exclusive_group()
+    color.add_argument(
         "--tint",
         dest="tint",
         action="store_true",
         default=None,
-        help="lights with colour temperatures of 2700-6500 K (default)",
+        help="lights with color temperatures of 2700-6500 K (default)",
     )
-    colour.add_argument("--white", dest="tint", action="store_false", help="white lights")
+    color.add_argument("--white", dest="tint", action="store_false", help="white lights")
     parser.add_argument(
         "--scale", type=float, metavar="F", help="shrink both cameras by F (e.g. 0.5 for tests)"
     )

@@ -53,7 +53,7 @@ class PointLight:
 
 @dataclass(frozen=True)
 class Lighting:
-    """Point lights plus ambient (share and linear RGB colour), shares summing to ~1."""
+    """Point lights plus ambient (share and linear RGB color), shares summing to ~1."""
 
     lights: tuple[PointLight, ...]
     ambient: float
@@ -213,7 +213,7 @@ class Compositor:
         return rgba.reshape(intr.height, intr.width, 4)
 
     def _usable(self, lighting: Lighting) -> list[tuple[PointLight, npt.NDArray[np.float64]]]:
-        """The strongest lights above the plane with their powers: share x colour x the
+        """The strongest lights above the plane with their powers: share x color x the
         inverse of the cosine / r^2 falloff at the plane centre (so g = 1 there)."""
         usable = []
         for light in sorted(lighting.lights, key=lambda x: -x.intensity)[:MAX_LIGHTS]:

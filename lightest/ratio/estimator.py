@@ -176,7 +176,7 @@ class RatioEstimator:
         self, linear: npt.NDArray[np.float32], table: PairTable | None = None
     ) -> npt.NDArray[np.float32]:
         """Ratios of the samples' (N, 3) linear RGB (:meth:`sample_linear`), for callers
-        that also need the colours, so a frame is reduced once. ``table``: a
+        that also need the colors, so a frame is reduced once. ``table``: a
         :meth:`~lightest.ratio.pairs.PairTable.subset` of :attr:`table`, to vote on its
         samples alone (the ratios of its columns)."""
         cfg = self.config

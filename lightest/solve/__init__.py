@@ -1,4 +1,4 @@
-"""Point lights, ambient and their colours from illumination ratio maps (Jiddi et al., 3.2-3.3).
+"""Point lights, ambient and their colors from illumination ratio maps (Jiddi et al., 3.2-3.3).
 
 Inputs are arrays over the N working pixels of the main plane: the candidate lights' shadow
 maps (a :class:`ShadowBank`), one ratio map per frame, and optionally a render callable giving
@@ -8,7 +8,7 @@ explicit :class:`SolverState`; the stages underneath are pure functions.
 
 from __future__ import annotations
 
-from lightest.solve.colour import light_colours
+from lightest.solve.color import light_colors
 from lightest.solve.correlate import Matching, ShadowBank, pearson
 from lightest.solve.intensities import (
     IntensityConfig,
@@ -42,7 +42,7 @@ __all__ = [
     "SolverState",
     "TrackConfig",
     "TrackedLight",
-    "light_colours",
+    "light_colors",
     "pearson",
     "refine_position",
     "select_lights",

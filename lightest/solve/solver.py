@@ -48,7 +48,8 @@ import numpy as np
 
 from lightest.color import rgb_to_cct
 from lightest.solve.align import AlignConfig, align_step, lateral_axes
-from lightest.solve.colour import colour_shares, light_colours
+from lightest.solve.color import color_shares as colour_shares
+from lightest.solve.color import light_colors as light_colours
 from lightest.solve.correlate import SHADOW_LEVEL, sequential_correlations
 from lightest.solve.drift import DriftConfig, make_probes, moved
 from lightest.solve.hold import HoldConfig, unchanged

@@ -24,8 +24,8 @@ class Light:
     ``id``: stable across frames while the light is tracked. ``position``: (3,) metres, in the
     frame of the candidate positions. ``intensity``: share of the fully lit irradiance, in
     [0, 1] (with the ambient the shares sum to 1), ``intensity * color`` being its RGB
-    irradiance. ``color``: (3,) linear RGB, largest channel 1. ``cct_k``: correlated colour
-    temperature in kelvin (NaN without colour data).
+    irradiance. ``color``: (3,) linear RGB, largest channel 1. ``cct_k``: correlated color
+    temperature in kelvin (NaN without color data).
     ``correlation``: Pearson coefficient of its shadow map with the illumination ratio map.
     """
 
@@ -59,7 +59,7 @@ class LightEstimate:
 
     ``held``: the scene had not changed since the last selection but in the depth of its
     shadows (lights dimming), so the lights are those of the previous frame (intensities and
-    colours fitted anew).
+    colors fitted anew).
     """
 
     frame: int

@@ -42,7 +42,7 @@ if TYPE_CHECKING:
 OUTDOOR_FILE = "outdoor.json"
 #: Distance (m) of the sun stand-in from the plane centre.
 SUN_DISTANCE_M = 1.0e4
-#: Sunlight and skylight colours (linear RGB, green 1).
+#: Sunlight and skylight colors (linear RGB, green 1).
 SUN_COLOR = (1.0, 0.96, 0.88)
 SKY_COLOR = (0.8, 0.9, 1.15)
 

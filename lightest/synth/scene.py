@@ -67,12 +67,12 @@ class SceneConfig:
     light_elevation_deg: _Range = (45.0, 80.0)
     #: Smallest azimuth difference between two lights (degrees), so their shadows differ.
     light_separation_deg: float = 50.0
-    #: Tinted lights take a colour temperature in ``cct_k``; otherwise they are white.
+    #: Tinted lights take a color temperature in ``cct_k``; otherwise they are white.
     tint: bool = True
     cct_k: _Range = (2700.0, 6500.0)
     #: Share of the ambient in the total irradiance at the plane centre.
     ambient: _Range = (0.15, 0.35)
-    #: Mix of the ambient colour towards a bluish sky (0 white, 1 an 8000-10000 K sky).
+    #: Mix of the ambient color towards a bluish sky (0 white, 1 an 8000-10000 K sky).
     ambient_tint: float = 0.4
 
     reference_frames: int = 10
@@ -181,7 +181,7 @@ PRESETS: dict[str, SceneConfig] = {
 
 @dataclass(frozen=True, eq=False)
 class SceneLight:
-    """A point light of a synthetic scene, as the truth has it: its fixed colour and its
+    """A point light of a synthetic scene, as the truth has it: its fixed color and its
     home position (the estimated light is :class:`lightest.solve.Light`).
 
     ``power``: radiant intensity (irradiance × m²) such that, at ``position``, its

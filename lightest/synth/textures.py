@@ -1,4 +1,4 @@
-"""Albedo of the synthetic surfaces: photographed textures and coloured patches, in metres.
+"""Albedo of the synthetic surfaces: photographed textures and colored patches, in metres.
 
 Textures are small CC0 photographs (see ``data/README.md``) tiled over surfaces with a scale in
 metres per tile, so their apparent frequency follows the perspective like a real table top.

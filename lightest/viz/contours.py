@@ -12,7 +12,7 @@ if TYPE_CHECKING:
 
     import numpy.typing as npt
 
-#: Per-light RGB colours, in the order of the paper's figures (red first, then green...).
+#: Per-light RGB colors, in the order of the paper's figures (red first, then green...).
 LIGHT_COLORS = (
     (230, 25, 35),
     (40, 200, 60),
@@ -24,7 +24,7 @@ LIGHT_COLORS = (
 
 
 def light_color(light_id: int) -> tuple[int, int, int]:
-    """A stable colour per light id, so a tracked light keeps its colour across frames."""
+    """A stable color per light id, so a tracked light keeps its color across frames."""
     return LIGHT_COLORS[light_id % len(LIGHT_COLORS)]
 
 
@@ -36,7 +36,7 @@ def draw_shadow_contours(
     thickness: int = 2,
 ) -> npt.NDArray[np.uint8]:
     """``color`` (H, W, 3) RGB with the outline of each (h, w) shadow mask (any resolution,
-    scaled to the frame) in its light's colour."""
+    scaled to the frame) in its light's color."""
     out = np.ascontiguousarray(color.copy())
     h, w = out.shape[:2]
     for mask, light_id in zip(shadows, ids, strict=True):

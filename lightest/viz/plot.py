@@ -25,7 +25,7 @@ def plot_series(
     y_range: tuple[float, float] = (0.0, 1.0),
     size: tuple[int, int] = (900, 420),
 ) -> npt.NDArray[np.uint8]:
-    """Plot each named series (values per frame, NaN = absent; RGB colour) against ``frames``.
+    """Plot each named series (values per frame, NaN = absent; RGB color) against ``frames``.
 
     Returns (H, W, 3) uint8 RGB with axes, ticks, a legend and ``title``.
     """

@@ -23,10 +23,10 @@ DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
 #: The strong light is found in every frame, 2-6 cm off when still and up to 24 cm while it
 #: moves. The weak one (share 0.26, 79 degrees up, 3 m away) is lost for four frames of that
 #: move and comes out up to 0.36 m too far: its distance, which the falloff of the shading
-#: fixes, follows the 0.2 % smooth errors the recording's JPEG colour leaves (stored as
+#: fixes, follows the 0.2 % smooth errors the recording's JPEG color leaves (stored as
 #: PNG: 0.051 m, 1.00, 1.00).
 #: The shares are fitted to the measured shading with a free scale, then made shares of
-#: intensity x colour (as luminance shares, the tinted lights' were 0.045 and 0.034 off).
+#: intensity x color (as luminance shares, the tinted lights' were 0.045 and 0.034 off).
 POSITION_BOUND_M = 0.18
 PRECISION_BOUND = 0.9
 RECALL_BOUND = 0.9

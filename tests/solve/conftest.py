@@ -156,22 +156,21 @@ def ratio_map(
 def ratio_map_rgb(
     maps: npt.ArrayLike,
     intensities: npt.ArrayLike,
-    colours: npt.ArrayLike,
-    ambient_colour: npt.ArrayLike,
+    colors: npt.ArrayLike,
+    ambient_color: npt.ArrayLike,
     rng: np.random.Generator,
     *,
     noise: float = 0.02,
 ) -> tuple[npt.NDArray[np.float32], Array]:
     """(N, 3) per-channel ratio map and the (3,) lit irradiance it is relative to.
 
-    Light i adds ``L_i * colour_i`` (colours with largest channel 1), the ambient
-    ``L_a * ambient_colour``; each channel is divided by its fully lit irradiance.
+    Light i adds ``L_i * color_i`` (colors with largest channel 1), the ambient
+    ``L_a * ambient_color``; each channel is divided by its fully lit irradiance.
     """
     maps = np.asarray(maps, dtype=np.float64)
     intensities = np.asarray(intensities, dtype=np.float64)
     sources = (
-        np.vstack([ambient_colour, colours])
-        * np.append(1 - intensities.sum(), intensities)[:, None]
+        np.vstack([ambient_color, colors]) * np.append(1 - intensities.sum(), intensities)[:, None]
     )
     lit = sources.sum(axis=0)
     irradiance = sources[0] + maps.T @ sources[1:]

@@ -1,4 +1,4 @@
-"""End to end on synthetic ratio maps: accuracy, refinement, colour, tracking, timing."""
+"""End to end on synthetic ratio maps: accuracy, refinement, color, tracking, timing."""
 
 from __future__ import annotations
 
@@ -109,15 +109,15 @@ def test_accuracy_on_random_scenes(scene, truth) -> None:
     assert np.mean(intensity_errors) <= 0.05 and np.mean(ambient_errors) <= 0.05
 
 
-def test_tinted_light_colours(scene, truth) -> None:
+def test_tinted_light_colors(scene, truth) -> None:
     rng = np.random.default_rng(2)
     errors = []
     for warm, cool in [(2700, 6500), (3000, 5000), (4000, 6500), (3500, 2700)]:
         lights = np.stack([truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)])
         intensities = np.array([0.35, 0.3])
-        colours = np.stack([cct_to_rgb(warm), cct_to_rgb(cool)])
+        colors = np.stack([cct_to_rgb(warm), cct_to_rgb(cool)])
         maps = scene.maps(lights)
-        delta_rgb, lit = truth.ratio_map_rgb(maps, intensities, colours, cct_to_rgb(6500), rng)
+        delta_rgb, lit = truth.ratio_map_rgb(maps, intensities, colors, cct_to_rgb(6500), rng)
         # The grey ratio is the luminance's, as the pipeline's.
         grey = (delta_rgb * lit) @ LUMINANCE_WEIGHTS / (lit @ LUMINANCE_WEIGHTS)
         solver = LightSolver(scene.bank, scene.render, config=UNBOUNDED)
@@ -127,7 +127,7 @@ def test_tinted_light_colours(scene, truth) -> None:
         assert len(rows) == 2
         for r, c in zip(rows, cols, strict=True):
             errors.append(abs(estimate.lights[r].cct_k - (warm, cool)[c]))
-            # Shares of intensity x colour, whatever the tint does to the luminance.
+            # Shares of intensity x color, whatever the tint does to the luminance.
             assert estimate.lights[r].intensity == pytest.approx(intensities[c], abs=0.03)
         assert estimate.ambient_color == pytest.approx(cct_to_rgb(6500), abs=0.05)
     assert np.median(errors) <= 300

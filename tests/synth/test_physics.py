@@ -206,7 +206,7 @@ def test_registered_depth_lands_on_the_color_plane_mask() -> None:
     assert matches[off_plane].mean() < 0.05
 
 
-def test_colour_temperatures() -> None:
+def test_color_temperatures() -> None:
     white = cct_to_rgb(6500)
     assert white.max() == 1.0
     assert white.min() > 0.92
