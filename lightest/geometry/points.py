@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from lightest.camera import pixel_rays
 from lightest.geometry.errors import GeometryError
-from lightest.recordings.registration import pixel_rays
 
 if TYPE_CHECKING:
     from collections.abc import Iterable
@@ -21,6 +21,9 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from lightest.interfaces import Intrinsics
+
+#: Depth frames whose median gives the static geometry (the first ones of the chosen range).
+GEOMETRY_FRAMES = 15
 
 
 def average_depth(

@@ -14,16 +14,16 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from lightest.geometry import GeometryError
-from lightest.ratio.color import (
+from lightest.color import (
     LUMINANCE_WEIGHTS,
     SRGB_TABLE,
     lightness,
     luminance,
     luminance_of_lightness,
+    srgb8_to_linear,
     srgb_to_lab,
-    srgb_to_linear,
 )
+from lightest.geometry import GeometryError
 from lightest.ratio.dense import fill_samples
 from lightest.ratio.pairs import albedo_pairs, random_partners
 from lightest.ratio.voting import brighter_partner_votes, exposure_gain, ratio_of_ratios_votes
@@ -130,7 +130,7 @@ class RatioEstimator:
             np.asarray(reference, dtype=np.float32), self.work_size, interpolation=cv2.INTER_AREA
         ).reshape(-1, 3)[self.samples]
         self.reference_luminance = luminance(small_ref)
-        self.reference_linear = srgb_to_linear(small_ref)
+        self.reference_linear = srgb8_to_linear(small_ref)
         if config.variant == "ratio":
             self.table = random_partners(len(self.samples), k=config.partners, rng=rng)
         else:
@@ -167,15 +167,16 @@ class RatioEstimator:
             raise ValueError(msg)
         return cv2.resize(color, self.work_size, interpolation=cv2.INTER_AREA)
 
-    def sample_ratios(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
-        """(N,) float32 illumination ratios of the plane samples (NaN: no estimate)."""
+    def voted_ratios(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+        """(N,) float32 illumination ratios of the plane samples by the votes alone (NaN: no
+        estimate)."""
         return self.ratios(self.sample_linear(color))
 
     def ratios(
         self, linear: npt.NDArray[np.float32], table: PairTable | None = None
     ) -> npt.NDArray[np.float32]:
         """Ratios of the samples' (N, 3) linear RGB (:meth:`sample_linear`), for callers
-        that also need the colours, so a frame is reduced once. ``table``: a
+        that also need the colors, so a frame is reduced once. ``table``: a
         :meth:`~lightest.ratio.pairs.PairTable.subset` of :attr:`table`, to vote on its
         samples alone (the ratios of its columns)."""
         cfg = self.config
@@ -225,7 +226,7 @@ class RatioEstimator:
 
     def __call__(self, color: npt.NDArray[np.uint8], *, dense: bool = False) -> RatioMap:
         """The ratio map of one (H, W, 3) uint8 RGB frame; ``dense``: matting-Laplacian fill."""
-        sample_delta = self.sample_ratios(color)
+        sample_delta = self.voted_ratios(color)
         if not dense:
             return self.to_map(sample_delta)
         filled = fill_samples(sample_delta, self, color)

@@ -1,4 +1,4 @@
-"""Point lights, ambient and their colours from illumination ratio maps (Jiddi et al., 3.2-3.3).
+"""Point lights, ambient and their colors from illumination ratio maps (Jiddi et al., 3.2-3.3).
 
 Inputs are arrays over the N working pixels of the main plane: the candidate lights' shadow
 maps (a :class:`ShadowBank`), one ratio map per frame, and optionally a render callable giving
@@ -8,7 +8,7 @@ explicit :class:`SolverState`; the stages underneath are pure functions.
 
 from __future__ import annotations
 
-from lightest.solve.colour import light_colours, rgb_to_cct, rgb_to_xy, xy_to_cct
+from lightest.solve.color import light_colors
 from lightest.solve.correlate import Matching, ShadowBank, pearson
 from lightest.solve.intensities import (
     IntensityConfig,
@@ -42,15 +42,12 @@ __all__ = [
     "SolverState",
     "TrackConfig",
     "TrackedLight",
-    "light_colours",
+    "light_colors",
     "pearson",
     "refine_position",
-    "rgb_to_cct",
-    "rgb_to_xy",
     "select_lights",
     "simplex_qp",
     "solve_channels",
     "solve_intensities",
     "subgrid_position",
-    "xy_to_cct",
 ]
