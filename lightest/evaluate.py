@@ -280,9 +280,9 @@ def still_spread(
     and put through a segment in which others change."""
     out = []
     for segment in truth.segments:
-        if segment.name == "static":
-            continue
         frames = range(segment.start, segment.stop)
+        if segment.name == "static" or not frames:  # a recording may leave a segment out
+            continue
         for light in range(len(truth.lights)):
             states = [truth.frames[i].lights[light] for i in frames]
             first = np.asarray(states[0].position)

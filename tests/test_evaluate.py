@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from lightest.evaluate import (
     turn_deg,
 )
 from lightest.solve import Light, LightEstimate
-from lightest.synth import load_truth
+from lightest.synth import Segment, load_truth
 
 DEFAULT = Path(__file__).resolve().parents[1] / "recordings" / "default"
 
@@ -69,6 +70,16 @@ def test_exact_estimates_score_perfectly(truth) -> None:
     assert result.response_frames and max(result.response_frames) == 0
     assert result.median_cct_error_k == 0.0
     assert sorted(result.total_ms) == [10.0 + i for i in range(stop, len(truth.frames))]
+
+
+def test_a_segment_left_out_scores_as_before(truth) -> None:
+    # A recording generated without, say, its move has that segment empty.
+    cut = truth.segments[-1].stop
+    empty = Segment("move", cut, cut, light=0)
+    shortened = dataclasses.replace(truth, segments=(*truth.segments, empty))
+    result = evaluate(perfect_lines(truth), shortened)
+    assert result.precision == result.recall == 1.0
+    assert result.max_jitter_m == pytest.approx(0.0, abs=1e-12)
 
 
 def test_truth_shares_sum_to_one(truth) -> None:
