@@ -178,7 +178,10 @@ class _Clock:
 
     def __init__(self) -> None:
         self.timing: dict[str, float] = {}
-        self._mark = time.perf_counter()
+        self._start = self._mark = time.perf_counter()
+
+    def total(self) -> float:
+        return 1e3 * (time.perf_counter() - self._start)
 
     def lap(self, stage: str) -> None:
         now = time.perf_counter()
@@ -246,7 +249,6 @@ class LightSolver:
 
     def step(self, ratios: FrameRatios, *, frame: int, timestamp: float) -> LightEstimate:
         """Lights of one frame (see :class:`~lightest.interfaces.FrameRatios`)."""
-        start = time.perf_counter()
         clock = _Clock()
         now = self._frame(ratios)
         state = self.state
@@ -280,7 +282,47 @@ class LightSolver:
         if separated != chosen:
             correlations = None
         chosen = separated
+        self.state = state = self.report(state, chosen)
+        clock.lap("track")
         lights = [state.light(i) for i in chosen]
+        return self._estimate(lights, now, clock, correlations, (frame, timestamp), held=held)
+
+    def relight(
+        self,
+        ratios: FrameRatios,
+        lights: Sequence[TrackedLight],
+        *,
+        frame: int,
+        timestamp: float,
+    ) -> LightEstimate:
+        """This frame's intensities and colours of ``lights`` where an earlier frame's
+        :meth:`step` put them (:meth:`chosen`): the frame path of a solver whose selection
+        and refinement run elsewhere (:mod:`lightest.pipeline.background`). It carries no
+        state: a light that went out gets a share near 0 and is not reported, one that
+        moved keeps its old shadow until the refinement catches up."""
+        clock = _Clock()
+        return self._estimate(lights, self._frame(ratios), clock, None, (frame, timestamp))
+
+    def chosen(self) -> list[TrackedLight]:
+        """The last frame's lights, positions and maps only (what :meth:`relight` needs),
+        in selection order, faint ones included."""
+        return [
+            TrackedLight(light.id, light.position, light.fitted, light.visibility)
+            for light in map(self.state.light, self.state.chosen)
+        ]
+
+    def _estimate(
+        self,
+        lights: Sequence[TrackedLight],
+        now: _Frame,
+        clock: _Clock,
+        correlations: Array | None,
+        stamp: tuple[int, float],
+        *,
+        held: bool = False,
+    ) -> LightEstimate:
+        """The estimate of ``lights`` on frame ``now``, numbered and timed by ``stamp``
+        (the correlations computed if not given)."""
         shares, colours, kelvin, reported = self.intensities(lights, now, clock)
         if correlations is None:
             correlations = (
@@ -288,18 +330,15 @@ class LightSolver:
                 if lights
                 else np.zeros(0)
             )
-        self.state = state = self.report(state, chosen)
-        clock.lap("track")
         out = tuple(
-            Light(i, state.light(i).position, shares[k + 1], colours[k + 1], kelvin[k + 1], r)
-            for k, (i, r) in enumerate(zip(chosen, correlations, strict=True))
+            Light(x.id, x.position, shares[k + 1], colours[k + 1], kelvin[k + 1], r)
+            for k, (x, r) in enumerate(zip(lights, correlations, strict=True))
             if reported[k]
         )
         # What the faint lights add is as good as ambient, and the shares still sum to 1.
         ambient = shares[0] + float(np.sum(shares[1:][~reported]))
-        timing = clock.timing
-        timing["total"] = 1e3 * (time.perf_counter() - start)
-        return LightEstimate(frame, timestamp, out, ambient, colours[0], timing, held=held)
+        timing = {**clock.timing, "total": clock.total()}
+        return LightEstimate(*stamp, out, ambient, colours[0], timing, held=held)
 
     def intensities(
         self, lights: Sequence[TrackedLight], now: _Frame, clock: _Clock
