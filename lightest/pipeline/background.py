@@ -1,0 +1,222 @@
+"""Every frame's lights at once: the solver in a child process, the frame path here.
+
+A frame whose lights move or appear costs the solver tenths of a second on a CPU renderer,
+which a live service cannot wait for. :class:`LiveEstimator` splits the work in two:
+
+- the **frame path**, in the caller's process: the frame's ratio map and shading, and the
+  intensities and colours of the lights where the solver last put them
+  (:meth:`~lightest.solve.LightSolver.relight`), a few milliseconds;
+- the **solver** (selection, refinement, the joint fit, tracking), in a child process with
+  its own EGL context (:class:`BackgroundSolver`): it takes the newest frame whenever it is
+  free and hands back that frame's lights, which the frame path uses from then on.
+
+A light that moves keeps its old shadow for as long as the solver takes on the frame that
+shows the move; a light that goes out has a share near 0 at once and is not reported. The
+solver skips the frames that come while it is busy, so which frames it solves depends on
+the timing: use :class:`~lightest.pipeline.estimator.LightEstimator` itself where a run
+must be reproducible (``lightest estimate``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import logging
+import multiprocessing
+import signal
+import time
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
+
+if TYPE_CHECKING:
+    from multiprocessing.connection import Connection
+
+    from lightest.interfaces import FrameRatios, Intrinsics, RGBDFrame
+    from lightest.pipeline.setup import SceneSetup
+    from lightest.solve import LightEstimate
+    from lightest.solve.state import TrackedLight
+
+log = logging.getLogger(__name__)
+
+#: The solver's refinement work per frame it solves, by default (see
+#: :class:`~lightest.solve.BudgetConfig`): with a moving light at 30 frames/s on a 2-core
+#: CPU renderer it solved every second or third frame, where running each refinement to its
+#: end left the lights 5-20 frames behind.
+LIVE_BUDGET = 6
+#: Seconds between checks that the child is alive while waiting for it.
+ALIVE_CHECK = 0.5
+#: Seconds an idle child gets to exit before it is killed.
+CLOSE_TIMEOUT = 5.0
+
+
+class BackgroundError(RuntimeError):
+    """The solver's process failed (its error, or that it died)."""
+
+
+class Solved(NamedTuple):
+    """The solver's answer for one frame: its ``estimate`` and its ``lights`` with their maps
+    (:meth:`~lightest.solve.LightSolver.chosen`); ``epoch`` counts resets."""
+
+    epoch: int
+    estimate: LightEstimate
+    lights: list[TrackedLight]
+
+
+class BackgroundSolver:
+    """A :class:`LightEstimator`'s solver in a child process, one frame at a time.
+
+    :meth:`submit` hands it a frame's ratios when it is free; :meth:`poll` takes its answer
+    when there is one, without waiting. The child builds its own estimator of ``scene`` (its
+    shadow maps come from the cache the caller's estimator filled) and ignores SIGINT: the
+    caller stops it (:meth:`close`), so a Ctrl-C ends both the same way.
+    """
+
+    def __init__(
+        self, scene: SceneSetup, intrinsics: Intrinsics, config: EstimatorConfig | None = None
+    ) -> None:
+        context = multiprocessing.get_context("spawn")
+        self._conn, child = context.Pipe()
+        self._process = context.Process(
+            target=_serve_solver,
+            args=(child, scene, intrinsics, config or EstimatorConfig()),
+            name="lightest-solver",
+            daemon=True,
+        )
+        self._process.start()
+        child.close()
+        self._epoch = 0
+        self.busy = False
+        #: The child's set-up times (ms), once it is ready.
+        self.setup_ms: dict[str, float] = self._receive()
+
+    def submit(self, ratios: FrameRatios, *, frame: int, timestamp: float) -> bool:
+        """Hand the solver this frame if it is free; whether it took it."""
+        if self.busy:
+            return False
+        self._conn.send(("step", self._epoch, ratios, frame, timestamp))
+        self.busy = True
+        return True
+
+    def poll(self, timeout: float | None = 0.0) -> Solved | None:
+        """The answer to the frame submitted, if it is there within ``timeout`` seconds
+        (None: however long it takes); None otherwise, or for a frame submitted before the
+        last reset."""
+        while self.busy and self._conn.poll(timeout):
+            solved: Solved = self._receive()
+            self.busy = False
+            if solved.epoch == self._epoch:
+                return solved
+        return None
+
+    def wait(self) -> Solved | None:
+        """The answer to the frame submitted, however long it takes (None if nothing is
+        submitted)."""
+        return self.poll(timeout=None)
+
+    def reset(self) -> None:
+        """The solver forgets its lights (a cut); an answer in flight is dropped."""
+        self._epoch += 1
+        self._conn.send(("reset",))
+
+    def close(self) -> None:
+        """Stop the child: at once if it is idle, else it is killed (it keeps nothing that
+        a refinement in flight would need)."""
+        if self._process.is_alive():
+            with contextlib.suppress(OSError):  # the child is going anyway
+                self._conn.send(("stop",))
+            self._process.join(0.0 if self.busy else CLOSE_TIMEOUT)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join()
+        self._conn.close()
+
+    def _receive(self) -> Any:
+        """What the child sent next (its set-up times, or a :class:`Solved`)."""
+        # A child that dies may leave its end of the pipe open (in the resource sharer that
+        # handed it over), so its death is watched for, not only the end of the pipe.
+        while not self._conn.poll(ALIVE_CHECK):
+            if not self._process.is_alive():
+                break
+        try:
+            kind, value = self._conn.recv()
+        except EOFError:
+            self._process.join(CLOSE_TIMEOUT)
+            code = self._process.exitcode
+            raise BackgroundError(f"the solver process died (exit code {code})") from None
+        if kind == "error":
+            raise BackgroundError(f"the solver process failed: {value}")
+        return value
+
+    def __enter__(self) -> BackgroundSolver:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _serve_solver(
+    conn: Connection, scene: SceneSetup, intrinsics: Intrinsics, config: EstimatorConfig
+) -> None:
+    """The child: answer ``step`` requests with the solver's lights until ``stop``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with LightEstimator(scene, intrinsics, config=config) as estimator:
+            solver = estimator.solver
+            conn.send(("ready", estimator.setup_ms))
+            while (request := conn.recv())[0] != "stop":
+                if request[0] == "reset":
+                    solver.reset()
+                    continue
+                _, epoch, ratios, frame, timestamp = request
+                estimate = solver.step(ratios, frame=frame, timestamp=timestamp)
+                conn.send(("solved", Solved(epoch, estimate, solver.chosen())))
+    except EOFError:  # the caller went away
+        pass
+    except Exception as err:  # reported to the caller, which raises it
+        conn.send(("error", f"{type(err).__name__}: {err}"))
+
+
+class LiveEstimator:
+    """Each frame's estimate within the frame path's few milliseconds, the solver's work in
+    a :class:`BackgroundSolver` (see the module's docstring).
+
+    The first frame after the start or a :meth:`reset` waits for the solver, so that the
+    lights are known from it on. :attr:`solved_frame`: the frame whose solution the last
+    estimate's lights come from.
+    """
+
+    def __init__(self, estimator: LightEstimator, background: BackgroundSolver) -> None:
+        self.estimator = estimator
+        self.background = background
+        self._lights: list[TrackedLight] | None = None
+        self.solved_frame = -1
+
+    def estimate(self, frame: RGBDFrame) -> LightEstimate:
+        start = time.perf_counter()
+        ratios = self.estimator.sample_ratios(frame.color)
+        ratio_ms = 1e3 * (time.perf_counter() - start)
+        # Nothing known yet (the start, a reset): what is in flight, then this frame's own.
+        waiting = self._lights is None
+        self._take(self.background.poll(timeout=None if waiting else 0.0))
+        self.background.submit(ratios, frame=frame.index, timestamp=frame.timestamp)
+        if self._lights is None:
+            self._take(self.background.wait())
+        solver = self.estimator.solver
+        estimate = solver.relight(
+            ratios, self._lights or [], frame=frame.index, timestamp=frame.timestamp
+        )
+        timing = {"ratio": ratio_ms, **estimate.timing_ms}
+        timing["total"] = 1e3 * (time.perf_counter() - start)
+        return dataclasses.replace(estimate, timing_ms=timing)
+
+    def reset(self) -> None:
+        """Forget the lights (a cut in the recording): the next frame waits for the solver."""
+        self.background.reset()
+        self._lights = None
+        self.solved_frame = -1
+
+    def _take(self, solved: Solved | None) -> None:
+        if solved is not None:
+            self._lights = solved.lights
+            self.solved_frame = solved.estimate.frame
