@@ -1,10 +1,16 @@
 """The live estimator service: replays a recording, estimates its lights, publishes over zenoh.
 
+Every frame's lights come from the frame path of a
+:class:`~lightest.pipeline.background.LiveEstimator` (the frame's intensities of the lights
+where the solver last put them), the solver itself running in its own process on the newest
+frame it can take, so that no frame waits for a refinement.
+
 Per frame it puts ``lightest/<stream>/lights`` (JSON) and, if asked, ``.../frame`` (JPEG);
 ``.../camera`` and ``.../plane`` are put once at start. Queryables on camera, plane and lights
 answer late joiners with the current value. Per-frame data uses ``CongestionControl.DROP``
 so a slow or stuck client loses samples instead of slowing the loop. SIGINT and SIGTERM end
-the loop between frames; the session is closed and :func:`main` returns 0.
+the loop between frames; the session is closed and :func:`main` returns 0. At the end the
+log says how late after its frame was due each frame's lights were put (realtime only).
 """
 
 from __future__ import annotations
@@ -20,8 +26,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import cv2
+import numpy as np
 import zenoh
 
+from lightest.pipeline.background import LIVE_BUDGET, BackgroundSolver, LiveEstimator
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.pipeline.setup import clamp_span, prepare_scene
 from lightest.recordings import open_recording
@@ -34,7 +42,7 @@ from lightest.service import (
 )
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator, Sequence
+    from collections.abc import Callable, Iterator, Sequence
 
     from lightest.geometry import Plane
     from lightest.interfaces import RGBDFrame
@@ -61,7 +69,7 @@ class ServeOptions:
     ``loop``: replay forever, forgetting the tracks at each wrap. ``publish_frames``: also put
     JPEG color frames. ``wait_subscriber``: seconds to wait for a lights subscriber before the
     first frame (0: start at once). ``cache``: shadow-map cache folder. ``budget``: the
-    solver's refinement work per frame (None: each refinement runs to its end).
+    background solver's refinement work per solved frame.
     """
 
     reference_frames: tuple[int, int | None] | None = None
@@ -72,7 +80,7 @@ class ServeOptions:
     publish_frames: bool = False
     wait_subscriber: float = 0.0
     cache: Path | None = None
-    budget: int | None = None
+    budget: int = LIVE_BUDGET
 
 
 def load_config(
@@ -98,9 +106,7 @@ def main(
     """Serve ``recording`` as ``stream`` until its end (or a signal, or forever with loop)."""
     options = options or ServeOptions()
     keys = stream_keys(stream)
-    config = EstimatorConfig(cache_dir=options.cache)
-    if options.budget is not None:
-        config = config.with_budget(options.budget)
+    config = EstimatorConfig(cache_dir=options.cache).with_budget(options.budget)
     # From the start: a signal during the set-up ends the service once it is done.
     with _stop_on_signals() as stop, open_recording(recording) as source:
         span = clamp_span(options.frames or (0, None), len(source), "--frames")
@@ -109,10 +115,15 @@ def main(
         )
         skip = scene.skipped
         plane = scene.geometry.plane
+        intrinsics = source.color_intrinsics
+        # The frame path's estimator first: the solver's, in its process, reads the shadow
+        # maps this one computed from the cache.
         with (
-            LightEstimator(scene, source.color_intrinsics, config=config) as estimator,
+            LightEstimator(scene, intrinsics, config=config) as estimator,
+            BackgroundSolver(scene, intrinsics, config) as background,
             zenoh.open(conf) as session,
         ):
+            live = LiveEstimator(estimator, background)
             channel = _Channel(
                 session,
                 keys,
@@ -123,13 +134,21 @@ def main(
             if options.wait_subscriber > 0:
                 channel.wait_subscriber(options.wait_subscriber, stop)
             channel.announce()
-            count = 0
-            for frame in _replay(source, span, skip, options, estimator, stop):
-                estimate = estimator.estimate(frame)
+            count, late = 0, []
+            for frame, due in _replay(source, span, skip, options, live.reset, stop):
+                estimate = live.estimate(frame)
                 channel.publish(estimate, frame if options.publish_frames else None)
                 count += 1
+                if due is not None:
+                    late.append(1e3 * (time.monotonic() - due))
             channel.close()
     log.info("served %d frames on %s", count, keys.lights)
+    if late:
+        log.info(
+            "lights put %.1f ms after their frame was due at the median, %.1f ms at p99",
+            np.median(late),
+            np.percentile(late, 99),
+        )
     return 0
 
 
@@ -218,10 +237,12 @@ def _replay(
     span: tuple[int, int],
     skip: range,
     options: ServeOptions,
-    estimator: LightEstimator,
+    reset: Callable[[], None],
     stop: threading.Event,
-) -> Iterator[RGBDFrame]:
-    """The frames to estimate, paced by their timestamps if realtime, until ``stop``."""
+) -> Iterator[tuple[RGBDFrame, float | None]]:
+    """The frames to estimate, until ``stop``, each with when it is due (``time.monotonic``;
+    None if not realtime). Realtime, frames are paced by their timestamps from when the
+    first one's estimate is done: its lights are found before the clock starts."""
     while True:
         started: tuple[float, float] | None = None
         for frame in source.frames(*span, depth=False):
@@ -229,16 +250,17 @@ def _replay(
                 return
             if frame.index in skip:
                 continue
-            if options.realtime:
-                if started is None:
-                    started = (time.monotonic(), frame.timestamp)
+            due = None
+            if options.realtime and started is not None:
                 due = started[0] + frame.timestamp - started[1]
                 if stop.wait(max(0.0, due - time.monotonic())):
                     return
-            yield frame
+            yield frame, due
+            if options.realtime and started is None:
+                started = (time.monotonic(), frame.timestamp)
         if not options.loop or stop.is_set():
             return
-        estimator.solver.reset()
+        reset()
 
 
 @contextmanager

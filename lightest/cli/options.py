@@ -51,16 +51,20 @@ def budget_units(text: str) -> int:
     return units
 
 
-def add_budget_argument(parser: argparse.ArgumentParser) -> None:
-    """``--budget UNITS``: the light solver's refinement work per frame."""
+#: What ``--budget`` means where each frame's solution waits for it (``lightest estimate``).
+PER_FRAME_BUDGET = (
+    "refinement work per frame, in units of about one search round (3 ms on a 2-core CPU "
+    "renderer; 6 settled a new light within about 10 frames on the bench): a light that "
+    "appears or moves is reported at once and refined over the next frames, so no frame "
+    "stalls, at some cost in accuracy; counted, not timed, so runs repeat exactly. Default: "
+    "each refinement runs to its end in the frame that needs it (most accurate, slowest frames)"
+)
+
+
+def add_budget_argument(
+    parser: argparse.ArgumentParser, *, default: int | None = None, meaning: str = PER_FRAME_BUDGET
+) -> None:
+    """``--budget UNITS``: the light solver's refinement work per frame it solves."""
     parser.add_argument(
-        "--budget",
-        type=budget_units,
-        metavar="UNITS",
-        help="refinement work per frame, in units of about one search round (3 ms on a "
-        "2-core CPU renderer; 6 settled a new light within about 10 frames on the bench): a "
-        "light that appears or moves is reported at once and refined over the next frames, "
-        "so no frame stalls, at some cost in accuracy; counted, not timed, so runs repeat "
-        "exactly. Default: each refinement runs to its end in the frame that needs it (most "
-        "accurate, slowest frames)",
+        "--budget", type=budget_units, default=default, metavar="UNITS", help=meaning
     )

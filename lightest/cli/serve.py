@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from lightest.cli.options import add_budget_argument, add_recording_arguments
+from lightest.pipeline.background import LIVE_BUDGET
 
 if TYPE_CHECKING:
     import argparse
@@ -21,7 +22,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "answered by queryables like the latest lights), frame (JPEG, with "
             "--publish-frames). Default: a zenoh peer listening on tcp/127.0.0.1:7447 only, no "
             "multicast scouting. Without --loop it exits 0 after the last frame; SIGINT and "
-            "SIGTERM stop it cleanly, exit 0."
+            "SIGTERM stop it cleanly, exit 0. The log ends with how late after its frame was "
+            "due each frame's lights were put."
         ),
     )
     add_recording_arguments(parser, topics=False)
@@ -77,7 +79,17 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         metavar="S",
         help="wait up to S seconds for a lights subscriber before the first frame",
     )
-    add_budget_argument(parser)
+    add_budget_argument(
+        parser,
+        default=LIVE_BUDGET,
+        meaning=(
+            "refinement work per frame the solver takes on, in units of about one search "
+            "round (default: %(default)s). Every frame is estimated at once with the lights "
+            "where the solver last put them; the solver, in its own process, takes the newest "
+            "frame whenever it is free, so a larger budget refines more per frame it solves "
+            "and solves fewer frames"
+        ),
+    )
     parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
     parser.set_defaults(run=run)
 

@@ -57,7 +57,7 @@ def _served_frames(recording: Path) -> list[int]:
     return list(range(truth.reference_frames[1], len(truth.frames)))
 
 
-@pytest.mark.parametrize("budget", [(), ("--budget", "6")], ids=["unbounded", "budget"])
+@pytest.mark.parametrize("budget", [(), ("--budget", "12")], ids=["default", "budget 12"])
 def test_subscriber_receives_every_frame_valid(
     short_recording: Path, tmp_path: Path, budget: tuple[str, ...]
 ) -> None:
