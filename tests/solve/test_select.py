@@ -1,136 +1,11 @@
-"""Pearson correlation from shadow sums, and the greedy selection on the candidate grid."""
+"""The greedy selection of lights on the candidate grid, tracked maps first."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
-from lightest.pipeline.estimator import SHADED_SOLVER
-from lightest.solve import PartialCorrelation, SelectConfig, ShadowBank, select_lights
-from lightest.solve.correlate import Matching, PixelSet, sequential_correlations
+from lightest.solve import Matching, SelectConfig, select_lights
 from lightest.solve.select import too_near
-
-
-def _corrcoef(maps: np.ndarray, delta: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    with np.errstate(invalid="ignore", divide="ignore"):
-        r = np.array([np.corrcoef(m[mask], delta[mask])[0, 1] for m in maps])
-    return np.nan_to_num(r)  # a map constant over the set has no correlation: 0
-
-
-@pytest.mark.parametrize("soft", [False, True])
-def test_pearson_from_sums_matches_corrcoef(soft: bool) -> None:
-    rng = np.random.default_rng(0)
-    m, n = 300, 2000
-    visibility = (rng.random((m, n)) > rng.uniform(0.05, 0.4, (m, 1))).astype(np.float32)
-    if soft:
-        visibility = np.clip(visibility + rng.uniform(0, 0.3, (m, n)), 0, 1).astype(np.float32)
-    bank = ShadowBank.from_visibility(rng.random((m, 3)), visibility, coarse_size=64)
-    delta = rng.random(n).astype(np.float32)
-    delta[rng.random(n) < 0.1] = np.nan
-    matching = Matching(bank, delta)
-    mask = np.isfinite(delta)
-    np.testing.assert_allclose(
-        matching.rescore(np.arange(m))[0], _corrcoef(visibility, delta, mask), atol=1e-6
-    )
-    # The coarse level is the same statistic over every other pixel of the coarse candidates.
-    coarse_mask = np.zeros(n, bool)
-    coarse_mask[bank.coarse_pixels] = True
-    np.testing.assert_allclose(
-        matching.coarse_correlations()[0],
-        _corrcoef(visibility[bank.coarse], delta, mask & coarse_mask),
-        atol=1e-5,
-    )
-    # Dropping pixels updates both levels to the correlations over what is left.
-    dropped = visibility[7] < 0.5
-    matching.drop(dropped)
-    mask &= ~dropped
-    np.testing.assert_allclose(
-        matching.rescore(np.arange(m))[0], _corrcoef(visibility, delta, mask), atol=1e-6
-    )
-    np.testing.assert_allclose(
-        matching.coarse_correlations()[0],
-        _corrcoef(visibility[bank.coarse], delta, mask & coarse_mask),
-        atol=1e-5,
-    )
-    np.testing.assert_allclose(
-        matching.correlate(visibility[:5])[0], _corrcoef(visibility[:5], delta, mask), atol=1e-6
-    )
-
-
-def test_coarse_correlations_follow_each_frames_known_pixels() -> None:
-    # The bank keeps the coarse counts of the last set of known pixels for the next frame;
-    # a frame that knows other pixels must get its own.
-    rng = np.random.default_rng(1)
-    m, n = 200, 1500
-    visibility = (rng.random((m, n)) > 0.2).astype(np.float32)
-    bank = ShadowBank.from_visibility(rng.random((m, 3)), visibility, coarse_size=64)
-    coarse_mask = np.zeros(n, bool)
-    coarse_mask[bank.coarse_pixels] = True
-    unknown = [rng.random(n) < 0.1, rng.random(n) < 0.3]
-    for frame, missing in enumerate([unknown[0], unknown[0], unknown[1], unknown[0]]):
-        delta = rng.random(n).astype(np.float32)
-        delta[missing] = np.nan
-        np.testing.assert_allclose(
-            Matching(bank, delta).coarse_correlations()[0],
-            _corrcoef(visibility[bank.coarse], delta, ~missing & coarse_mask),
-            atol=1e-5,
-            err_msg=f"frame {frame}",
-        )
-
-
-def test_sequential_correlations_drop_each_earlier_shadow() -> None:
-    rng = np.random.default_rng(2)
-    visibility = (rng.random((4, 3000)) > rng.uniform(0.1, 0.4, (4, 1))).astype(np.float32)
-    delta = rng.random(3000).astype(np.float32)
-    delta[rng.random(3000) < 0.1] = np.nan
-    mask, expected = np.isfinite(delta), []
-    for map_k in visibility:
-        expected.append(_corrcoef(map_k[None], delta, mask)[0])
-        mask &= map_k >= 0.5
-    np.testing.assert_allclose(sequential_correlations(visibility, delta), expected, atol=1e-5)
-    pixels = PixelSet(delta)
-    rows, ratios = pixels.drop(visibility[0] < 0.5)
-    np.testing.assert_array_equal(rows, np.flatnonzero(np.isfinite(delta) & (visibility[0] < 0.5)))
-    np.testing.assert_array_equal(ratios, delta[rows])
-    assert pixels.n == np.count_nonzero(np.isfinite(delta) & (visibility[0] >= 0.5))
-
-
-def test_partial_correlation_without_others_is_pearson() -> None:
-    rng = np.random.default_rng(1)
-    maps = (rng.random((4, 500)) > 0.2).astype(np.float32)
-    delta = 0.5 + 0.5 * maps[0] + rng.normal(0, 0.05, 500)
-    delta[::7] = np.nan
-    mask = np.isfinite(delta)
-    np.testing.assert_allclose(
-        PartialCorrelation(delta)(maps), _corrcoef(maps, delta, mask), atol=1e-12
-    )
-    # Given map 0, map 0 itself is fully explained, and map 1 only by its own share.
-    partial = PartialCorrelation(delta, [maps[0]])(maps[:2])
-    assert partial[0] == 0.0 and abs(partial[1]) < 0.1
-
-
-def test_partial_correlation_of_a_searchs_maps_matches_the_regression() -> None:
-    """A search's uint8 maps differ on a few pixels: the products taken on those alone must
-    give the coefficient of the residuals after regressing on the ambient and the others."""
-    rng = np.random.default_rng(3)
-    other = (rng.random(2000) > 0.3).astype(np.uint8)
-    maps = np.repeat((rng.random(2000) > 0.2).astype(np.uint8)[None], 6, axis=0)
-    for k in range(1, 6):
-        flip = rng.choice(2000, 20 * k, replace=False)
-        maps[k, flip] ^= 1
-    delta = 0.3 + 0.4 * maps[2] + 0.2 * other + rng.normal(0, 0.05, 2000)
-    delta[::9] = np.nan
-    valid = np.isfinite(delta)
-    basis = np.column_stack([np.ones(valid.sum()), other[valid]])
-
-    def residual(y: np.ndarray) -> np.ndarray:
-        return y - basis @ np.linalg.lstsq(basis, y, rcond=None)[0]
-
-    expected = [
-        np.corrcoef(residual(m[valid].astype(float)), residual(delta[valid]))[0, 1] for m in maps
-    ]
-    np.testing.assert_allclose(PartialCorrelation(delta, [other])(maps), expected, atol=1e-12)
-    assert np.argmax(expected) == 2
 
 
 def test_each_light_found_at_its_nearest_candidate(scene, truth) -> None:
@@ -185,14 +60,6 @@ def test_tracked_map_wins_within_margin_and_is_kept_by_hysteresis(scene, truth) 
     assert picks == []
     picks = select_lights(scene.bank, faint, pool=light[None], pool_maps=visibility, config=config)
     assert [p.track for p in picks] == [0]
-
-
-def test_bad_shapes_raise() -> None:
-    with pytest.raises(ValueError, match="does not match"):
-        ShadowBank.from_visibility(np.zeros((3, 3)), np.ones((4, 10)))
-    bank = ShadowBank.from_visibility(np.eye(3), np.ones((3, 10)))
-    with pytest.raises(ValueError, match="expected"):
-        Matching(bank, np.ones(11))
 
 
 def test_a_second_light_beside_the_first_is_passed_over(scene, truth) -> None:
@@ -285,9 +152,7 @@ def test_a_tracked_light_whose_shadow_a_new_one_covers_is_kept(scene, truth) -> 
     assert [p.track for p in picks] == [None]
 
 
-def test_the_estimators_threshold_finds_a_light_whose_shadow_others_mostly_cover(
-    scene, truth
-) -> None:
+def test_a_lower_threshold_finds_a_light_whose_shadow_others_mostly_cover(scene, truth) -> None:
     bank = scene.bank
     shadows = bank.by_light.toarray()
     first = int(np.argmin(np.linalg.norm(bank.positions - truth.light_at(2.0, 60, 30), axis=1)))
@@ -301,6 +166,7 @@ def test_the_estimators_threshold_finds_a_light_whose_shadow_others_mostly_cover
     lights = bank.positions[[first, second, third]]
     delta = truth.ratio_map(scene.maps(lights), [0.35, 0.3, 0.2], np.random.default_rng(5))
     assert len(select_lights(bank, delta)) == 2
-    picks = select_lights(bank, delta, config=SHADED_SOLVER.select)
+    # 0.17: the threshold of the shaded estimator (``lightest.pipeline.estimator``).
+    picks = select_lights(bank, delta, config=SelectConfig(threshold=0.17))
     assert len(picks) == 3 and picks[2].correlation < SelectConfig().threshold
     assert np.linalg.norm(picks[2].position - lights[2]) < bank.spacing

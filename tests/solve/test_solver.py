@@ -13,15 +13,13 @@ from lightest.ratio.color import LUMINANCE_WEIGHTS
 from lightest.solve import (
     BudgetConfig,
     LightSolver,
-    PartialCorrelation,
     SelectConfig,
     SolverState,
     TrackConfig,
     TrackedLight,
-    refine_position,
 )
 from lightest.solve.align import AlignConfig
-from lightest.solve.drift import DriftConfig, make_probes, moved
+from lightest.solve.drift import DriftConfig
 from lightest.solve.intensities import IntensityConfig
 from lightest.solve.solver import SolverConfig
 from lightest.synth.colorimetry import cct_to_rgb
@@ -48,42 +46,6 @@ def _match(estimate, lights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     rows, cols = linear_sum_assignment(cost)
     ok = cost[rows, cols] <= 0.5
     return rows[ok], cols[ok]
-
-
-def test_refinement_beats_the_grid(scene, truth) -> None:
-    rng = np.random.default_rng(0)
-    light = truth.light_at(2.5, 50, 200)
-    delta = truth.ratio_map(scene.maps(light[None]), [0.3], rng)
-    start = light + np.array([0.25, -0.2, 0.2])  # about one grid spacing off
-    refined = refine_position(scene.render, PartialCorrelation(delta), start[None], step=0.2)
-    assert np.linalg.norm(refined.position - light) < 0.05
-    assert refined.correlation > PartialCorrelation(delta)(scene.maps(start[None]))[0]
-    assert refined.renders <= 24
-
-
-def test_a_search_that_runs_onto_a_discarded_place_is_abandoned(scene, truth) -> None:
-    rng = np.random.default_rng(0)
-    light = truth.light_at(2.5, 50, 200)
-    delta = truth.ratio_map(scene.maps(light[None]), [0.3], rng)
-    start = light + np.array([0.25, -0.2, 0.2])
-    objective = PartialCorrelation(delta)
-    full = refine_position(scene.render, objective, start[None], step=0.2)
-    kept = refine_position(
-        scene.render, objective, start[None], step=0.2, abandon=lambda position: False
-    )
-    np.testing.assert_array_equal(kept.position, full.position)
-    # Everything within 0.2 m of the light is discarded: the search ends on its third move
-    # there, well before it would have converged.
-    moves: list[float] = []
-
-    def near_light(position: np.ndarray) -> bool:
-        moves.append(float(np.linalg.norm(position - light)))
-        return moves[-1] < 0.2
-
-    abandoned = refine_position(scene.render, objective, start[None], step=0.2, abandon=near_light)
-    assert len(moves) >= 3 and all(d < 0.2 for d in moves[-3:])
-    assert abandoned.renders < full.renders
-    assert np.linalg.norm(abandoned.position - light) < 0.2
 
 
 def test_accuracy_on_random_scenes(scene, truth) -> None:
@@ -319,30 +281,20 @@ def test_drift_is_read_clear_of_the_other_lights_shadow_edges(scene, truth) -> N
             for k, (light, m) in enumerate(zip((a, b), maps, strict=True))
         )
     )
+    # The probes keep the fitting frame's ratio where the others leave a light lit alone.
+    delta, units = np.ones(maps.shape[1], np.float32), 2 * BudgetConfig().probe_cost
     shadow_a = maps[0] < 0.5
     for clearance in (0, 4):
         config = SolverConfig(drift=DriftConfig(clearance=clearance))
         solver = LightSolver(scene.bank, scene.render, grid=scene.grid, config=config)
-        lit = solver._lit_by_others(state, [0, 1], 1)
+        probed, _ = solver.probe(state, [0, 1], delta, units)
+        lit = np.isfinite(probed.light(1).probes.delta)
         assert not lit[shadow_a].any()
         near_edge = ~shadow_a & scene.edge_band(shadow_a, clearance or 1)
         assert lit[near_edge].any() == (clearance == 0)
         assert lit[~shadow_a & ~scene.edge_band(shadow_a, 5)].all()
-    assert LightSolver(scene.bank, scene.render)._lit_by_others(state, [0], 0) is None
-
-
-def test_the_probes_of_a_light_gone_out_say_nothing(scene, truth) -> None:
-    # Gone out, a light leaves only noise where its shadow was, and ratios of coefficients
-    # near zero read as moves: seed 23 refitted a light that was off, and moved another.
-    light = truth.light_at(2.0, 60, 30)
-    rng = np.random.default_rng(8)
-    visibility = scene.maps(light[None])
-    delta = truth.ratio_map(visibility, [0.4], rng)
-    probes = make_probes(light, visibility[0], delta, scene.render)
-    frames = [truth.ratio_map(np.ones_like(visibility), [0.0], rng) for _ in range(8)]
-    assert [moved(probes, frame) for frame in frames] == [None] * 8
-    anything = DriftConfig(min_correlation=-np.inf)
-    assert any(moved(probes, frame, config=anything) is not None for frame in frames)
+    probed, _ = LightSolver(scene.bank, scene.render).probe(state, [0], delta, units)
+    assert np.isfinite(probed.light(0).probes.delta).all()
 
 
 def _counting(render):

@@ -1,0 +1,34 @@
+"""Drift probes: maps a little off a fitted light that notice a move the grid does not."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lightest.solve.drift import DriftConfig, make_probes, moved
+
+
+def test_the_probes_of_a_light_gone_out_say_nothing(scene, truth) -> None:
+    # Gone out, a light leaves only noise where its shadow was, and ratios of coefficients
+    # near zero read as moves: seed 23 refitted a light that was off, and moved another.
+    light = truth.light_at(2.0, 60, 30)
+    rng = np.random.default_rng(8)
+    visibility = scene.maps(light[None])
+    delta = truth.ratio_map(visibility, [0.4], rng)
+    probes = make_probes(light, visibility[0], delta, scene.render)
+    frames = [truth.ratio_map(np.ones_like(visibility), [0.0], rng) for _ in range(8)]
+    assert [moved(probes, frame) for frame in frames] == [None] * 8
+    anything = DriftConfig(min_correlation=-np.inf)
+    assert any(moved(probes, frame, config=anything) is not None for frame in frames)
+
+
+def test_a_light_moved_by_a_probes_offset_is_read_as_that_probe(scene, truth) -> None:
+    light = truth.light_at(2.0, 60, 30)
+    rng = np.random.default_rng(9)
+    visibility = scene.maps(light[None])
+    delta = truth.ratio_map(visibility, [0.4], rng)
+    probes = make_probes(light, visibility[0], delta, scene.render, centre=np.zeros(3))
+    assert probes.offsets.shape == (6, 3)
+    assert moved(probes, truth.ratio_map(visibility, [0.4], rng)) is None
+    for k in (1, 4):
+        there = scene.maps((light + probes.offsets[k])[None])
+        assert moved(probes, truth.ratio_map(there, [0.4], rng)) == k
