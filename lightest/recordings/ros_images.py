@@ -165,3 +165,8 @@ def intrinsics_from_camera_info(
         model=model,
         coeffs=tuple(coeffs),  # type: ignore[arg-type]
     )
+
+
+def image_size(image: Any) -> str:
+    """``WxH`` of an image (or anything with its ``shape``), for messages."""
+    return "x".join(str(n) for n in image.shape[1::-1])

@@ -42,7 +42,7 @@ def write_recording(
 
         write_librealsense_ros1(path, content)
     elif fmt in ("ros1", "ros2"):
-        from lightest.recordings.ros_generic import write_ros_bag
+        from lightest.recordings.ros_writer import write_ros_bag
 
         layout = "realsense_camera" if fmt == "ros1" else "realsense2_camera"
         write_ros_bag(path, content, version=int(fmt[-1]), layout=layout)

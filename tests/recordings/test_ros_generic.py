@@ -484,7 +484,7 @@ def test_missing_tf_assumes_identity_with_a_warning(
             bag.image("/a/depth/image_raw", ns, "depth_frame", depth, "16UC1")
             bag.camera_info("/a/color/camera_info", ns, "color_frame", COLOR)
             bag.camera_info("/a/depth/camera_info", ns, "depth_frame", DEPTH)
-    with caplog.at_level(logging.WARNING, logger="lightest.recordings.ros_generic"):
+    with caplog.at_level(logging.WARNING, logger="lightest.recordings.ros_tf"):
         info, _, _ = _read_all(path)
     assert info.depth_to_color.is_identity and not info.depth_registered
     assert "no tf between 'depth_frame' and 'color_frame'" in caplog.text
