@@ -9,18 +9,12 @@ those back.
 from __future__ import annotations
 
 from lightest.synth.colorimetry import cct_to_rgb
+from lightest.synth.config import PRESETS, SceneConfig
+from lightest.synth.layout import Light
 from lightest.synth.render import Renderer, SynthFrame, render
-from lightest.synth.scene import (
-    PRESETS,
-    FrameState,
-    Light,
-    LightState,
-    Scene,
-    SceneConfig,
-    Segment,
-    generate_scene,
-)
+from lightest.synth.scene import Scene, generate_scene
 from lightest.synth.shapes import Occluder, Plane
+from lightest.synth.timeline import FrameState, LightState, Segment
 from lightest.synth.truth import Truth, load_truth
 from lightest.synth.writer import write_synth
 

@@ -27,9 +27,11 @@ import numpy as np
 
 from lightest.recordings.atomic import atomic_path
 from lightest.solar import day_samples, enu_basis, solar_position, sun_vector, unix_time
-from lightest.synth.scene import FrameState, Light, LightState, SceneConfig, Segment
+from lightest.synth.config import SceneConfig
+from lightest.synth.layout import Light
 from lightest.synth.scene import generate_scene as generate_base
 from lightest.synth.shapes import Occluder
+from lightest.synth.timeline import FrameState, LightState, Segment
 from lightest.synth.writer import write_synth
 
 if TYPE_CHECKING:

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from lightest.recordings.registration import pixel_rays
-from lightest.synth.scene import centre_irradiance
+from lightest.synth.layout import centre_irradiance
 from lightest.synth.sensor import DepthSensor, encode_color
 from lightest.synth.shapes import nearest_hit, segment_blocked, surface_normals
 from lightest.synth.textures import occluder_albedo
@@ -26,7 +26,8 @@ if TYPE_CHECKING:
 
     import numpy.typing as npt
 
-    from lightest.synth.scene import FrameState, LightState, Scene
+    from lightest.synth.scene import Scene
+    from lightest.synth.timeline import FrameState, LightState
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from lightest.synth.colorimetry import linear_to_srgb
 if TYPE_CHECKING:
     import numpy.typing as npt
 
-    from lightest.synth.scene import SceneConfig
+    from lightest.synth.config import SceneConfig
 
 #: Resolution of the linear-to-sRGB lookup table (16 bits, finer than any 8-bit step).
 _LUT_SIZE = 1 << 16

@@ -19,8 +19,9 @@ import numpy as np
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.recordings.atomic import atomic_path
 from lightest.recordings.errors import RecordingError
-from lightest.synth.scene import FrameState, Light, Segment
+from lightest.synth.layout import Light
 from lightest.synth.shapes import Occluder, Plane
+from lightest.synth.timeline import FrameState, Segment
 
 if TYPE_CHECKING:
     import numpy.typing as npt

@@ -1,0 +1,161 @@
+"""What a synthetic scene is drawn from (:class:`SceneConfig`), and the named presets."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from lightest.synth.shapes import KINDS
+
+#: Timeline segments, in recording order.
+SEGMENTS = ("reference", "static", "move", "switch", "dim")
+
+
+Range = tuple[float, float]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SceneConfig:
+    """Everything a scene is drawn from; ranges are sampled uniformly."""
+
+    #: Shrinks both cameras (tests); 1 gives 640x480 color and 480x360 depth.
+    scale: float = 1.0
+    color_size: tuple[int, int] = (640, 480)
+    depth_size: tuple[int, int] = (480, 360)
+    color_focal_px: Range = (580.0, 620.0)
+    #: Shorter focal length: the depth camera's wider field of view covers the color view.
+    depth_focal_px: Range = (360.0, 380.0)
+    #: Depth-to-color translation along x (m), as the R200's imager spacing.
+    baseline_m: Range = (0.05, 0.06)
+    #: Depth-to-color rotation, largest angle about each axis (degrees).
+    misalignment_deg: float = 0.4
+
+    #: Distance (m) from the color camera to the plane centre along its optical axis.
+    plane_distance_m: Range = (0.8, 1.6)
+    #: Angle of the optical axis below the plane's horizon (degrees).
+    pitch_deg: Range = (35.0, 60.0)
+    roll_deg: float = 4.0
+    plane_size_m: tuple[float, float] = (2.0, 1.6)
+
+    occluders: int = 3
+    occluder_kinds: tuple[str, ...] = KINDS
+    occluder_size_m: Range = (0.05, 0.30)
+
+    lights: int = 2
+    #: Distance (m) of each light from the plane centre.
+    light_distance_m: Range = (1.2, 3.0)
+    #: Angle of the light above the plane as seen from the plane centre (degrees).
+    light_elevation_deg: Range = (45.0, 80.0)
+    #: Smallest azimuth difference between two lights (degrees), so their shadows differ.
+    light_separation_deg: float = 50.0
+    #: Tinted lights take a colour temperature in ``cct_k``; otherwise they are white.
+    tint: bool = True
+    cct_k: Range = (2700.0, 6500.0)
+    #: Share of the ambient in the total irradiance at the plane centre.
+    ambient: Range = (0.15, 0.35)
+    #: Mix of the ambient colour towards a bluish sky (0 white, 1 an 8000-10000 K sky).
+    ambient_tint: float = 0.4
+
+    reference_frames: int = 10
+    static_frames: int = 30
+    move_frames: int = 30
+    switch_frames: int = 15
+    dim_frames: int = 15
+    #: Amplitudes of the moving light's loop: azimuth and elevation (degrees).
+    move_azimuth_deg: float = 50.0
+    move_elevation_deg: float = 12.0
+    #: Speed (m/s) of the moving light along a level arc about the plane centre, steadily
+    #: away from its home for the whole segment (it is back home in the next one: a jump);
+    #: None moves it around the loop above instead.
+    move_speed_mps: float | None = None
+    #: Lowest intensity factor of the dimmed light.
+    dim_floor: float = 0.3
+
+    fps: float = 30.0
+    start_time_s: float = 0.0
+    #: Depth timestamps lag color by this much (s), plus ``depth_jitter_s`` per frame.
+    depth_delay_s: Range = (0.002, 0.008)
+    depth_jitter_s: float = 0.0005
+
+    #: Base linear exposure; the auto-exposure gain multiplies it.
+    exposure: float = 0.75
+    #: Strength of the auto-exposure wander: gain = exp(jitter * w), |w| <= 1 (0: fixed).
+    exposure_jitter: float = 0.25
+    #: Sensor noise of the color camera, sigma in 8-bit sRGB levels.
+    color_noise: float = 1.5
+    #: Linear radiance seen where no surface is (beyond the table).
+    background: float = 0.03
+
+    #: Depth noise sigma = ``depth_noise * z**2`` (m).
+    depth_noise: float = 0.003
+    #: Share of depth pixels dropped at random per frame.
+    depth_dropout: float = 0.01
+    #: Mean number of hole blobs per depth frame.
+    depth_blobs: float = 3.0
+    #: Depth is invalid where the view ray meets the surface more obliquely than this.
+    depth_grazing_deg: float = 78.0
+    depth_range_m: Range = (0.4, 4.0)
+    #: Chance per frame that a pixel at a depth discontinuity takes an in-between depth.
+    flying_pixels: float = 0.5
+    #: Left-right IR imager spacing (m): points the right imager cannot see get no depth.
+    ir_baseline_m: float = 0.07
+
+    def __post_init__(self) -> None:
+        checks = {
+            "scale must be > 0": self.scale > 0,
+            "lights must be 1-8": 1 <= self.lights <= 8,
+            "occluders must be 0-8": 0 <= self.occluders <= 8,
+            "reference_frames must be >= 0": self.reference_frames >= 0,
+            "segment lengths must be >= 0": min(
+                self.static_frames, self.move_frames, self.switch_frames, self.dim_frames
+            )
+            >= 0,
+            "the recording needs at least one frame": self.frame_count > 0,
+            "exposure_jitter must be >= 0": self.exposure_jitter >= 0,
+            "dim_floor must be in [0, 1]": 0 <= self.dim_floor <= 1,
+            "fps must be > 0": self.fps > 0,
+            "move_speed_mps must be > 0": self.move_speed_mps is None or self.move_speed_mps > 0,
+        }
+        for message, ok in checks.items():
+            if not ok:
+                raise ValueError(message)
+        unknown = set(self.occluder_kinds) - set(KINDS)
+        if unknown or not self.occluder_kinds:
+            msg = f"occluder kinds must be among {', '.join(KINDS)}"
+            raise ValueError(msg)
+
+    @property
+    def segment_lengths(self) -> dict[str, int]:
+        return {
+            "reference": self.reference_frames,
+            "static": self.static_frames,
+            "move": self.move_frames,
+            "switch": self.switch_frames,
+            "dim": self.dim_frames,
+        }
+
+    @property
+    def frame_count(self) -> int:
+        return sum(self.segment_lengths.values())
+
+    def replace(self, **changes: Any) -> SceneConfig:
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+#: Named configurations of ``lightest synth --preset``.
+PRESETS: dict[str, SceneConfig] = {
+    # The embedded recordings/default: short enough to ship, every segment present.
+    "default": SceneConfig(
+        reference_frames=6, static_frames=6, move_frames=8, switch_frames=6, dim_frames=6
+    ),
+    # A longer recording with three tinted lights and five occluders.
+    "demo": SceneConfig(lights=3, occluders=5),
+    # One white light, one box, fixed exposure: the easiest case for an estimator.
+    "easy": SceneConfig(
+        lights=1, occluders=1, occluder_kinds=("box",), tint=False, exposure_jitter=0.0
+    ),
+}
