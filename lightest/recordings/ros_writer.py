@@ -192,10 +192,10 @@ class _BagWriter:
         color_optical_to_link = depth_to_link.compose(self.info.depth_to_color.inverse())
         color_to_link = color_optical_to_link.compose(OPTICAL.inverse())
         edges = (
-            (BASE_FRAME, f"{layout.depth_frame}frame_name", Extrinsics()),
-            (f"{layout.depth_frame}frame_name", f"{layout.depth_frame}_optical_frame", OPTICAL),
-            (BASE_FRAME, f"{layout.color_frame}frame_name", color_to_link),
-            (f"{layout.color_frame}frame_name", f"{layout.color_frame}_optical_frame", OPTICAL),
+            (BASE_FRAME, f"{layout.depth_frame}_frame", Extrinsics()),
+            (f"{layout.depth_frame}_frame", f"{layout.depth_frame}_optical_frame", OPTICAL),
+            (BASE_FRAME, f"{layout.color_frame}_frame", color_to_link),
+            (f"{layout.color_frame}_frame", f"{layout.color_frame}_optical_frame", OPTICAL),
         )
         return self.types[TF_MESSAGE](transforms=[self._transform(ns, *edge) for edge in edges])
 
