@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
     from rosbags.interfaces import Connection
 
+    from lightest.interfaces import Intrinsics
     from lightest.recordings.source import RecordingContent, SourceInfo, StreamInfo
 
 FORMAT = "librealsense-ros1"
@@ -47,6 +48,8 @@ COLOR_ENCODINGS = ("rgb8", "bgr8", "rgba8", "bgra8")
 WRITE_ENCODINGS = {rs.DEPTH: "mono16", rs.COLOR: "rgb8"}
 #: What librealsense puts after the pixels of a sensor_msgs/Image.
 IMAGE_TRAILER = bytes(4)
+#: Bag time of the messages recorded before the first frame.
+STATIC_NS = 1
 _CONTAINER_ERRORS = (ReaderError, SerdeError, TypesysError)
 _NOETIC = get_typestore(Stores.ROS1_NOETIC)
 
@@ -206,116 +209,147 @@ def write_librealsense_ros1(path: Path, content: RecordingContent) -> None:
 
 
 def _write(writer: Writer, content: RecordingContent) -> None:
-    typestore = get_typestore(Stores.ROS1_NOETIC)
-    typestore.register(get_types_from_msg(STREAM_INFO_DEFINITION, STREAM_INFO))
-    types = typestore.types
-    info = content.info
-    connections: dict[str, Connection] = {}
-
-    def put(topic: str, msg: Any, time_ns: int) -> None:
-        msgtype = msg.__msgtype__
-        if topic not in connections:
-            connections[topic] = writer.add_connection(topic, msgtype, typestore=typestore)
-        data = bytes(typestore.serialize_ros1(msg, msgtype))
-        if msgtype == "sensor_msgs/msg/Image":
-            # The SDK reads (and writes) 4 bytes past the pixels: without them it overruns.
-            data += IMAGE_TRAILER
-        writer.write(connections[topic], time_ns, data)
-
-    float32_type, string_type = types["std_msgs/msg/Float32"], types["std_msgs/msg/String"]
-    key_value, header_type, time_type = (
-        types["diagnostic_msgs/msg/KeyValue"],
-        types["std_msgs/msg/Header"],
-        types["builtin_interfaces/msg/Time"],
-    )
-    static_ns = 1
-    put("/file_version", types["std_msgs/msg/UInt32"](data=rs.FILE_VERSION), static_ns)
-    device = {
-        "Name": "lightest synthetic camera",
-        **{str(k): str(v) for k, v in info.device.items()},
-    }
-    for key, value in device.items():
-        put("/device_0/info", key_value(key=key, value=value), static_ns)
+    """The device's and each stream's static messages, then every frame's."""
+    out, info = _Ros1Writer(writer), content.info
     streams = rs.writer_streams()
+    _write_device(out, info)
     for name, stream in streams.items():
-        stream_info = info.depth if name == rs.DEPTH else info.color
-        sensor = f"/device_0/sensor_{stream.sensor}"
-        sensor_name = rs.DEPTH_SENSOR if name == rs.DEPTH else rs.COLOR_SENSOR
-        put(f"{sensor}/info", key_value(key="Name", value=sensor_name), static_ns)
-        fps = round(stream_info.fps or 30)
-        put(
-            f"{stream.prefix}/info",
-            types[STREAM_INFO](fps=fps, encoding=WRITE_ENCODINGS[name], is_recommended=False),
-            static_ns,
-        )
-        intr = stream_info.intrinsics
-        put(
-            f"{stream.prefix}/info/camera_info",
-            types["sensor_msgs/msg/CameraInfo"](
-                header=header_type(seq=0, stamp=time_type(sec=0, nanosec=0), frame_id=""),
-                height=intr.height,
-                width=intr.width,
-                distortion_model=rs.model_name(intr.model),
-                D=np.array(intr.coeffs, dtype=np.float64),
-                K=np.array(intr.matrix.ravel(), dtype=np.float64),
-                R=np.zeros(9),
-                P=np.zeros(12),
-                binning_x=0,
-                binning_y=0,
-                roi=types["sensor_msgs/msg/RegionOfInterest"](
-                    x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
-                ),
-            ),
-            static_ns,
-        )
-        extrinsics = rs.reference_to_stream(stream, depth_to_color=info.depth_to_color)
-        x, y, z, w = rs.quaternion_from_rotation(extrinsics.rotation)
-        put(
-            f"{stream.prefix}/tf/{rs.REFERENCE_GROUP}",
-            types["geometry_msgs/msg/Transform"](
-                translation=types["geometry_msgs/msg/Vector3"](*extrinsics.translation.tolist()),
-                rotation=types["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w),
-            ),
-            static_ns,
-        )
-        for option, number, description in rs.sensor_options(stream, depth_units=info.depth_units):
-            put(f"{sensor}/option/{option}/value", float32_type(data=number), static_ns)
-            put(f"{sensor}/option/{option}/description", string_type(data=description), static_ns)
-
-    image_type = types["sensor_msgs/msg/Image"]
+        _write_stream(out, name, stream, info)
     origin = None
     for number, (color, depth) in enumerate(content.frames, start=1):
         rs.check_frame(color.image, depth.image, info)
         origin = min(color.timestamp, depth.timestamp) if origin is None else origin
         for name, frame in ((rs.DEPTH, depth), (rs.COLOR, color)):
-            stream = streams[name]
-            pixels = np.ascontiguousarray(frame.image)
-            if name == rs.DEPTH:
-                pixels = pixels.astype("<u2", copy=False)
-            sec = int(np.floor(frame.timestamp))
-            nanosec = min(round((frame.timestamp - sec) * 1e9), 999_999_999)
-            header = header_type(
-                seq=number,
-                stamp=time_type(sec=sec, nanosec=nanosec),
-                frame_id=str(rs.REFERENCE_GROUP),
+            _write_image(out, name, streams[name], frame, number, origin)
+
+
+class _Ros1Writer:
+    """Serializes ROS1 messages, librealsense's StreamInfo among them, creating each topic's
+    connection on first use."""
+
+    def __init__(self, writer: Writer) -> None:
+        self.writer = writer
+        self.typestore = get_typestore(Stores.ROS1_NOETIC)
+        self.typestore.register(get_types_from_msg(STREAM_INFO_DEFINITION, STREAM_INFO))
+        self.types = self.typestore.types
+        self.connections: dict[str, Connection] = {}
+
+    def put(self, topic: str, msg: Any, time_ns: int) -> None:
+        msgtype = msg.__msgtype__
+        if topic not in self.connections:
+            self.connections[topic] = self.writer.add_connection(
+                topic, msgtype, typestore=self.typestore
             )
-            time_ns = rs.message_time_ns(frame.timestamp, origin)
-            height, width = pixels.shape[:2]
-            put(
-                f"{stream.prefix}/image/data",
-                image_type(
-                    header=header,
-                    height=height,
-                    width=width,
-                    encoding=WRITE_ENCODINGS[name],
-                    is_bigendian=0,
-                    step=pixels.strides[0],
-                    data=pixels.reshape(-1).view(np.uint8),
-                ),
-                time_ns,
-            )
-            for key, value in (
-                ("system_time", f"{frame.timestamp * 1000:.6f}"),
-                ("timestamp_domain", "System Time"),
-            ):
-                put(f"{stream.prefix}/image/metadata", key_value(key=key, value=value), time_ns)
+        data = bytes(self.typestore.serialize_ros1(msg, msgtype))
+        if msgtype == "sensor_msgs/msg/Image":
+            # The SDK reads (and writes) 4 bytes past the pixels: without them it overruns.
+            data += IMAGE_TRAILER
+        self.writer.write(self.connections[topic], time_ns, data)
+
+    def key_value(self, key: str, value: str) -> Any:
+        return self.types["diagnostic_msgs/msg/KeyValue"](key=key, value=value)
+
+    def header(self, seq: int, sec: int, nanosec: int, frame_id: str) -> Any:
+        stamp = self.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
+        return self.types["std_msgs/msg/Header"](seq=seq, stamp=stamp, frame_id=frame_id)
+
+
+def _write_device(out: _Ros1Writer, info: SourceInfo) -> None:
+    """The file version and the device's info."""
+    out.put("/file_version", out.types["std_msgs/msg/UInt32"](data=rs.FILE_VERSION), STATIC_NS)
+    device = {
+        "Name": "lightest synthetic camera",
+        **{str(k): str(v) for k, v in info.device.items()},
+    }
+    for key, value in device.items():
+        out.put("/device_0/info", out.key_value(key, value), STATIC_NS)
+
+
+def _write_stream(out: _Ros1Writer, name: str, stream: rs.StreamId, info: SourceInfo) -> None:
+    """A stream's sensor name, stream info, calibration, extrinsics and sensor options."""
+    types = out.types
+    stream_info = info.depth if name == rs.DEPTH else info.color
+    sensor = f"/device_0/sensor_{stream.sensor}"
+    sensor_name = rs.DEPTH_SENSOR if name == rs.DEPTH else rs.COLOR_SENSOR
+    out.put(f"{sensor}/info", out.key_value("Name", sensor_name), STATIC_NS)
+    fps = round(stream_info.fps or 30)
+    out.put(
+        f"{stream.prefix}/info",
+        types[STREAM_INFO](fps=fps, encoding=WRITE_ENCODINGS[name], is_recommended=False),
+        STATIC_NS,
+    )
+    out.put(
+        f"{stream.prefix}/info/camera_info",
+        _camera_info(out, stream_info.intrinsics),
+        STATIC_NS,
+    )
+    extrinsics = rs.reference_to_stream(stream, depth_to_color=info.depth_to_color)
+    x, y, z, w = rs.quaternion_from_rotation(extrinsics.rotation)
+    out.put(
+        f"{stream.prefix}/tf/{rs.REFERENCE_GROUP}",
+        types["geometry_msgs/msg/Transform"](
+            translation=types["geometry_msgs/msg/Vector3"](*extrinsics.translation.tolist()),
+            rotation=types["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w),
+        ),
+        STATIC_NS,
+    )
+    float32_type, string_type = types["std_msgs/msg/Float32"], types["std_msgs/msg/String"]
+    for option, number, description in rs.sensor_options(stream, depth_units=info.depth_units):
+        out.put(f"{sensor}/option/{option}/value", float32_type(data=number), STATIC_NS)
+        out.put(f"{sensor}/option/{option}/description", string_type(data=description), STATIC_NS)
+
+
+def _camera_info(out: _Ros1Writer, intr: Intrinsics) -> Any:
+    types = out.types
+    return types["sensor_msgs/msg/CameraInfo"](
+        header=out.header(0, 0, 0, ""),
+        height=intr.height,
+        width=intr.width,
+        distortion_model=rs.model_name(intr.model),
+        D=np.array(intr.coeffs, dtype=np.float64),
+        K=np.array(intr.matrix.ravel(), dtype=np.float64),
+        R=np.zeros(9),
+        P=np.zeros(12),
+        binning_x=0,
+        binning_y=0,
+        roi=types["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        ),
+    )
+
+
+def _write_image(
+    out: _Ros1Writer,
+    name: str,
+    stream: rs.StreamId,
+    frame: StampedImage,
+    number: int,
+    origin: float,
+) -> None:
+    """One stream's image of frame ``number`` and its metadata, at its time since ``origin``."""
+    pixels = np.ascontiguousarray(frame.image)
+    if name == rs.DEPTH:
+        pixels = pixels.astype("<u2", copy=False)
+    sec = int(np.floor(frame.timestamp))
+    nanosec = min(round((frame.timestamp - sec) * 1e9), 999_999_999)
+    header = out.header(number, sec, nanosec, str(rs.REFERENCE_GROUP))
+    time_ns = rs.message_time_ns(frame.timestamp, origin)
+    height, width = pixels.shape[:2]
+    out.put(
+        f"{stream.prefix}/image/data",
+        out.types["sensor_msgs/msg/Image"](
+            header=header,
+            height=height,
+            width=width,
+            encoding=WRITE_ENCODINGS[name],
+            is_bigendian=0,
+            step=pixels.strides[0],
+            data=pixels.reshape(-1).view(np.uint8),
+        ),
+        time_ns,
+    )
+    for key, value in (
+        ("system_time", f"{frame.timestamp * 1000:.6f}"),
+        ("timestamp_domain", "System Time"),
+    ):
+        out.put(f"{stream.prefix}/image/metadata", out.key_value(key, value), time_ns)
