@@ -68,6 +68,7 @@ COLOR_CODECS = {
 }
 _CONTAINER_ERRORS = (sqlite3.Error, SerdeError, cv2.error)
 _TYPESTORE: Typestore = get_typestore(Stores.ROS2_HUMBLE)
+_TYPES = _TYPESTORE.types
 #: An image stream's SQL, its parameters and the message type of its rows.
 _Query = tuple[str, tuple[int | None, ...], str]
 
@@ -393,15 +394,25 @@ def _number_list(values: Any) -> str:
 
 
 def _write(out: _Db3Writer, content: RecordingContent, *, color_codec: str) -> None:
-    types = _TYPESTORE.types
-    string, header_type, time_type = (
-        types["std_msgs/msg/String"],
-        types["std_msgs/msg/Header"],
-        types["builtin_interfaces/msg/Time"],
-    )
+    """The static messages at time 0, in the SDK's order, then every frame's."""
     info = content.info
     streams = rs.writer_streams()
-    out.put("/file_version", types["std_msgs/msg/UInt32"](data=rs.FILE_VERSION), 0)
+    out.put("/file_version", _TYPES["std_msgs/msg/UInt32"](data=rs.FILE_VERSION), 0)
+    _write_stream_infos(out, streams, info)
+    _write_device(out, streams, info)
+    _write_transforms(out, streams, info)
+    origin = None
+    for number, (color, depth) in enumerate(content.frames, start=1):
+        rs.check_frame(color.image, depth.image, info)
+        origin = min(color.timestamp, depth.timestamp) if origin is None else origin
+        for name, frame in ((rs.DEPTH, depth), (rs.COLOR, color)):
+            time_ns = rs.message_time_ns(frame.timestamp, origin)
+            _write_image(out, streams[name], frame, number, time_ns, info, color_codec=color_codec)
+
+
+def _write_stream_infos(out: _Db3Writer, streams: dict[str, rs.StreamId], info: SourceInfo) -> None:
+    """Each stream's encoding, frame rate and calibration, as ``key=value`` text."""
+    string = _TYPES["std_msgs/msg/String"]
     for name, stream in streams.items():
         stream_info = info.depth if name == rs.DEPTH else info.color
         fps = round(stream_info.fps or 30)
@@ -416,6 +427,11 @@ def _write(out: _Db3Writer, content: RecordingContent, *, color_codec: str) -> N
             ),
             0,
         )
+
+
+def _write_device(out: _Db3Writer, streams: dict[str, rs.StreamId], info: SourceInfo) -> None:
+    """The device's info, then each sensor's name and options."""
+    string = _TYPES["std_msgs/msg/String"]
     device = {
         "Name": "lightest synthetic camera",
         **{str(k): str(v) for k, v in info.device.items()},
@@ -431,6 +447,12 @@ def _write(out: _Db3Writer, content: RecordingContent, *, color_codec: str) -> N
         for option, value, description in rs.sensor_options(stream, depth_units=info.depth_units):
             out.put(f"{sensor}/option/{option}/value", string(f"{value:.9g}"), 0)
             out.put(f"{sensor}/option/{option}/description", string(description), 0)
+
+
+def _write_transforms(out: _Db3Writer, streams: dict[str, rs.StreamId], info: SourceInfo) -> None:
+    """Each stream's extrinsics twice: as the SDK's ``tf/ref_<g>`` text and on /tf_static."""
+    types = _TYPES
+    string = types["std_msgs/msg/String"]
     transforms = []
     reference = f"ref_{rs.REFERENCE_GROUP}"
     for name, stream in streams.items():
@@ -447,7 +469,10 @@ def _write(out: _Db3Writer, content: RecordingContent, *, color_codec: str) -> N
         x, y, z, w = rs.quaternion_from_rotation(pose.rotation)
         transforms.append(
             types["geometry_msgs/msg/TransformStamped"](
-                header=header_type(stamp=time_type(sec=0, nanosec=0), frame_id=reference),
+                header=types["std_msgs/msg/Header"](
+                    stamp=types["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
+                    frame_id=reference,
+                ),
                 child_frame_id=name,
                 transform=types["geometry_msgs/msg/Transform"](
                     translation=types["geometry_msgs/msg/Vector3"](*pose.translation.tolist()),
@@ -457,60 +482,68 @@ def _write(out: _Db3Writer, content: RecordingContent, *, color_codec: str) -> N
         )
     out.put("/tf_static", types["tf2_msgs/msg/TFMessage"](transforms=transforms), 0)
 
-    compressed, camera_info = types[COMPRESSED], types["sensor_msgs/msg/CameraInfo"]
-    origin = None
-    for number, (color, depth) in enumerate(content.frames, start=1):
-        rs.check_frame(color.image, depth.image, info)
-        origin = min(color.timestamp, depth.timestamp) if origin is None else origin
-        for name, frame in ((rs.DEPTH, depth), (rs.COLOR, color)):
-            stream = streams[name]
-            time_ns = rs.message_time_ns(frame.timestamp, origin)
-            header = header_type(
-                stamp=time_type(sec=time_ns // 10**9, nanosec=time_ns % 10**9), frame_id=name
-            )
-            if name == rs.DEPTH:
-                topic, fmt = "image/data/compressedDepth", "16UC1; compressedDepth png"
-                # A zero ConfigHeader, as librealsense writes it: no depth quantization.
-                data = bytes(COMPRESSED_DEPTH_HEADER) + _encode(frame.image, "png")
-                extra = f"depth_units={info.depth_units:.9g};"
-            else:
-                topic, fmt = "image/data/compressed", f"rgb8; {color_codec} compressed bgr8"
-                data = _encode(np.ascontiguousarray(frame.image[..., ::-1]), color_codec)
-                extra = ""
-            out.put(
-                f"{stream.prefix}/{topic}",
-                compressed(header=header, format=fmt, data=np.frombuffer(data, dtype=np.uint8)),
-                time_ns,
-            )
-            out.put(
-                f"{stream.prefix}/image/metadata",
-                string(
-                    f"Frame number={number};timestamp_domain=System Time;"
-                    f"system_time={frame.timestamp * 1000:.6f};"
-                    f"timestamp={frame.timestamp * 1000:.6f};{extra}"
-                ),
-                time_ns,
-            )
-            intr = (info.depth if name == rs.DEPTH else info.color).intrinsics
-            out.put(
-                f"{stream.prefix}/image/camera_info",
-                camera_info(
-                    header=header,
-                    height=intr.height,
-                    width=intr.width,
-                    distortion_model="plumb_bob",
-                    d=np.array(intr.coeffs, dtype=np.float64),
-                    k=intr.matrix.ravel(),
-                    r=np.eye(3).ravel(),
-                    p=np.hstack([intr.matrix, np.zeros((3, 1))]).ravel(),
-                    binning_x=0,
-                    binning_y=0,
-                    roi=types["sensor_msgs/msg/RegionOfInterest"](
-                        x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
-                    ),
-                ),
-                time_ns,
-            )
+
+def _write_image(
+    out: _Db3Writer,
+    stream: rs.StreamId,
+    frame: StampedImage,
+    number: int,
+    time_ns: int,
+    info: SourceInfo,
+    *,
+    color_codec: str,
+) -> None:
+    """One stream's image of frame ``number``, its metadata and its calibration."""
+    name = stream.name
+    header = _TYPES["std_msgs/msg/Header"](
+        stamp=_TYPES["builtin_interfaces/msg/Time"](sec=time_ns // 10**9, nanosec=time_ns % 10**9),
+        frame_id=name,
+    )
+    if name == rs.DEPTH:
+        topic, fmt = "image/data/compressedDepth", "16UC1; compressedDepth png"
+        # A zero ConfigHeader, as librealsense writes it: no depth quantization.
+        data = bytes(COMPRESSED_DEPTH_HEADER) + _encode(frame.image, "png")
+        extra = f"depth_units={info.depth_units:.9g};"
+    else:
+        topic, fmt = "image/data/compressed", f"rgb8; {color_codec} compressed bgr8"
+        data = _encode(np.ascontiguousarray(frame.image[..., ::-1]), color_codec)
+        extra = ""
+    out.put(
+        f"{stream.prefix}/{topic}",
+        _TYPES[COMPRESSED](header=header, format=fmt, data=np.frombuffer(data, dtype=np.uint8)),
+        time_ns,
+    )
+    out.put(
+        f"{stream.prefix}/image/metadata",
+        _TYPES["std_msgs/msg/String"](
+            f"Frame number={number};timestamp_domain=System Time;"
+            f"system_time={frame.timestamp * 1000:.6f};"
+            f"timestamp={frame.timestamp * 1000:.6f};{extra}"
+        ),
+        time_ns,
+    )
+    intr = (info.depth if name == rs.DEPTH else info.color).intrinsics
+    out.put(f"{stream.prefix}/image/camera_info", _camera_info(header, intr), time_ns)
+
+
+def _camera_info(header: Any, intr: Intrinsics) -> Any:
+    """The calibration message each image is followed by."""
+    types = _TYPES
+    return types["sensor_msgs/msg/CameraInfo"](
+        header=header,
+        height=intr.height,
+        width=intr.width,
+        distortion_model="plumb_bob",
+        d=np.array(intr.coeffs, dtype=np.float64),
+        k=intr.matrix.ravel(),
+        r=np.eye(3).ravel(),
+        p=np.hstack([intr.matrix, np.zeros((3, 1))]).ravel(),
+        binning_x=0,
+        binning_y=0,
+        roi=types["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        ),
+    )
 
 
 def _encode(image: np.ndarray, codec: str) -> bytes:
