@@ -10,8 +10,8 @@ from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from scipy.spatial.transform import Rotation
 
+from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.recordings.atomic import atomic_path
 from lightest.recordings.folders import quantize_depth
 from lightest.recordings.ros_images import image_size
 from lightest.recordings.ros_tf import TF_MESSAGE, TF_MESSAGE_MSG

@@ -8,12 +8,11 @@ those back.
 
 from __future__ import annotations
 
-from lightest.synth.colorimetry import cct_to_rgb
 from lightest.synth.config import PRESETS, SceneConfig
-from lightest.synth.layout import Light
+from lightest.synth.layout import SceneLight
 from lightest.synth.render import Renderer, SynthFrame, render
 from lightest.synth.scene import Scene, generate_scene
-from lightest.synth.shapes import Occluder, Plane
+from lightest.synth.shapes import Occluder, ScenePlane
 from lightest.synth.timeline import FrameState, LightState, Segment
 from lightest.synth.truth import Truth, load_truth
 from lightest.synth.writer import write_synth
@@ -21,17 +20,16 @@ from lightest.synth.writer import write_synth
 __all__ = [
     "PRESETS",
     "FrameState",
-    "Light",
     "LightState",
     "Occluder",
-    "Plane",
     "Renderer",
     "Scene",
     "SceneConfig",
+    "SceneLight",
+    "ScenePlane",
     "Segment",
     "SynthFrame",
     "Truth",
-    "cct_to_rgb",
     "generate_scene",
     "load_truth",
     "render",

@@ -25,10 +25,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lightest.recordings.atomic import atomic_path
+from lightest.atomic import atomic_path
 from lightest.solar import day_samples, enu_basis, solar_position, sun_vector, unix_time
 from lightest.synth.config import SceneConfig
-from lightest.synth.layout import Light
+from lightest.synth.layout import SceneLight
 from lightest.synth.scene import generate_scene as generate_base
 from lightest.synth.shapes import Occluder
 from lightest.synth.timeline import FrameState, LightState, Segment
@@ -44,7 +44,7 @@ if TYPE_CHECKING:
 OUTDOOR_FILE = "outdoor.json"
 #: Distance (m) of the sun stand-in from the plane centre.
 SUN_DISTANCE_M = 1.0e4
-#: Sunlight and skylight colours (linear RGB, green 1).
+#: Sunlight and skylight colors (linear RGB, green 1).
 SUN_COLOR = (1.0, 0.96, 0.88)
 SKY_COLOR = (0.8, 0.9, 1.15)
 
@@ -164,7 +164,7 @@ def generate_outdoor(config: OutdoorConfig, seed: int) -> Outdoor:
     occluders = _objects(config, base, rng)
     times = unix_time(jd)
     frames = _timeline(config, base, sun, position.elevation, times, rng)
-    light = Light(0, plane.centre + SUN_DISTANCE_M * sun[0], 1.0, 1.0, SUN_COLOR, None)
+    light = SceneLight(0, plane.centre + SUN_DISTANCE_M * sun[0], 1.0, 1.0, SUN_COLOR, None)
     scene = dataclasses.replace(
         base,
         occluders=occluders,

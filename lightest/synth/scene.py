@@ -24,8 +24,8 @@ from lightest.synth.timeline import draw_timeline, segments_of
 if TYPE_CHECKING:
     from lightest.interfaces import Extrinsics, Intrinsics
     from lightest.synth.config import SceneConfig
-    from lightest.synth.layout import Light
-    from lightest.synth.shapes import Occluder, Plane
+    from lightest.synth.layout import SceneLight
+    from lightest.synth.shapes import Occluder, ScenePlane
     from lightest.synth.textures import PlaneMaterial
     from lightest.synth.timeline import FrameState, Segment
 
@@ -41,10 +41,10 @@ class Scene:
     color: Intrinsics
     depth: Intrinsics
     depth_to_color: Extrinsics
-    plane: Plane
+    plane: ScenePlane
     material: PlaneMaterial
     occluders: tuple[Occluder, ...]
-    lights: tuple[Light, ...]
+    lights: tuple[SceneLight, ...]
     frames: tuple[FrameState, ...]
     segments: tuple[Segment, ...]
     #: Seeds the per-frame sensor noise of :func:`lightest.synth.render.render`.

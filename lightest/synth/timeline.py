@@ -14,8 +14,8 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from lightest.synth.config import SceneConfig
-    from lightest.synth.layout import Light
-    from lightest.synth.shapes import Plane
+    from lightest.synth.layout import SceneLight
+    from lightest.synth.shapes import ScenePlane
 
     Array = npt.NDArray[np.float64]
 
@@ -147,8 +147,8 @@ def _exposures(config: SceneConfig, rng: np.random.Generator) -> Array:
 
 def draw_timeline(
     config: SceneConfig,
-    plane: Plane,
-    lights: tuple[Light, ...],
+    plane: ScenePlane,
+    lights: tuple[SceneLight, ...],
     ambient: float,
     ambient_color: tuple[float, float, float],
     segments: tuple[Segment, ...],

@@ -6,8 +6,10 @@ import cv2
 import numpy as np
 import pytest
 
-from lightest.recordings.registration import DepthRegistration, pixel_rays
-from lightest.synth import Renderer, SceneConfig, cct_to_rgb, generate_scene
+from lightest.camera import pixel_rays
+from lightest.color import cct_to_rgb
+from lightest.recordings.registration import DepthRegistration
+from lightest.synth import Renderer, SceneConfig, generate_scene
 
 #: Small cameras keep every test well under a second of rendering.
 SMALL = SceneConfig(
@@ -204,7 +206,7 @@ def test_registered_depth_lands_on_the_color_plane_mask() -> None:
     assert matches[off_plane].mean() < 0.05
 
 
-def test_colour_temperatures() -> None:
+def test_color_temperatures() -> None:
     white = cct_to_rgb(6500)
     assert white.max() == 1.0
     assert white.min() > 0.92
