@@ -8,18 +8,12 @@ those back.
 
 from __future__ import annotations
 
+from lightest.synth.config import PRESETS, SceneConfig
+from lightest.synth.layout import SceneLight
 from lightest.synth.render import Renderer, SynthFrame, render
-from lightest.synth.scene import (
-    PRESETS,
-    FrameState,
-    LightState,
-    Scene,
-    SceneConfig,
-    SceneLight,
-    Segment,
-    generate_scene,
-)
+from lightest.synth.scene import Scene, generate_scene
 from lightest.synth.shapes import Occluder, ScenePlane
+from lightest.synth.timeline import FrameState, LightState, Segment
 from lightest.synth.truth import Truth, load_truth
 from lightest.synth.writer import write_synth
 

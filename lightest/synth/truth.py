@@ -19,8 +19,9 @@ import numpy as np
 from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.recordings.errors import RecordingError
-from lightest.synth.scene import FrameState, SceneLight, Segment
+from lightest.synth.layout import SceneLight
 from lightest.synth.shapes import Occluder, ScenePlane
+from lightest.synth.timeline import FrameState, Segment
 
 if TYPE_CHECKING:
     import numpy.typing as npt
