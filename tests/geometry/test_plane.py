@@ -103,7 +103,9 @@ def test_ransac_plane_ignores_half_outliers() -> None:
     assert angle_deg(found, normal) < 0.3
     assert abs(offset) == pytest.approx(0.7, abs=3e-3)
     least_squares, _ = fit_plane(on_plane)
-    assert angle_deg(least_squares, normal) < 1e-6
+    # The sine of the angle, not an arccos: near 0 arccos turns one rounding of the cosine
+    # (1e-16) into 1e-8 rad, whatever the fit.
+    assert np.linalg.norm(np.cross(least_squares, normal)) < 1e-12
 
 
 @pytest.mark.parametrize(

@@ -15,6 +15,13 @@ def _corrcoef(maps: np.ndarray, delta: np.ndarray, mask: np.ndarray) -> np.ndarr
     return np.nan_to_num(r)  # a map constant over the set has no correlation: 0
 
 
+#: What float32 sums over ~1800 pixels leave of a coefficient, in whatever order a CPU's BLAS
+#: kernel adds them: a sum's rounding error grows as sqrt(n) eps32 ~ 5e-6 of its terms
+#: (n eps32 ~ 2e-4 at worst), and the covariance, a difference of two sums, is divided by
+#: the deviations (~0.1 here). 1e-6 held on one CPU and failed on another.
+FLOAT32_SUMS = 1e-4
+
+
 @pytest.mark.parametrize("soft", [False, True])
 def test_pearson_from_sums_matches_corrcoef(soft: bool) -> None:
     rng = np.random.default_rng(0)
@@ -28,7 +35,7 @@ def test_pearson_from_sums_matches_corrcoef(soft: bool) -> None:
     matching = Matching(bank, delta)
     mask = np.isfinite(delta)
     np.testing.assert_allclose(
-        matching.rescore(np.arange(m))[0], _corrcoef(visibility, delta, mask), atol=1e-6
+        matching.rescore(np.arange(m))[0], _corrcoef(visibility, delta, mask), atol=FLOAT32_SUMS
     )
     # The coarse level is the same statistic over every other pixel of the coarse candidates.
     coarse_mask = np.zeros(n, bool)
@@ -43,7 +50,7 @@ def test_pearson_from_sums_matches_corrcoef(soft: bool) -> None:
     matching.drop(dropped)
     mask &= ~dropped
     np.testing.assert_allclose(
-        matching.rescore(np.arange(m))[0], _corrcoef(visibility, delta, mask), atol=1e-6
+        matching.rescore(np.arange(m))[0], _corrcoef(visibility, delta, mask), atol=FLOAT32_SUMS
     )
     np.testing.assert_allclose(
         matching.coarse_correlations()[0],
@@ -51,7 +58,9 @@ def test_pearson_from_sums_matches_corrcoef(soft: bool) -> None:
         atol=1e-5,
     )
     np.testing.assert_allclose(
-        matching.correlate(visibility[:5])[0], _corrcoef(visibility[:5], delta, mask), atol=1e-6
+        matching.correlate(visibility[:5])[0],
+        _corrcoef(visibility[:5], delta, mask),
+        atol=FLOAT32_SUMS,
     )
 
 
