@@ -181,27 +181,44 @@ class LiveEstimator:
     """Each frame's estimate within the frame path's few milliseconds, the solver's work in
     a :class:`BackgroundSolver` (see the module's docstring).
 
-    The first frame after the start or a :meth:`reset` waits for the solver, so that the
-    lights are known from it on. :attr:`solved_frame`: the frame whose solution the last
+    ``lag`` None (``lightest serve``): the solver takes the newest frame whenever it is
+    free, and its lights are used as soon as they come, so which frames it solves depends on
+    the timing. ``lag`` L (``lightest estimate --lag``): it takes every L-th frame, and its
+    lights are used from L frames later on, waiting for them if need be, so a run is the
+    same run to run and a frame's time says whether the solver kept up. Either way the
+    first frame after the start or a :meth:`reset` waits for the solver, so that the lights
+    are known from it on. :attr:`solved_frame`: the frame whose solution the last
     estimate's lights come from.
     """
 
-    def __init__(self, estimator: LightEstimator, background: BackgroundSolver) -> None:
+    def __init__(
+        self, estimator: LightEstimator, background: BackgroundSolver, *, lag: int | None = None
+    ) -> None:
+        if lag is not None and lag < 1:
+            msg = f"a lag of {lag} frames: it must be at least 1"
+            raise ValueError(msg)
         self.estimator = estimator
         self.background = background
+        self.lag = lag
         self._lights: list[TrackedLight] | None = None
+        self._count = 0  # frames since the start or the last reset
         self.solved_frame = -1
 
     def estimate(self, frame: RGBDFrame) -> LightEstimate:
         start = time.perf_counter()
         ratios = self.estimator.sample_ratios(frame.color)
         ratio_ms = 1e3 * (time.perf_counter() - start)
-        # Nothing known yet (the start, a reset): what is in flight, then this frame's own.
-        waiting = self._lights is None
-        self._take(self.background.poll(timeout=None if waiting else 0.0))
-        self.background.submit(ratios, frame=frame.index, timestamp=frame.timestamp)
-        if self._lights is None:
+        if self._lights is None:  # the start, a reset: what is in flight, then its own
             self._take(self.background.wait())
+            self._submit(ratios, frame)
+            self._take(self.background.wait())
+        elif self.lag is None:
+            self._take(self.background.poll())
+            self._submit(ratios, frame)
+        elif (self._count - 1) % self.lag == 0:  # the frames 1, 1 + L, 1 + 2L, ...
+            self._take(self.background.wait())
+            self._submit(ratios, frame)
+        self._count += 1
         solver = self.estimator.solver
         estimate = solver.relight(
             ratios, self._lights or [], frame=frame.index, timestamp=frame.timestamp
@@ -214,7 +231,11 @@ class LiveEstimator:
         """Forget the lights (a cut in the recording): the next frame waits for the solver."""
         self.background.reset()
         self._lights = None
+        self._count = 0
         self.solved_frame = -1
+
+    def _submit(self, ratios: FrameRatios, frame: RGBDFrame) -> None:
+        self.background.submit(ratios, frame=frame.index, timestamp=frame.timestamp)
 
     def _take(self, solved: Solved | None) -> None:
         if solved is not None:

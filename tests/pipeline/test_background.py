@@ -64,6 +64,26 @@ def test_after_a_reset_the_next_frame_waits_for_the_solver(live: tuple) -> None:
     assert len(estimate.lights) == 1
 
 
+def test_with_a_lag_a_run_repeats_exactly(live: tuple) -> None:
+    served, _, frames = live
+    runs, solved = [], []
+    for _ in range(2):
+        estimator = LiveEstimator(served.estimator, served.background, lag=2)
+        estimator.reset()
+        lines, sources = [], []
+        for frame in frames:
+            line = estimator.estimate(frame).to_dict()
+            del line["timing_ms"]
+            lines.append(line)
+            sources.append(estimator.solved_frame)
+        runs.append(lines)
+        solved.append(sources)
+    assert runs[0] == runs[1]
+    # Frame 0 solved at once; then frames 1, 3, 5, ... each used from two frames later on.
+    first = frames[0].index
+    assert solved[0] == [first, first, first, first + 1, first + 1, first + 3]
+
+
 def test_a_failing_solver_is_an_error_here(live: tuple) -> None:
     estimator, _, _ = live
     background = estimator.background
