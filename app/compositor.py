@@ -19,7 +19,7 @@ import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import cv2
 import numpy as np
@@ -162,7 +162,7 @@ def parse_frame(message: Message) -> tuple[int, float, npt.NDArray[np.uint8]]:
     if bgr is None:
         msg = "payload is not a JPEG image"
         raise MessageError(msg)
-    return frame, timestamp, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    return frame, timestamp, cast("npt.NDArray[np.uint8]", cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
 
 
 def zenoh_config(connect: Sequence[str]) -> zenoh.Config:

@@ -194,7 +194,8 @@ class _Channel:
     def wait_subscriber(self, seconds: float, stop: threading.Event) -> None:
         """Until a lights subscriber matches, ``seconds`` pass, or ``stop`` is set."""
         deadline = time.monotonic() + seconds
-        while not self.lights.matching_status.matching:
+        # zenoh's stubs type matching_status as a bool; it is a MatchingStatus.
+        while not self.lights.matching_status.matching:  # type: ignore[attr-defined]
             if stop.wait(0.005) or time.monotonic() > deadline:
                 log.warning("no subscriber on %s after %.1f s: starting", self.keys.lights, seconds)
                 return

@@ -15,7 +15,7 @@ using the locus of :func:`planckian_xy`, so that :func:`rgb_to_cct` inverts
 from __future__ import annotations
 
 from functools import cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import cv2
 import numpy as np
@@ -97,7 +97,8 @@ def luminance_of_lightness(lightness_: npt.NDArray[np.floating]) -> npt.NDArray[
 def luminance_image(rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
     """(H, W) float32 relative luminance of an (H, W, 3) uint8 sRGB image (OpenCV, fast)."""
     linear = cv2.LUT(rgb, SRGB_TABLE.reshape(1, 256, 1))
-    return cv2.transform(linear, LUMINANCE_WEIGHTS.astype(np.float32).reshape(1, 3))
+    y = cv2.transform(linear, LUMINANCE_WEIGHTS.astype(np.float32).reshape(1, 3))
+    return cast("npt.NDArray[np.float32]", y)
 
 
 def srgb_to_lab(rgb: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:

@@ -160,7 +160,7 @@ def merge(evaluations: Iterable[Evaluation]) -> Evaluation:
     """The pooled figures of several recordings (counts summed, samples concatenated)."""
     parts = list(evaluations)
     counts = ("frames", "true_lights", "estimated_lights", "matched_lights")
-    fields = {name: sum(getattr(e, name) for e in parts) for name in counts}
+    fields: dict[str, Any] = {name: sum(getattr(e, name) for e in parts) for name in counts}
     for name in Evaluation.__dataclass_fields__:
         if name not in counts:
             fields[name] = tuple(v for e in parts for v in getattr(e, name))
@@ -375,7 +375,8 @@ def _mean(values: Sequence[float]) -> float:
 
 def turn_deg(before: npt.ArrayLike, after: npt.ArrayLike, centre: npt.ArrayLike) -> float:
     """Angle (degrees) between two positions seen from ``centre``."""
-    u = np.asarray(before, dtype=np.float64) - centre
-    v = np.asarray(after, dtype=np.float64) - centre
+    origin = np.asarray(centre, dtype=np.float64)
+    u = np.asarray(before, dtype=np.float64) - origin
+    v = np.asarray(after, dtype=np.float64) - origin
     cosine = float(u @ v) / max(float(np.linalg.norm(u) * np.linalg.norm(v)), 1e-300)
     return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import moderngl
 
@@ -40,9 +40,12 @@ def create_context(*, require: int = 330, libegl: str | None = None) -> moderngl
     ``libegl``: the EGL library to load instead of the system's ``libEGL.so.1``.
     Raises :class:`GLError` saying what is missing and how to install it.
     """
-    options = {} if libegl is None else {"libegl": libegl}
+    # Any: moderngl's stubs type each of ``**settings`` as a dict; these are strings.
+    settings: dict[str, Any] = {"backend": "egl"}
+    if libegl is not None:
+        settings["libegl"] = libegl
     try:
-        return moderngl.create_context(standalone=True, backend="egl", require=require, **options)
+        return moderngl.create_context(standalone=True, require=require, **settings)
     except Exception as err:  # moderngl/glcontext raise bare Exception
         library = libegl or "libEGL.so.1"
         msg = (
@@ -102,7 +105,20 @@ def shader_sources(name: str) -> Mapping[str, str]:
 def build_program(ctx: moderngl.Context, name: str, sources: Mapping[str, str]) -> moderngl.Program:
     """Compile and link ``sources`` (from :func:`shader_sources`); errors name the program."""
     try:
-        return ctx.program(**sources)
+        return ctx.program(
+            vertex_shader=sources["vertex_shader"],
+            fragment_shader=sources["fragment_shader"],
+            geometry_shader=sources.get("geometry_shader"),
+        )
     except moderngl.Error as err:
         msg = f"shader program {name!r} in {shader_dir()} does not build: {err}"
         raise GLError(msg) from err
+
+
+def uniform(program: moderngl.Program, name: str) -> moderngl.Uniform:
+    """The uniform ``name`` of ``program`` (moderngl types members as any kind of member)."""
+    member = program[name]
+    if not isinstance(member, moderngl.Uniform):
+        msg = f"{name!r} is not a uniform of the program"
+        raise GLError(msg)
+    return member

@@ -93,7 +93,7 @@ def shadow_scores(
     return correct, count / int(truth_plane.sum())
 
 
-def exposure_swing(exposures: npt.NDArray[np.floating], reference: tuple[int, int]) -> float:
+def exposure_swing(exposures: npt.ArrayLike, reference: tuple[int, int]) -> float:
     """Largest factor (>= 1) between the exposure of a frame after the ``reference``
     ``[start, stop)`` frames and the reference's mean; ``exposures`` (n_frames,)."""
     exposures = np.asarray(exposures, dtype=np.float64)

@@ -18,7 +18,7 @@ from lightest.recordings import open_recording
 from lightest.sun import SHADOW, SUNLIT, SunEstimator, SunPath, stack_pass
 
 if TYPE_CHECKING:
-    from lightest.interfaces import RGBDFrame
+    from lightest.interfaces import Intrinsics, RGBDFrame
     from lightest.sun import FrameSun, ScenePoints
 
 
@@ -62,7 +62,9 @@ def _vector(text: str) -> np.ndarray:
     return values
 
 
-def _sun_path(args: argparse.Namespace, depth: np.ndarray, recording: object) -> SunPath | None:
+def _sun_path(
+    args: argparse.Namespace, depth: np.ndarray, intrinsics: Intrinsics
+) -> SunPath | None:
     given = [args.lat, args.lon, args.date, args.north]
     if all(v is None for v in given):
         return None
@@ -71,7 +73,7 @@ def _sun_path(args: argparse.Namespace, depth: np.ndarray, recording: object) ->
         raise UsageError(msg)
     up = args.up
     if up is None:
-        up = scene_geometry(depth, recording.color_intrinsics).plane.normal
+        up = scene_geometry(depth, intrinsics).plane.normal
     try:
         return SunPath.from_vectors(args.lat, args.lon, args.date, args.north, up)
     except ValueError as err:
@@ -81,7 +83,7 @@ def _sun_path(args: argparse.Namespace, depth: np.ndarray, recording: object) ->
 def run(args: argparse.Namespace) -> int:
     with open_recording(args.recording) as recording:
         stack = stack_pass(recording.frames(), recording.color_intrinsics)
-        path = _sun_path(args, stack.depth, recording)
+        path = _sun_path(args, stack.depth, recording.color_intrinsics)
         estimator = SunEstimator(stack.points, stack.luminances, path=path)
         results = [estimator.estimate(row) for row in stack.luminances]
         out = Path(args.out)

@@ -64,7 +64,7 @@ def scene_mesh(objects: Sequence[VirtualObject], plane_to_camera: Extrinsics) ->
     )
 
 
-def _box(size: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], ...]:
+def _box(size: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Two triangles per face, flat normals, wound counter-clockwise seen from outside."""
     positions, normals = [], []
     for axis in range(3):
@@ -82,7 +82,9 @@ def _box(size: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], ...]:
     return np.array(positions), np.array(normals)
 
 
-def _round(radius: float, straight: float) -> tuple[npt.NDArray[np.float64], ...]:
+def _round(
+    radius: float, straight: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """A sphere of ``radius`` resting on z = 0, its upper half raised by ``straight``."""
     polar = np.linspace(-math.pi / 2, math.pi / 2, RINGS + 1)
     azimuth = np.linspace(0.0, 2 * math.pi, SEGMENTS + 1)

@@ -18,7 +18,7 @@ import moderngl
 import numpy as np
 
 from lightest.composite.meshes import scene_mesh
-from lightest.gl import build_program, create_context, shader_sources
+from lightest.gl import build_program, create_context, shader_sources, uniform
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -150,9 +150,9 @@ class Compositor:
                 if name not in program:
                     continue
                 if isinstance(value, np.ndarray):
-                    program[name].write(value.astype("f4").tobytes())
+                    uniform(program, name).write(value.astype("f4").tobytes())
                 else:
-                    program[name].value = value
+                    uniform(program, name).value = value
 
     def _far_triangle(self) -> npt.NDArray[np.float32]:
         """One triangle covering the image at 90% of the far distance (rows of 9 floats)."""
@@ -192,7 +192,7 @@ class Compositor:
             clips[i] = self._light_clip(light.position).T  # GLSL matrices are column-major
             positions[i], powers[i] = light.position, power
             self._shadow_fbo.viewport = ((i % 2) * tile, (i // 2) * tile, tile, tile)
-            self.shadow_program["light_clip"].write(clips[i].tobytes())
+            uniform(self.shadow_program, "light_clip").write(clips[i].tobytes())
             self._shadow_vao.render(moderngl.TRIANGLES, vertices=self._count)
         ctx.polygon_offset = 0.0, 0.0
         self._uniforms(

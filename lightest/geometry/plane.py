@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import cv2
 import numpy as np
@@ -110,7 +110,7 @@ def scene_geometry(
     """
     rng = np.random.default_rng(rng)
     points = organized_points(depth, intrinsics)
-    valid = np.isfinite(points).all(axis=2)
+    valid = np.all(np.isfinite(points), axis=2)
     if valid.sum() < 3:
         msg = "no valid depth in the reference frames"
         raise GeometryError(msg)
@@ -140,18 +140,18 @@ def scene_geometry(
     tolerance = _tolerance(points[..., 2], plane.noise, sigmas)
     above = valid & (distance > tolerance)
     # The extent comes from the solid part of the plane: stray inliers would inflate the hull.
-    core = cv2.morphologyEx(inliers.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
-    core = core.astype(bool) & valid
+    opened = cv2.morphologyEx(inliers.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+    core = opened.astype(bool) & valid
     if not core.any():
         core = inliers & valid
     # The hull of a region is the hull of its boundary pixels: far fewer points.
     eroded = cv2.erode(core.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     above[above] = _inside_extent(points[above], points[core & ~eroded], plane)
-    above = cv2.morphologyEx(above.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    solid = cv2.morphologyEx(above.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     # Noise beyond the tolerance leaves pinholes in the plane: close them (not occluders).
     closed = cv2.morphologyEx(inliers.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-    inliers = closed.astype(bool) & ~(above > 0)
-    labels = np.where(inliers, 1, np.where(above > 0, 2, 0)).astype(np.uint8)
+    inliers = closed.astype(bool) & ~(solid > 0)
+    labels = np.where(inliers, 1, np.where(solid > 0, 2, 0)).astype(np.uint8)
     labels = _fill_holes(labels, valid, max_fill)
     inliers = labels == 1
     centroid = points[inliers & valid].mean(axis=0, dtype=np.float64)
@@ -221,7 +221,7 @@ def grow_regions(
     other's tangent plane (so parallel surfaces at different heights stay apart).
     """
     h, w = normals.shape[:2]
-    valid = np.isfinite(normals).all(axis=2) & np.isfinite(points).all(axis=2)
+    valid = np.all(np.isfinite(normals), axis=2) & np.all(np.isfinite(points), axis=2)
     index = np.arange(h * w).reshape(h, w)
     cos_max = math.cos(math.radians(max_angle))
     rows, cols = [], []
@@ -368,7 +368,8 @@ def _coherent(
     A surface crossing the plane (a wall meeting the table's extension) leaves a band of
     points within the distance tolerance; its normals give it away.
     """
-    count, pieces = cv2.connectedComponents(inliers.astype(np.uint8), connectivity=8)
+    count, components = cv2.connectedComponents(inliers.astype(np.uint8), connectivity=8)
+    pieces = cast("npt.NDArray[np.int32]", components)
     with np.errstate(invalid="ignore"):
         agree = normals @ normal.astype(np.float32) >= math.cos(math.radians(max_tilt))
     known = np.isfinite(normals).all(axis=2)

@@ -7,7 +7,7 @@ color image directly.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -84,10 +84,14 @@ def nan_box_mean(values: npt.NDArray[np.float32], size: int) -> npt.NDArray[np.f
     """Mean of the finite values of (H, W[, C]) in a ``size`` x ``size`` window (NaN if none)."""
     finite = np.isfinite(values)
     if values.ndim == 3:
-        finite = finite.all(axis=2, keepdims=True)
+        finite = np.all(finite, axis=2, keepdims=True)
     weights = finite.astype(np.float32)
     filled = np.where(finite, values, 0).astype(np.float32)
-    kwargs = {"ksize": (size, size), "normalize": False, "borderType": cv2.BORDER_CONSTANT}
+    kwargs: dict[str, Any] = {
+        "ksize": (size, size),
+        "normalize": False,
+        "borderType": cv2.BORDER_CONSTANT,
+    }
     total = cv2.boxFilter(filled, -1, **kwargs)
     count = cv2.boxFilter(weights[..., 0] if values.ndim == 3 else weights, -1, **kwargs)
     if values.ndim == 3:

@@ -185,7 +185,7 @@ class LightEstimator:
         self.mesh: Mesh = simplify_mesh(
             occluder_mesh(
                 points,
-                np.isfinite(points).all(axis=2),
+                np.all(np.isfinite(points), axis=2),
                 scene.geometry.occluders,
                 plane.normal,
                 plane.offset,

@@ -9,7 +9,7 @@ pulling regions no vote reaches towards "lit".
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import cv2
 import numpy as np
@@ -94,6 +94,7 @@ def fill_samples(
     width, height = estimator.work_size
     grid = np.full(height * width, np.nan, dtype=np.float32)
     grid[estimator.samples] = sample_delta
-    image = cv2.resize(color, estimator.work_size, interpolation=cv2.INTER_AREA) / 255.0
+    small = cv2.resize(color, estimator.work_size, interpolation=cv2.INTER_AREA)
+    image = cast("npt.NDArray[np.uint8]", small) / 255.0
     filled = dense_fill(grid.reshape(height, width), image, where=estimator.work_plane)
     return filled.ravel()[estimator.samples]

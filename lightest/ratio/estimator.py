@@ -8,7 +8,7 @@ from color pixels to samples. Per frame it decodes the plane samples and votes.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import cv2
 import numpy as np
@@ -33,6 +33,8 @@ if TYPE_CHECKING:
 
     from lightest.geometry import SceneGeometry
     from lightest.ratio.pairs import PairTable
+
+ScalarT = TypeVar("ScalarT", bound=np.generic)
 
 #: ``paper``: eqs. 2-3 verbatim on the frame's L*; ``gain``: the same votes on L* of the
 #: frame divided by its robust gain to the reference, ratios in linear luminance (the
@@ -126,8 +128,13 @@ class RatioEstimator:
         if self.samples.size < 2:
             msg = f"the plane has no area at the working resolution {self.work_size}"
             raise GeometryError(msg)
-        small_ref = cv2.resize(
-            np.asarray(reference, dtype=np.float32), self.work_size, interpolation=cv2.INTER_AREA
+        small_ref = cast(
+            "npt.NDArray[np.float32]",
+            cv2.resize(
+                np.asarray(reference, dtype=np.float32),
+                self.work_size,
+                interpolation=cv2.INTER_AREA,
+            ),
         ).reshape(-1, 3)[self.samples]
         self.reference_luminance = luminance(small_ref)
         self.reference_linear = srgb8_to_linear(small_ref)
@@ -146,13 +153,14 @@ class RatioEstimator:
         _, (iy, ix) = ndimage.distance_transform_edt(~work_plane, return_indices=True)
         return position.reshape(work_plane.shape)[iy, ix]
 
-    def upsample(self, sample_values: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
+    def upsample(self, sample_values: npt.NDArray[ScalarT]) -> npt.NDArray[ScalarT]:
         """(H, W) color-resolution image of (N,) sample values: each pixel takes the value of
         the sample covering it, or of the nearest sample (plane edges). Off-plane is garbage."""
-        grid = sample_values[self._nearest]
+        # Any: booleans go through OpenCV as uint8 and come back as booleans.
+        grid: npt.NDArray[Any] = sample_values[self._nearest]
         if grid.dtype == np.bool_:
             grid = grid.view(np.uint8)
-        full = cv2.resize(grid, self.shape[::-1], interpolation=cv2.INTER_NEAREST)
+        full: npt.NDArray[Any] = cv2.resize(grid, self.shape[::-1], interpolation=cv2.INTER_NEAREST)
         return full.astype(bool) if sample_values.dtype == np.bool_ else full
 
     def sample_linear(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
@@ -165,7 +173,8 @@ class RatioEstimator:
         if color.shape != (*self.shape, 3):
             msg = f"frame {color.shape} does not match the geometry {(*self.shape, 3)}"
             raise ValueError(msg)
-        return cv2.resize(color, self.work_size, interpolation=cv2.INTER_AREA)
+        small = cv2.resize(color, self.work_size, interpolation=cv2.INTER_AREA)
+        return cast("npt.NDArray[np.uint8]", small)
 
     def voted_ratios(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
         """(N,) float32 illumination ratios of the plane samples by the votes alone (NaN: no

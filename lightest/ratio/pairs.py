@@ -9,13 +9,15 @@ the per-pixel sums contiguous row additions, several times faster than (N, K) ro
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 if TYPE_CHECKING:
     import numpy.typing as npt
+
+ScalarT = TypeVar("ScalarT", bound=np.generic)
 
 #: Rows sampled at once: bounds the (rows, candidates, 9) temporaries to a few tens of MB.
 _CHUNK = 4096
@@ -37,7 +39,7 @@ class PairTable:
     def matched(self) -> npt.NDArray[np.bool_]:
         return self.counts > 0
 
-    def own(self, values: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
+    def own(self, values: npt.NDArray[ScalarT]) -> npt.NDArray[ScalarT]:
         """The (M, ...) values of the columns' own samples, of (N, ...) ``values``."""
         return values if self.owners is None else values[self.owners]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import logging
 import re
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import cv2
 import numpy as np
@@ -130,9 +130,10 @@ def read_color(file: Path) -> npt.NDArray[np.uint8]:
     if image.dtype != np.uint8:
         raise RecordingError(file, f"color image is {image.dtype}, expected 8-bit")
     if image.ndim == 2:
-        return cv2.cvtColor(image, cv2.COLOR_GRAY2RGB)
-    code = cv2.COLOR_BGRA2RGB if image.shape[2] == 4 else cv2.COLOR_BGR2RGB
-    return cv2.cvtColor(image, code)
+        code = cv2.COLOR_GRAY2RGB
+    else:
+        code = cv2.COLOR_BGRA2RGB if image.shape[2] == 4 else cv2.COLOR_BGR2RGB
+    return cast("npt.NDArray[np.uint8]", cv2.cvtColor(image, code))
 
 
 def read_depth(file: Path) -> npt.NDArray[np.uint16]:

@@ -124,11 +124,11 @@ class Recording:
                     if invalid is None:
                         h, w = color.image.shape[:2]
                         invalid = np.full((h, w), np.nan, dtype=np.float32)
-                    depth = invalid
+                    frame_depth = invalid
                 else:
-                    depth = match.image
+                    frame_depth = match.image
                 yield RGBDFrame(
-                    index=index, timestamp=color.timestamp, color=color.image, depth=depth
+                    index=index, timestamp=color.timestamp, color=color.image, depth=frame_depth
                 )
         finally:
             colors.close()

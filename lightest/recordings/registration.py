@@ -97,8 +97,11 @@ class DepthRegistration:
         image = out[:-1].reshape(color.height, color.width)
         nearest_around = cv2.erode(image, self._fill_kernel, borderType=cv2.BORDER_REPLICATE)
         # OpenCV's masked copies are several times faster than numpy's where= forms.
-        cv2.copyTo(nearest_around, cv2.compare(image, np.inf, cv2.CMP_EQ), image)
-        cv2.copyTo(self._nan, cv2.compare(image, np.inf, cv2.CMP_EQ), image)
+        # OpenCV takes a scalar for either operand; its stubs know only arrays.
+        unfilled = cv2.compare(image, np.inf, cv2.CMP_EQ)  # type: ignore[call-overload]
+        cv2.copyTo(nearest_around, unfilled, image)
+        still_unfilled = cv2.compare(image, np.inf, cv2.CMP_EQ)  # type: ignore[call-overload]
+        cv2.copyTo(self._nan, still_unfilled, image)
         return image
 
 

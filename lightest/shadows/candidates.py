@@ -61,13 +61,13 @@ def candidate_lights(
     shadows longer than any table. ``rng``: None gives a fixed spiral phase per shell, a seed
     or generator a random one (a different but equally even sampling).
     """
-    radii = np.asarray(radii, dtype=np.float64)
-    shares = np.ones_like(radii) if weights is None else np.asarray(weights, dtype=np.float64)
-    if radii.ndim != 1 or radii.size == 0 or np.any(radii <= 0):
-        msg = f"radii must be positive metres, got {radii.tolist()}"
+    shell_radii = np.asarray(radii, dtype=np.float64)
+    shares = np.ones_like(shell_radii) if weights is None else np.asarray(weights, dtype=np.float64)
+    if shell_radii.ndim != 1 or shell_radii.size == 0 or np.any(shell_radii <= 0):
+        msg = f"radii must be positive metres, got {shell_radii.tolist()}"
         raise ValueError(msg)
-    if shares.shape != radii.shape or np.any(shares < 0) or shares.sum() <= 0:
-        msg = f"weights must be {radii.size} non-negative numbers, got {shares.tolist()}"
+    if shares.shape != shell_radii.shape or np.any(shares < 0) or shares.sum() <= 0:
+        msg = f"weights must be {shell_radii.size} non-negative numbers, got {shares.tolist()}"
         raise ValueError(msg)
     if count < 1:
         msg = f"count must be at least 1, got {count}"
@@ -81,13 +81,13 @@ def candidate_lights(
     centre = centre - (n @ centre + offset / np.linalg.norm(normal)) * n
     per_shell = _apportion(count, shares)
     if rng is None:
-        phases = np.arange(radii.size) * _GOLDEN_ANGLE / radii.size
+        phases = np.arange(shell_radii.size) * _GOLDEN_ANGLE / shell_radii.size
     else:
-        phases = np.random.default_rng(rng).uniform(0.0, 2.0 * math.pi, radii.size)
+        phases = np.random.default_rng(rng).uniform(0.0, 2.0 * math.pi, shell_radii.size)
     lowest = math.sin(math.radians(min_elevation_deg))
     shells = [
         centre + radius * _spiral(k, lowest, phase) @ axes
-        for radius, k, phase in zip(radii, per_shell, phases, strict=True)
+        for radius, k, phase in zip(shell_radii, per_shell, phases, strict=True)
         if k > 0
     ]
     return np.concatenate(shells).astype(np.float32)

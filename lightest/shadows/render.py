@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import moderngl
 import numpy as np
 
-from lightest.gl import build_program, create_context, shader_sources
+from lightest.gl import build_program, create_context, shader_sources, uniform
 
 if TYPE_CHECKING:
     from types import TracebackType
@@ -83,9 +83,9 @@ class ShadowRenderer:
             self._columns = max(1, side // self.tile[0])
             self.batch = self._columns * max(1, side // self.tile[1])
             self._program = build_program(self.ctx, PROGRAM, sources)
-            self._program["plane"].value = tuple(self.plane)
-            self._program["camera"].value = (camera.fx, camera.fy, camera.cx, camera.cy)
-            self._program["tile_size"].value = self.tile
+            uniform(self._program, "plane").value = tuple(self.plane)
+            uniform(self._program, "camera").value = (camera.fx, camera.fy, camera.cx, camera.cy)
+            uniform(self._program, "tile_size").value = self.tile
             self._instances = self.ctx.buffer(reserve=self.batch * 6 * 4)
             self._buffers = [self._instances]
             self._vao = None if len(mesh.faces) == 0 else self._vertex_array(mesh)
@@ -102,16 +102,20 @@ class ShadowRenderer:
             msg = "lights must be above the plane (positive side of its normal)"
             raise ValueError(msg)
         out = np.ones((len(lights), len(self.samples)), dtype=np.uint8)
-        if self._vao is None:
+        vao = self._vao
+        if vao is None:
             return out
         with self.ctx:
             for start in range(0, len(lights), self.batch):
                 stop = min(start + self.batch, len(lights))
-                out[start:stop] = self._render_batch(lights[start:stop], heights[start:stop])
+                out[start:stop] = self._render_batch(vao, lights[start:stop], heights[start:stop])
         return out
 
     def _render_batch(
-        self, lights: npt.NDArray[np.float64], heights: npt.NDArray[np.float64]
+        self,
+        vao: moderngl.VertexArray,
+        lights: npt.NDArray[np.float64],
+        heights: npt.NDArray[np.float64],
     ) -> npt.NDArray[np.uint8]:
         count = len(lights)
         columns = min(count, self._columns)
@@ -125,7 +129,7 @@ class ShadowRenderer:
         fbo.use()
         fbo.viewport = (0, 0, width, height)
         fbo.clear(0.0, viewport=(0, 0, width, height))
-        self._program["atlas_size"].value = (width, height)
+        uniform(self._program, "atlas_size").value = (width, height)
         for i in range(_CLIP_DISTANCES):
             self.ctx.enable_direct(_CLIP_DISTANCE0 + i)
         if self._cull:
@@ -135,7 +139,7 @@ class ShadowRenderer:
             self.ctx.enable(moderngl.CULL_FACE)
         else:
             self.ctx.disable(moderngl.CULL_FACE)
-        self._vao.render(instances=count)
+        vao.render(instances=count)
         atlas = np.frombuffer(
             fbo.read(viewport=(0, 0, width, height), components=1, dtype="f1"), dtype=np.uint8
         )
@@ -163,8 +167,8 @@ class ShadowRenderer:
                 width, height = max(width, fbo.width), max(height, fbo.height)
                 self._release_framebuffer()
             target = self.ctx.renderbuffer((width, height), components=1, dtype="f1")
-            self._fbo = self.ctx.framebuffer(color_attachments=[target])
-        return self._fbo
+            fbo = self._fbo = self.ctx.framebuffer(color_attachments=[target])
+        return fbo
 
     def _release_framebuffer(self) -> None:
         if self._fbo is not None:

@@ -124,9 +124,9 @@ def block_pooling(mask: npt.NDArray[np.bool_], factor: int) -> BlockPooling:
     h, w = mask.shape[0] // factor, mask.shape[1] // factor
     index = np.full(mask.shape, -1, dtype=np.intp)
     index[mask] = np.arange(int(mask.sum()))
-    blocks = index[: h * factor, : w * factor].reshape(h, factor, w, factor).transpose(0, 2, 1, 3)
-    blocks = blocks.reshape(h, w, factor * factor)
-    coarse = (blocks >= 0).all(axis=2)
+    tiles = index[: h * factor, : w * factor].reshape(h, factor, w, factor).transpose(0, 2, 1, 3)
+    blocks = tiles.reshape(h, w, factor * factor)
+    coarse = np.all(blocks >= 0, axis=2)
     return BlockPooling(mask=coarse, members=blocks[coarse])
 
 

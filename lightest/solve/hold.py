@@ -75,7 +75,7 @@ def unchanged(
         votes = np.bincount(members, weights=moved, minlength=len(counts))
         counted = counts >= config.min_known
         moved = 2 * votes[counted] > counts[counted]
-    return len(moved) > 0 and np.count_nonzero(moved) <= config.max_changed * len(moved)
+    return len(moved) > 0 and int(np.count_nonzero(moved)) <= config.max_changed * len(moved)
 
 
 def sample_blocks(mask: npt.NDArray[np.bool_], size: int = 4) -> npt.NDArray[np.intp]:

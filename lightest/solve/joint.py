@@ -20,7 +20,7 @@ fits again.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -104,7 +104,8 @@ class _Model:
 
 def _weighted_lstsq(design: Array, target: Array, weights: Array) -> Array:
     root = np.sqrt(weights)
-    return np.linalg.lstsq(design * root[:, None], target * root, rcond=None)[0]
+    solution = np.linalg.lstsq(design * root[:, None], target * root, rcond=None)[0]
+    return cast("Array", solution)  # numpy's stubs lose the float64 of lstsq
 
 
 def _bisquare(residual: Array, tukey_c: float) -> tuple[Array, float]:

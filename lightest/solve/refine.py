@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, cast
 
 import numpy as np
 
@@ -24,8 +24,9 @@ if TYPE_CHECKING:
 
     Array = npt.NDArray[np.float64]
 
-    #: Visibility (K, N) in [0, 1] of the working pixels for (K, 3) light positions.
-    Render = Callable[[Array], npt.NDArray[np.floating]]
+    #: Visibility (K, N) in [0, 1] of the working pixels for (K, 3) light positions (uint8
+    #: 0 or 1 from a shadow renderer).
+    Render = Callable[[Array], npt.NDArray[np.floating | np.uint8]]
 
 
 def stencil(dims: int) -> Array:
@@ -119,7 +120,8 @@ def _quadratic_terms(s: Array) -> Array:
 def _fit_model(offsets: Array, scores: Array) -> tuple[Array, Array]:
     """Gradient (D,) and Hessian (D, D) of a quadratic fitted to scores at (P, D) offsets."""
     dims = offsets.shape[1]
-    c = np.linalg.lstsq(_quadratic_terms(offsets), scores, rcond=None)[0]
+    # numpy's stubs lose the float64 of lstsq.
+    c = cast("Array", np.linalg.lstsq(_quadratic_terms(offsets), scores, rcond=None)[0])
     hessian = np.diag(2 * c[1 + dims : 1 + 2 * dims])
     for k, (i, j) in enumerate(itertools.combinations(range(dims), 2)):
         hessian[i, j] = hessian[j, i] = c[1 + 2 * dims + k]

@@ -60,7 +60,9 @@ class Boundary(NamedTuple):
     ``turns`` (M, 3) how the normal changes towards the sunny side (the mean normal of N*_x
     minus the point's): across an attached shadow boundary it turns towards the sun."""
 
-    index: npt.NDArray[np.intp]
+    # The field shadows tuple.index, which nothing calls on a Boundary; renaming it would
+    # change the interface.
+    index: npt.NDArray[np.intp]  # type: ignore[assignment]
     vectors: npt.NDArray[np.float64]
     normals: npt.NDArray[np.float64]
     turns: npt.NDArray[np.float64]

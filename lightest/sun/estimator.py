@@ -122,7 +122,8 @@ def stack_pass(
     :data:`~lightest.geometry.GEOMETRY_FRAMES`, and the scene points from that depth."""
     config = config or SunConfig()
     stride = grid_stride(intrinsics.width, intrinsics.height, config.labels.max_samples)
-    cells, depths, indices, stamps = [], [], [], []
+    cells, indices, stamps = [], [], []
+    depths: list[npt.NDArray[np.float32]] = []
     for frame in frames:
         cells.append(cell_luminance(frame.color, stride))
         if len(depths) < GEOMETRY_FRAMES:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import cv2
 import numpy as np
@@ -89,7 +89,8 @@ def cell_luminance(color: npt.NDArray[np.uint8], stride: int) -> npt.NDArray[np.
     """(H // stride * W // stride,) mean linear luminance of each cell of a uint8 frame."""
     gh, gw = color.shape[0] // stride, color.shape[1] // stride
     y = luminance_image(np.ascontiguousarray(color[: gh * stride, : gw * stride]))
-    return cv2.resize(y, (gw, gh), interpolation=cv2.INTER_AREA).ravel()
+    cells = cv2.resize(y, (gw, gh), interpolation=cv2.INTER_AREA)
+    return cast("npt.NDArray[np.float32]", cells).ravel()
 
 
 def scene_points(
@@ -186,5 +187,8 @@ def dense_shadow_map(
     alpha = np.full(gh * gw, np.nan, dtype=np.float32)
     known = labels != UNLABELED
     alpha[points.index[known]] = (labels[known] == SUNLIT).astype(np.float32)
-    image = cv2.resize(color[: gh * s, : gw * s], (gw, gh), interpolation=cv2.INTER_AREA)
+    image = cast(
+        "npt.NDArray[np.uint8]",
+        cv2.resize(color[: gh * s, : gw * s], (gw, gh), interpolation=cv2.INTER_AREA),
+    )
     return dense_fill(alpha.reshape(gh, gw), image / 255.0)

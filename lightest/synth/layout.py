@@ -79,11 +79,9 @@ def draw_cameras(
     color = camera(config.color_size, config.color_focal_px)
     depth = camera(config.depth_size, config.depth_focal_px)
     angles = np.radians(rng.uniform(-1, 1, 3) * config.misalignment_deg)
-    translation = [
-        -rng.uniform(*config.baseline_m),
-        rng.uniform(-0.001, 0.001),
-        rng.uniform(-0.001, 0.001),
-    ]
+    translation = np.array(
+        [-rng.uniform(*config.baseline_m), rng.uniform(-0.001, 0.001), rng.uniform(-0.001, 0.001)]
+    )
     return color, depth, Extrinsics(_rotation(angles), translation)
 
 
@@ -209,7 +207,7 @@ def _solid(
         base + up * size[2] / 2,
         rotation,
         size,
-        _albedo(rng, 0.15, 0.7),
+        np.array(_albedo(rng, 0.15, 0.7)),
         str(rng.choice(TEXTURES)) if textured else None,
     )
     return footprint, occluder

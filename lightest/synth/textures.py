@@ -9,7 +9,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 from importlib import resources
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import cv2
 import numpy as np
@@ -35,10 +35,13 @@ def texture(name: str) -> npt.NDArray[np.float32]:
         msg = f"unknown texture {name!r} (choose from {', '.join(TEXTURES)})"
         raise ValueError(msg)
     data = resources.files("lightest.synth").joinpath(f"data/{name}.png").read_bytes()
-    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_GRAYSCALE)
-    image = image.astype(np.float32)
-    lo, hi = np.percentile(image, [1, 99])
-    image = np.clip((image - lo) / max(hi - lo, 1.0), 0.0, 1.0)
+    decoded = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_GRAYSCALE)
+    if decoded is None:
+        msg = f"texture {name!r} is not a readable image"
+        raise ValueError(msg)
+    pixels = decoded.astype(np.float32)
+    lo, hi = np.percentile(pixels, [1, 99])
+    image = np.clip((pixels - lo) / max(hi - lo, 1.0), 0.0, 1.0)
     image.setflags(write=False)
     return image
 
@@ -51,11 +54,11 @@ def sample(name: str, uv: Array, tile_m: float) -> npt.NDArray[np.float32]:
     n = len(uv)
     cols = 4096
     rows = max(-(-n // cols), 1)
-    grid = np.zeros((rows * cols, 2), dtype=np.float32)
-    grid[:n] = np.mod(np.asarray(uv) / tile_m, 1.0) * (w, h)
-    grid = grid.reshape(rows, cols, 2)
+    flat = np.zeros((rows * cols, 2), dtype=np.float32)
+    flat[:n] = np.mod(np.asarray(uv) / tile_m, 1.0) * (w, h)
+    grid = flat.reshape(rows, cols, 2)
     out = cv2.remap(image, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-    return out.reshape(-1)[:n]
+    return cast("npt.NDArray[np.float32]", out).reshape(-1)[:n]
 
 
 @dataclass(frozen=True)

@@ -137,7 +137,8 @@ def write_truth(
 ) -> None:
     """Write ``truth.json`` and ``masks.npz`` into ``out_dir``, each atomically."""
     with atomic_path(out_dir / MASKS_FILE) as tmp, tmp.open("wb") as stream:
-        np.savez_compressed(stream, **masks.arrays())
+        # numpy's stubs check ``**`` arrays against ``allow_pickle`` too.
+        np.savez_compressed(stream, **masks.arrays())  # type: ignore[arg-type]
     text = json.dumps(truth_dict(scene, recording=recording), indent=1)
     with atomic_path(out_dir / TRUTH_FILE) as tmp:
         tmp.write_text(text + "\n", encoding="utf-8")
