@@ -42,7 +42,7 @@ import dataclasses
 import functools
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, TypeVar
 
 import numpy as np
 
@@ -93,6 +93,8 @@ if TYPE_CHECKING:
 INTERIOR_SAMPLES = 2
 #: How many pixel sets lit by all lights but one are remembered (by the lights' positions).
 REMEMBERED_OTHERS_LIT = 8
+
+T = TypeVar("T")
 
 
 class SearchLevel(NamedTuple):
@@ -563,7 +565,7 @@ class LightSolver:
         the aligning lights the ``units`` pay for, each from where its last step would carry
         it on; those whose steps stop moving them (or that took ``align.max_steps``) settle,
         and the joint fit is due. The units left."""
-        if self.grid is None or self.render is None:
+        if self.grid is None or self._interior is None or self.render is None:
             return state, units
         config = self.config
         cost = config.budget.align_cost
@@ -624,7 +626,7 @@ class LightSolver:
         chosen = list(chosen)
         if level is None:
             return state, chosen, units
-        searches = self._advance(state, chosen, level.pool(delta), units)
+        searches = self._advance(level, state, chosen, level.pool(delta), units)
         units -= sum(
             search.renders - _rounds(state.light(i).search) for i, search in searches.items()
         )
@@ -672,6 +674,7 @@ class LightSolver:
 
     def _advance(
         self,
+        level: SearchLevel,
         state: SolverState,
         chosen: Sequence[int],
         delta: npt.NDArray[np.floating],
@@ -679,17 +682,13 @@ class LightSolver:
     ) -> dict[int, Search]:
         """The chosen lights' searches after ``rounds`` rounds in turn, by id (those that
         ran)."""
-        level = self.search
-        assert level is not None
         config = self.config
-        searching = [i for i in chosen if state.light(i).search is not None]
+        started = {i: search for i in chosen if (search := state.light(i).search) is not None}
         searches: dict[int, Search] = {}
         objectives: dict[int, tuple[PartialCorrelation, Callable[[Array], bool] | None]] = {}
         while rounds > 0:
             active = [
-                i
-                for i in searching
-                if not search_done(searches.get(i, state.light(i).search), config.refine)
+                i for i in started if not search_done(searches.get(i, started[i]), config.refine)
             ]
             if not active:
                 break
@@ -704,8 +703,7 @@ class LightSolver:
                         near if light.candidate is not None else None,
                     )
                 objective, abandon = objectives[light_id]
-                search = searches.get(light_id, light.search)
-                assert search is not None
+                search = searches.get(light_id, started[light_id])
                 searches[light_id] = search_round(
                     search,
                     level.render,
@@ -721,10 +719,10 @@ class LightSolver:
     def _working_maps(self, searches: Sequence[Search]) -> list[npt.NDArray[np.float32]]:
         """The (N,) maps at the searches' positions on the working samples: their own when
         they search there, else rendered in one call."""
-        assert self.render is not None and self.search is not None
-        if self.search.render is self.render:
+        render = _required(self.render, "renderer")
+        if _required(self.search, "search level").render is render:
             return [np.asarray(search.visibility, dtype=np.float32) for search in searches]
-        maps = self.render(np.stack([search.position for search in searches]))
+        maps = render(np.stack([search.position for search in searches]))
         return list(maps.astype(np.float32))
 
     def fit_jointly(
@@ -748,7 +746,7 @@ class LightSolver:
         while passes > 0 and units >= cost:
             units -= cost
             positions = np.stack([light.fitted for light in lights])
-            fitted = self._joint_pass(lights, now.target)
+            fitted = self._joint_pass(self.falloff, lights, now.target)
             moved_far = np.abs(fitted - positions).max(axis=1) > config.joint.pass_tol
             if not moved_far.any():
                 passes = 0
@@ -770,17 +768,18 @@ class LightSolver:
                 )
         return dataclasses.replace(state.with_lights(lights), joint_passes=passes), units
 
-    def _joint_pass(self, lights: Sequence[TrackedLight], target: Array) -> Array:
+    def _joint_pass(
+        self, falloff: Falloff, lights: Sequence[TrackedLight], target: npt.NDArray[np.floating]
+    ) -> Array:
         """One fit of the positions (K, 3) of ``lights`` to the falloff of ``target``; with
         ``joint.decide_pixels``, all of it on that regular subsample of the pixels."""
-        assert self.falloff is not None
         config = self.config
-        falloff, joint = self.falloff, config.joint
+        joint = config.joint
         maps = np.stack([light.visibility for light in lights])
         if joint.decide_pixels is not None:
             pixels = fit_pixels(target, joint.decide_pixels)
             target, maps = target[pixels], maps[:, pixels]
-            falloff = functools.partial(_on_pixels, self.falloff, pixels)
+            falloff = functools.partial(_on_pixels, falloff, pixels)
             joint = dataclasses.replace(joint, max_pixels=None)
         positions = np.stack([light.fitted for light in lights])
         seen = maps.astype(np.float64)
@@ -880,18 +879,18 @@ class LightSolver:
 
     def _design(
         self, lights: Sequence[TrackedLight], pixels: npt.NDArray[np.intp], *, shaded: bool
-    ) -> list[Array]:
+    ) -> list[npt.NDArray[np.floating]]:
         """The intensity fit's columns: each light's visibility on ``pixels``, times its
         falloff there with the shading model (the last one's again while the lights and
         pixels are the same, as in every held frame)."""
         maps = [light.visibility[pixels] for light in lights]
         if not shaded or not lights:
             return maps
-        assert self.falloff is not None
+        falloff = _required(self.falloff, "falloff")
         positions = np.stack([light.fitted for light in lights])
         key = positions.tobytes() + pixels.tobytes()
         if self._gains is None or self._gains[0] != key:
-            self._gains = (key, self.falloff(positions, pixels))
+            self._gains = (key, falloff(positions, pixels))
         return list(self._gains[1] * np.stack(maps))
 
     def _lit_by_others(
@@ -914,6 +913,15 @@ class LightSolver:
                 self._others_lit.pop(next(iter(self._others_lit)))
             self._others_lit[key] = ~shadowed
         return self._others_lit[key]
+
+
+def _required(collaborator: T | None, name: str) -> T:
+    """``collaborator``, an optional constructor argument that the caller's path needs (a
+    shaded frame needs the falloff, a refinement the renderer)."""
+    if collaborator is None:
+        msg = f"the solver was built without a {name}"
+        raise RuntimeError(msg)
+    return collaborator
 
 
 def _progress(state: SolverState) -> tuple[object, ...]:
