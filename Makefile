@@ -54,6 +54,7 @@ bench: setup
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(PY) -m mypy lightest app
 
 format: setup
 	$(VENV)/bin/ruff format .
