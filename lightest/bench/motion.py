@@ -8,12 +8,21 @@ switch and dim as usual. Every frame of every recording counts in the per-frame 
 Two sets of seeds: ``TUNED`` is the one any tuning may look at; ``HELD_OUT`` is never tuned
 on and is reported beside it, since figures tuned on one set of synthetic scenes flatter
 the estimator on others.
+
+Each recording runs twice: through ``lightest estimate``'s path (every frame solved in
+order, the solver bounded by ``--budget`` or not), and through ``lightest serve``'s
+(:class:`~lightest.pipeline.background.LiveEstimator`: the solver in its own process, every
+frame estimated at once from its latest lights), paced at the recording's 30 frames/s. The
+live rows add how late after its frame was due each estimate was done; their per-frame
+times leave out each recording's first frame, which the service solves before its clock
+starts.
 """
 
 from __future__ import annotations
 
 import itertools
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,7 +32,10 @@ import numpy as np
 from lightest.bench.lights import estimate_case
 from lightest.bench.table import BenchRow
 from lightest.evaluate import evaluate, frame_estimate, match_frame, merge
-from lightest.pipeline.estimator import EstimatorConfig
+from lightest.pipeline.background import LIVE_BUDGET, BackgroundSolver, LiveEstimator
+from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
+from lightest.pipeline.setup import prepare_scene
+from lightest.recordings import open_recording
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:
@@ -71,6 +83,10 @@ def moving_light(estimates: list[LightEstimate], truth: Truth) -> Motion:
     """How the estimates followed the moving light of ``truth``."""
     move = next(s for s in truth.segments if s.name == "move")
     switch = next(s for s in truth.segments if s.name == "switch")
+    mover = move.light
+    if mover is None:
+        msg = "the recording's move segment moves no light"
+        raise ValueError(msg)
     by_frame = {e.frame: e for e in estimates}
     errors: list[float] = []
     ids: list[int] = []
@@ -78,14 +94,14 @@ def moving_light(estimates: list[LightEstimate], truth: Truth) -> Motion:
         state, estimate = truth.frames[index], by_frame[index]
         match = match_frame(state, frame_estimate(estimate), gate=GATE_M)
         for t, e in match.pairs:
-            if state.lights[t].id == move.light:
+            if state.lights[t].id == mover:
                 light = estimate.lights[e]
                 errors.append(float(np.linalg.norm(light.position - state.lights[t].position)))
                 ids.append(light.id)
     changes = sum(a != b for a, b in itertools.pairwise(ids))
     # Back home at the switch segment's start, until the switched light goes off a third in.
     window = range(switch.start, switch.start + (switch.stop - switch.start) // 3)
-    home = np.asarray(truth.frames[switch.start].lights[move.light].position)
+    home = np.asarray(truth.frames[switch.start].lights[mover].position, dtype=np.float64)
     nearest = []
     for index in window:
         found = [x.position for x in by_frame[index].lights]
@@ -140,22 +156,79 @@ def _rows(label: str, motions: list[Motion], ms: list[float], evaluation: Any) -
     ]
 
 
+def live_case(
+    recording: Path, *, config: EstimatorConfig
+) -> tuple[list[LightEstimate], list[float], list[float]]:
+    """``lightest serve``'s estimates of every non-reference frame, paced at the recording's
+    clock from the end of the first frame's: the estimates, each frame's ms after the first,
+    and how late (ms) after its frame was due each estimate was done."""
+    with open_recording(recording) as source:
+        scene = prepare_scene(source)
+        frames = [f for f in source.frames(depth=False) if f.index not in scene.skipped]
+        intrinsics = source.color_intrinsics
+    with (
+        LightEstimator(scene, intrinsics, config=config) as estimator,
+        BackgroundSolver(scene, intrinsics, config) as background,
+    ):
+        live = LiveEstimator(estimator, background)
+        estimates = [live.estimate(frames[0])]
+        started = time.monotonic() - frames[0].timestamp
+        late = []
+        for frame in frames[1:]:
+            due = started + frame.timestamp
+            time.sleep(max(0.0, due - time.monotonic()))
+            estimates.append(live.estimate(frame))
+            late.append(1e3 * (time.monotonic() - due))
+    return estimates, [e.timing_ms["total"] for e in estimates[1:]], late
+
+
+def _recordings(tmp: Path, seeds: tuple[int, ...]) -> list[tuple[Path, Path, Path]]:
+    """(recording, its truth's folder, its shadow-map cache) of each seed and configuration."""
+    out = []
+    for seed in seeds:
+        for k, changes in enumerate(CONFIGURATIONS):
+            config = PRESETS["default"].replace(**SEGMENTS, **changes)
+            folder = tmp / f"seed{seed}-{k}"
+            recording = write_synth(
+                folder, generate_scene(config, seed), fmt="folder", progress=False
+            )
+            out.append((recording, folder, tmp / f"cache{seed}-{k}"))
+    return out
+
+
 def run(*, tuned: tuple[int, ...] = TUNED, held_out: tuple[int, ...] = HELD_OUT) -> list[BenchRow]:
+    """The suite's rows: ``estimate``'s path (its defaults: unbounded), then ``serve``'s
+    (its default budget), on each set of seeds."""
     rows: list[BenchRow] = []
     with tempfile.TemporaryDirectory(prefix="lightest-bench-motion-") as tmp:
         for label, seeds in (("tuned seeds", tuned), ("held-out seeds", held_out)):
-            motions, ms, evaluations = [], [], []
-            for seed in seeds:
-                for k, changes in enumerate(CONFIGURATIONS):
-                    config = PRESETS["default"].replace(**SEGMENTS, **changes)
-                    out = Path(tmp) / f"seed{seed}-{k}"
-                    scene = generate_scene(config, seed)
-                    recording = write_synth(out, scene, fmt="folder", progress=False)
-                    estimator = EstimatorConfig(cache_dir=Path(tmp) / f"cache{seed}-{k}")
-                    estimates, _, frame_ms = estimate_case(recording, config=estimator)
-                    truth = load_truth(out)
+            cases = _recordings(Path(tmp), seeds)
+            seeds_text = f"{label} {', '.join(map(str, seeds))}"
+            for live in (False, True):
+                motions, ms, late, evaluations = [], [], [], []
+                for recording, folder, cache in cases:
+                    config = EstimatorConfig(cache_dir=cache)
+                    if live:
+                        config = config.with_budget(LIVE_BUDGET)
+                        estimates, frame_ms, frame_late = live_case(recording, config=config)
+                        late.extend(frame_late)
+                    else:
+                        estimates, _, frame_ms = estimate_case(recording, config=config)
+                    truth = load_truth(folder)
                     motions.append(moving_light(estimates, truth))
                     evaluations.append(evaluate(estimates, truth))
                     ms.extend(frame_ms)
-            rows += _rows(f"{label} {', '.join(map(str, seeds))}", motions, ms, merge(evaluations))
+                path = "serve" if live else "estimate"
+                rows += _rows(f"{path}, {seeds_text}", motions, ms, merge(evaluations))
+                if live:
+                    rows.append(
+                        BenchRow(
+                            "motion",
+                            f"{path}, {seeds_text}: lights done after due (p99)",
+                            float(np.percentile(late, 99)),
+                            "ms",
+                            50.0,
+                            False,
+                        )
+                    )
     return rows
