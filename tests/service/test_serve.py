@@ -6,6 +6,7 @@ The clients are ``subscriber.py`` processes that import nothing from lightest.
 from __future__ import annotations
 
 import json
+import re
 import signal
 import socket
 import subprocess
@@ -33,7 +34,7 @@ def _endpoint(port: int) -> str:
 
 
 def _serve(recording: Path, *options: str) -> subprocess.Popen:
-    command = [sys.executable, "-m", "lightest", "serve", str(recording / "recording.db3")]
+    command = [sys.executable, "-m", "lightest", "-v", "serve", str(recording / "recording.db3")]
     command += ["--cache", str(recording / "cache"), *options]
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -86,6 +87,10 @@ def test_subscriber_receives_every_frame_valid(
     assert report["frames"] == report["lights"]
     assert (report["camera"], report["plane"]) == (1, 1)
     assert "Traceback" not in err
+    # Realtime: how late after its frame was due each frame's lights went out.
+    late = re.search(r"lights put ([\d.]+) ms after .* due at the median, ([\d.]+) ms at p99", err)
+    assert late is not None, err
+    assert 0 <= float(late[1]) <= float(late[2]) < 1e3 * len(_served_frames(short_recording))
 
 
 def test_late_joiner_queries_then_sigterm(short_recording: Path, tmp_path: Path) -> None:
