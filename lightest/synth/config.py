@@ -47,6 +47,11 @@ class SceneConfig:
     light_distance_m: Range = (1.2, 3.0)
     #: Angle of the light above the plane as seen from the plane centre (degrees).
     light_elevation_deg: Range = (45.0, 80.0)
+    #: Radius (m) of each light, drawn per light: a lamp of radius r > 0 is a sphere and casts
+    #: soft shadows (:mod:`lightest.synth.render`); (0, 0) gives point lights. The radii are
+    #: drawn after everything else, so a seed gives the same scene, noise included, at any
+    #: radius; at (0, 0) nothing is drawn and the recording is that of a point-light scene.
+    light_radius_m: Range = (0.0, 0.0)
     #: Smallest azimuth difference between two lights (degrees), so their shadows differ.
     light_separation_deg: float = 50.0
     #: Tinted lights take a color temperature in ``cct_k``; otherwise they are white.
@@ -116,6 +121,9 @@ class SceneConfig:
             "dim_floor must be in [0, 1]": 0 <= self.dim_floor <= 1,
             "fps must be > 0": self.fps > 0,
             "move_speed_mps must be > 0": self.move_speed_mps is None or self.move_speed_mps > 0,
+            "light_radius_m must be a range of radii >= 0": 0
+            <= self.light_radius_m[0]
+            <= self.light_radius_m[1],
         }
         for message, ok in checks.items():
             if not ok:
@@ -136,6 +144,11 @@ class SceneConfig:
         }
 
     @property
+    def area_lights(self) -> bool:
+        """Whether the lights have a size (and the scene draws their radii)."""
+        return self.light_radius_m[1] > 0
+
+    @property
     def frame_count(self) -> int:
         return sum(self.segment_lengths.values())
 
@@ -143,19 +156,29 @@ class SceneConfig:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The fields as a JSON object; ``light_radius_m`` only for area lights, so the
+        truth of a point-light scene reads as it did before lights had a size."""
+        data = dataclasses.asdict(self)
+        if not self.area_lights:
+            del data["light_radius_m"]
+        return data
 
+
+# The embedded recordings/default: short enough to ship, every segment present.
+_DEFAULT = SceneConfig(
+    reference_frames=6, static_frames=6, move_frames=8, switch_frames=6, dim_frames=6
+)
 
 #: Named configurations of ``lightest synth --preset``.
 PRESETS: dict[str, SceneConfig] = {
-    # The embedded recordings/default: short enough to ship, every segment present.
-    "default": SceneConfig(
-        reference_frames=6, static_frames=6, move_frames=8, switch_frames=6, dim_frames=6
-    ),
+    "default": _DEFAULT,
     # A longer recording with three tinted lights and five occluders.
     "demo": SceneConfig(lights=3, occluders=5),
     # One white light, one box, fixed exposure: the easiest case for an estimator.
     "easy": SceneConfig(
         lights=1, occluders=1, occluder_kinds=("box",), tint=False, exposure_jitter=0.0
     ),
+    # The default recording under lamps of 0-3 cm radius: soft shadows, penumbrae up to
+    # about 2 cm wide on the table.
+    "soft": _DEFAULT.replace(light_radius_m=(0.0, 0.03)),
 }

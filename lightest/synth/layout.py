@@ -3,6 +3,7 @@ table, the occluders standing on it and the lights at their home positions."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -24,11 +25,12 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True, eq=False)
 class SceneLight:
-    """A point light of a synthetic scene, as the truth has it: its fixed color and its
-    home position (the estimated light is :class:`lightest.solve.Light`).
+    """A light of a synthetic scene, as the truth has it: its fixed color, size and home
+    position (the estimated light is :class:`lightest.solve.Light`).
 
     ``power``: radiant intensity (irradiance × m²) such that, at ``position``, its
-    unshadowed irradiance at the plane centre is ``intensity``.
+    unshadowed irradiance at the plane centre is ``intensity``. ``radius``: 0 for a point
+    light, else the radius (m) of a spherical lamp centred on ``position``.
     """
 
     id: int
@@ -37,9 +39,11 @@ class SceneLight:
     power: float
     color: tuple[float, float, float]
     cct_k: float | None
+    radius: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        """The truth's light; ``radius`` only for a lamp with a size (absent reads as 0)."""
+        data: dict[str, Any] = {
             "id": self.id,
             "position": np.asarray(self.position).tolist(),
             "intensity": self.intensity,
@@ -47,6 +51,9 @@ class SceneLight:
             "color": list(self.color),
             "cct_k": self.cct_k,
         }
+        if self.radius > 0:
+            data["radius"] = self.radius
+        return data
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SceneLight:
@@ -57,6 +64,7 @@ class SceneLight:
             float(data["power"]),
             tuple(data["color"]),
             data["cct_k"],
+            float(data.get("radius", 0.0)),
         )
 
 
@@ -288,3 +296,15 @@ def draw_lights(
     mix = (1 - config.ambient_tint) + config.ambient_tint * sky
     mix /= mix.max()
     return tuple(lights), ambient, (float(mix[0]), float(mix[1]), float(mix[2]))
+
+
+def draw_radii(
+    config: SceneConfig, lights: tuple[SceneLight, ...], rng: np.random.Generator
+) -> tuple[SceneLight, ...]:
+    """``lights`` with radii drawn in ``config.light_radius_m``; point lights draw nothing."""
+    if not config.area_lights:
+        return lights
+    radii = rng.uniform(*config.light_radius_m, len(lights))
+    return tuple(
+        dataclasses.replace(light, radius=float(r)) for light, r in zip(lights, radii, strict=True)
+    )

@@ -18,6 +18,7 @@ from lightest.synth.layout import (
     draw_material,
     draw_occluders,
     draw_plane,
+    draw_radii,
 )
 from lightest.synth.timeline import draw_timeline, segments_of
 
@@ -71,6 +72,9 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator | int) -> Scene
     lights, ambient, ambient_color = draw_lights(config, plane, rng)
     segments = segments_of(config)
     frames = draw_timeline(config, plane, lights, ambient, ambient_color, segments, rng)
+    noise_seed = int(rng.integers(2**63))
+    # Last, so that the lamps' sizes change nothing else the seed gives.
+    lights = draw_radii(config, lights, rng)
     return Scene(
         config=config,
         color=color,
@@ -82,7 +86,7 @@ def generate_scene(config: SceneConfig, rng: np.random.Generator | int) -> Scene
         lights=lights,
         frames=frames,
         segments=segments,
-        noise_seed=int(rng.integers(2**63)),
+        noise_seed=noise_seed,
         seed=seed,
         # librealsense's camera_info keys, which its recordings store as device info.
         device={

@@ -59,7 +59,8 @@ class FrameState:
 
     Irradiance of a surface point p: ``E(p) = ambient * ambient_color + sum over ON lights
     of intensity * color * g(p) * O(p)`` with ``g`` the cosine / r² falloff normalized to 1 at
-    the plane centre and ``O`` binary visibility. ``exposure``: linear multiplier from
+    the plane centre and ``O`` the share of the light that p sees (0 or 1 for a point light;
+    :mod:`lightest.synth.render`). ``exposure``: linear multiplier from
     albedo × E to the sensor value encoded as sRGB.
     """
 

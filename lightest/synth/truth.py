@@ -4,7 +4,10 @@
 holds the color-resolution masks as ``np.packbits`` along rows (compressed): ``plane``,
 ``occluder`` and ``labels`` (static), ``shadow`` (n_frames, H, W/8) and the per-light
 visibility, stored once per distinct light position: ``visibility`` (K, H, W/8) with
-``visibility_index`` (n_frames, n_lights) pointing into it.
+``visibility_index`` (n_frames, n_lights) pointing into it. A pixel sees a light where it sees
+at least half of it (:data:`~lightest.synth.render.SHADOW_FRACTION`) and is in shadow where it
+sees less of a light that is on: for a lamp with a size, the umbra and the inner half of the
+penumbra; for a point light, exactly its shadow.
 """
 
 from __future__ import annotations
@@ -65,7 +68,8 @@ class Truth:
     config: dict[str, Any]
 
     def visibility(self, frame: int, light: int) -> npt.NDArray[np.bool_]:
-        """(H, W) pixels whose surface point sees light ``light`` in frame ``frame``."""
+        """(H, W) pixels whose surface point sees (at least half of) light ``light`` in frame
+        ``frame``."""
         return self.visibility_masks[self.visibility_index[frame, light]]
 
 
