@@ -22,12 +22,13 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help="generate a synthetic RGB-D recording with ground-truth lights and shadows",
         description=(
             "Render a seeded synthetic scene as an Intel RealSense R200 would record it: a "
-            "textured table seen obliquely, occluders standing on it, 1-3 point lights above "
-            "it, auto-exposed noisy sRGB color (640x480) and R200-like depth (480x360, its own "
-            "camera, holes, flying pixels, z^2 noise). The frames are a shadowless reference "
-            "segment, a static segment, then one light moves, one switches off and on, one "
-            "dims. DIR receives the recording, truth.json (calibration, plane, occluders, per "
-            "frame lights and exposure) and masks.npz (plane, occluder, shadow, visibility)."
+            "textured table seen obliquely, occluders standing on it, 1-3 point lights (or "
+            "lamps with a size: --light-radius) above it, auto-exposed noisy sRGB color "
+            "(640x480) and R200-like depth (480x360, its own camera, holes, flying pixels, "
+            "z^2 noise). The frames are a shadowless reference segment, a static segment, "
+            "then one light moves, one switches off and on, one dims. DIR receives the "
+            "recording, truth.json (calibration, plane, occluders, per frame lights and "
+            "exposure) and masks.npz (plane, occluder, shadow, visibility)."
         ),
         epilog="presets: " + "; ".join(f"{k}: {_describe(c)}" for k, c in PRESETS.items()),
     )
@@ -57,8 +58,15 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         parser.add_argument(
             f"--{name}-frames", type=_count, metavar="N", help=f"frames of the {name} segment"
         )
-    parser.add_argument("--lights", type=int, metavar="N", help="point lights (1-8)")
+    parser.add_argument("--lights", type=int, metavar="N", help="lights (1-8)")
     parser.add_argument("--occluders", type=_count, metavar="N", help="occluders (0-8)")
+    parser.add_argument(
+        "--light-radius",
+        type=float,
+        metavar="M",
+        help="every light a spherical lamp of radius M metres, casting soft shadows "
+        "(default 0: point lights; the soft preset draws 0-0.03 per light)",
+    )
     parser.add_argument(
         "--exposure-jitter",
         type=float,
@@ -93,7 +101,12 @@ def _describe(config: SceneConfig) -> str:
     return (
         f"{config.frame_count} frames, {config.lights} {lights} lights, "
         f"{config.occluders} occluders, {exposure}"
-    )
+    ) + (_radii(config.light_radius_m) if config.area_lights else "")
+
+
+def _radii(radii: tuple[float, float]) -> str:
+    lo, hi = (f"{100 * r:g}" for r in radii)
+    return f", lamps of radius {lo} cm" if lo == hi else f", lamps of radius {lo}-{hi} cm"
 
 
 def _count(text: str) -> int:
@@ -115,6 +128,7 @@ def config_from_args(args: argparse.Namespace) -> SceneConfig:
         exposure_jitter=args.exposure_jitter,
         tint=args.tint,
         scale=args.scale,
+        light_radius_m=None if args.light_radius is None else (args.light_radius,) * 2,
     )
     try:
         return PRESETS[args.preset].replace(**{k: v for k, v in changes.items() if v is not None})
