@@ -2,8 +2,9 @@
 
 Set-up: reference and geometry (:mod:`lightest.pipeline.setup`), the ratio estimator's pair
 table, the occluder mesh, candidate lights and their cached shadow maps, the solver. Per
-frame: ratio map and shading on the working samples, selection on the ratio, refinement,
-then intensities, distances and colours fitted to the shading, all vectorized.
+frame: ratio map and shading on the working samples (:mod:`lightest.ratio.shading`), then
+the solver (:mod:`lightest.solve`): selection on the ratio, refinement, intensities,
+distances and colors fitted to the shading (:mod:`lightest.shadows.falloff`).
 """
 
 from __future__ import annotations
@@ -31,16 +32,12 @@ from lightest.shadows import (
     simplify_mesh,
 )
 from lightest.solve import (
-    BudgetConfig,
     LightSolver,
-    RefineConfig,
     SearchLevel,
-    SelectConfig,
     ShadowBank,
     SolverConfig,
 )
 from lightest.solve.hold import sample_blocks
-from lightest.solve.joint import JointConfig
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -60,36 +57,6 @@ MIN_LIGHT_HEIGHT = 0.05
 MAX_LIGHT_REACH = 1.25
 
 
-#: The solver options of an estimator, which always fits the positions to the measured
-#: shading (:mod:`lightest.solve.joint`): its pattern search need only pin the directions,
-#: and stopping it at 8 mm and 12 rounds, not 4 mm and 24, cut the p99 of the bench suite's
-#: frames from 1.10 to 0.83 s at the same accuracy. Its soft ratio keeps the shadows of weak
-#: lights, so a new light needs a coefficient of 0.17, not 0.3: a suite recording's overhead
-#: light (share 0.23), whose shadow lies mostly in two others', correlates 0.18, and at 0.3
-#: was found only in some frames (the slowest response of the suite went from 9 frames to 2).
-#: Every refinement runs to its end in the frame it is due in (see :func:`bounded_solver`).
-SHADED_SOLVER = SolverConfig(
-    select=SelectConfig(threshold=0.17),
-    refine=RefineConfig(min_step=0.008, max_rounds=12),
-    budget=BudgetConfig.unbounded(),
-)
-
-
-def bounded_solver(units: int) -> SolverConfig:
-    """:data:`SHADED_SOLVER` with ``units`` of refinement work a frame
-    (:class:`~lightest.solve.BudgetConfig`). A new light's search runs across its direction
-    alone, a few rounds a frame, and the joint fit, its edge states decided on 4096 pixels,
-    gives its distance: searched in space over a few frames, with the joint fit waiting for
-    the search's end, the first light of a bench recording stayed 1.4 m off along its
-    direction for 14 frames; searched across it, it was 4 mm off from its first frame."""
-    return dataclasses.replace(
-        SHADED_SOLVER,
-        refine=dataclasses.replace(SHADED_SOLVER.refine, lateral=True),
-        joint=JointConfig(decide_pixels=4096, iterations=10, pass_tol=0.005),
-        budget=BudgetConfig(units=units),
-    )
-
-
 @dataclass(frozen=True)
 class EstimatorConfig:
     """Options of the whole per-frame estimate.
@@ -104,12 +71,11 @@ class EstimatorConfig:
     ``cache_dir``: where candidate shadow maps are cached (default ``$XDG_CACHE_HOME/lightest``).
     ``search_pool`` and ``search_faces``: refinements search on blocks of that many samples
     a side, with the occluder mesh simplified to that many triangles (None: on the working
-    samples and the mesh itself): on llvmpipe a round of 15 maps takes about 3 ms so, 27 ms
-    on the working samples and a 4000-face mesh.
+    samples and the mesh itself), about 9x cheaper a round (docs/tuning.md).
     """
 
     ratio: RatioConfig = field(default_factory=RatioConfig)
-    solver: SolverConfig = field(default_factory=lambda: SHADED_SOLVER)
+    solver: SolverConfig = field(default_factory=SolverConfig)
     candidates: int = 512
     max_faces: int = 4000
     refine: bool = True
@@ -124,9 +90,10 @@ class EstimatorConfig:
         return dataclasses.replace(self, solver=dataclasses.replace(self.solver, select=select))
 
     def with_budget(self, units: int) -> EstimatorConfig:
-        """This configuration with ``units`` of refinement work a frame (:func:`bounded_solver`),
-        its searches on blocks of 2 x 2 samples and a 300-face mesh."""
-        solver = dataclasses.replace(bounded_solver(units), select=self.solver.select)
+        """This configuration with ``units`` of refinement work a frame
+        (:meth:`~lightest.solve.SolverConfig.with_budget`), its searches on blocks of 2 x 2
+        samples and a 300-face mesh."""
+        solver = self.solver.with_budget(units)
         return dataclasses.replace(self, solver=solver, search_pool=2, search_faces=300)
 
 

@@ -95,8 +95,7 @@ class IntensityConfig:
     ratio's scale is fitted too (see the module docstring), else it is taken as exact.
     ``min_reported``: a light whose fitted share is below this stays tracked (and in the fit)
     but is not reported: a shadow that faint is the residue of mesh and sensor errors, which
-    the selection's correlation cannot tell from a light (bench lights have shares >= 0.08;
-    such residue fits 0.006-0.011)."""
+    the selection's correlation cannot tell from a light."""
 
     iterations: int = 8
     tukey_c: float = TUKEY_C

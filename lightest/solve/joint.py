@@ -3,18 +3,15 @@
 A shadow pins its light's direction from the occluder but hardly its distance. The measured
 shading ``s (L_a + sum_i L_i g_i O_i)`` fixes the whole position: each light's cosine / r³
 falloff ``g_i`` varies over the plane with where the light is, and its shadow ``O_i`` tells
-its share from the others'. With the true maps of a suite recording's frame, the Fisher
-information of that shading puts the lights within 2-13 mm.
+its share from the others'.
 
 Fitted one light at a time beside the others' current positions, each fit takes up the
-others' errors: on a suite recording, beside a neighbour 0.36 m off along its direction, a
-light's fit went 0.27 m off the other way (both fitted together: 6 and 24 mm). So the 3K
-coordinates are fitted together: Levenberg-Marquardt with the K + 1 linear unknowns
-projected out of the Jacobian (variable projection), Tukey's bisquare weights so that pixels
-the maps get wrong do not pull, and a prior that holds each light's direction near the one
-its shadows gave. The maps are held fixed during a fit (a light moving a few centimetres
-moves its shadow by less than a sample); the caller renders them at the new positions and
-fits again.
+others' errors (docs/tuning.md), so the 3K coordinates are fitted together:
+Levenberg-Marquardt with the K + 1 linear unknowns projected out of the Jacobian (variable
+projection), Tukey's bisquare weights so that pixels the maps get wrong do not pull, and a
+prior that holds each light's direction near the one its shadows gave. The maps are held
+fixed during a fit (a light moving a few centimetres moves its shadow by less than a
+sample); the caller renders them at the new positions and fits again.
 """
 
 from __future__ import annotations
@@ -49,8 +46,7 @@ class JointConfig:
     """Options of the joint position fit.
 
     ``passes``: fits, each on maps rendered at the last one's positions (the shadows move
-    with the lights; on the bench suite one pass left a light 0.1-0.4 m off in three of 24
-    recordings, three passes none); ``iterations``: damped Gauss-Newton steps per fit at
+    with the lights); ``iterations``: damped Gauss-Newton steps per fit at
     most; ``tukey_c``: in robust sigmas; ``max_pixels``: regular subsample the fit runs on;
     ``min_share``: lights with a smaller share keep their positions (their falloff fixes
     nothing); ``derivative_step`` (m): of the numerical Jacobian; ``tol`` (m): a step that
@@ -59,10 +55,8 @@ class JointConfig:
     fitted on a regular subsample of this many pixels, which the fit then runs on, several
     times cheaper (None: on every pixel, the fit on its own ``max_pixels``).
     ``direction_sigma_deg``: sigma of the prior that holds each light's direction from the
-    scene centre to the one its shadows gave (None: no prior). The shading fixes directions
-    well where its falloff is strong, but a weak light 3 m away follows shading errors of
-    0.2 % (the smooth part of what JPEG changes in the default recording) by decimetres and
-    turns by degrees; shadows pin directions to a few tenths of a degree.
+    scene centre to the one its shadows gave (None: no prior): shadows pin directions better
+    than the falloff of a weak, far light does.
     ``enabled``: off keeps the positions of the selection.
     """
 

@@ -42,15 +42,16 @@ class RefineConfig:
     """Options of the pattern search: ``step`` (m) first probe distance, None for half the
     candidate spacing; ``lateral``: a light found anew is searched for across its direction
     from the scene centre alone (its distance left to a fit of the shading's falloff);
-    ``min_step`` (m) where it stops; ``max_rounds`` render calls at most; ``max_stretch``
-    longest stencil axis over the shortest; ``abandon_moves``: moves in a
-    row onto positions the caller will discard that end the search (on four bench
-    recordings no search that made three such moves left them again; one that made two did)."""
+    ``min_step`` (m) where it stops, ``max_rounds`` render calls at most (8 mm and 12: the
+    joint fit of the shading gives the distances, the search need only pin the directions;
+    see docs/tuning.md); ``max_stretch`` longest stencil axis over the shortest;
+    ``abandon_moves``: moves in a row onto positions the caller will discard that end the
+    search."""
 
     step: float | None = None
     lateral: bool = False
-    min_step: float = 0.004
-    max_rounds: int = 24
+    min_step: float = 0.008
+    max_rounds: int = 12
     max_stretch: float = 16.0
     abandon_moves: int = 3
 

@@ -40,7 +40,8 @@ if TYPE_CHECKING:
 class SelectConfig:
     """Options of the greedy selection.
 
-    ``max_lights``: most lights per frame. ``threshold``: least coefficient of a new light;
+    ``max_lights``: most lights per frame. ``threshold``: least coefficient of a new light
+    (0.17: the soft ratio keeps weak lights' shadows, see docs/tuning.md);
     ``keep_threshold``: least coefficient of a tracked light. ``track_margin``: a tracked map
     is preferred unless a grid candidate beats it by this much. ``min_shadow_fraction``: least
     share of the remaining pixels a map must shadow to count. ``merge_distance`` (m): a
@@ -54,7 +55,7 @@ class SelectConfig:
     """
 
     max_lights: int = 3
-    threshold: float = 0.3
+    threshold: float = 0.17
     keep_threshold: float = 0.15
     track_margin: float = 0.02
     min_shadow_fraction: float = 0.002

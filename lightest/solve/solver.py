@@ -117,11 +117,12 @@ class BudgetConfig:
     the working samples and their edges), a joint pass ``joint_cost``, a light's probes
     ``probe_cost`` (six maps). ``select_rounds``: rounds of each light found anew, run in
     the selection itself, so that its first estimate and the pixels it explains are off the
-    grid. None: no limit.
+    grid. None (the default): no limit, every refinement runs to its end in the frame it is
+    due in.
     """
 
-    units: int | None = 6
-    select_rounds: int | None = 2
+    units: int | None = None
+    select_rounds: int | None = None
     align_cost: int = 4
     joint_cost: int = 5
     probe_cost: int = 3
@@ -131,11 +132,6 @@ class BudgetConfig:
         if self.units is not None and self.units < max(costs):
             msg = f"a budget of {self.units} units a frame cannot pay for a step of {max(costs)}"
             raise ValueError(msg)
-
-    @classmethod
-    def unbounded(cls) -> BudgetConfig:
-        """Every refinement, joint pass and probe run to its end in the frame it is due."""
-        return cls(units=None, select_rounds=None)
 
 
 @dataclass(frozen=True)
@@ -152,6 +148,20 @@ class SolverConfig:
     joint: JointConfig = field(default_factory=JointConfig)
     align: AlignConfig = field(default_factory=AlignConfig)
     budget: BudgetConfig = field(default_factory=BudgetConfig)
+
+    def with_budget(self, units: int, *, select_rounds: int = 2) -> SolverConfig:
+        """These options with ``units`` of refinement work a frame and ``select_rounds``
+        rounds for a light found anew. A new light's search then runs across its direction
+        alone, a few rounds a frame, and the joint fit, its edge states decided on 4096
+        pixels, gives its distance (see docs/tuning.md)."""
+        return dataclasses.replace(
+            self,
+            refine=dataclasses.replace(self.refine, lateral=True),
+            joint=dataclasses.replace(
+                self.joint, decide_pixels=4096, iterations=10, pass_tol=0.005
+            ),
+            budget=BudgetConfig(units=units, select_rounds=select_rounds),
+        )
 
 
 class Selection(NamedTuple):

@@ -30,15 +30,12 @@ if TYPE_CHECKING:
 @dataclass(frozen=True)
 class TrackConfig:
     """``gate`` (m): farthest a light found anew is taken for a tracked one that moved;
-    ``moved_gate`` (m): the same for a light chosen in the last frame (None: ``gate``). A
-    wider one keeps a light's id through a jump, but its map moves with it, so where it
-    jumps back it is found again by a refinement, and the joint fit that follows moves the
-    others: on the default recording, whose light jumps 0.5-0.7 m a frame, 1.5 m kept one
-    id and left the weak light 0.6-0.9 m off for eight frames (0.3 m with ``gate``);
-    ``snap_distance`` (m): a larger change of the fitted position is taken as a move, a
-    smaller one (re-estimation noise) is blended in by ``smoothing`` per frame;
-    ``max_missed``: frames a light survives unseen (its map stays in the selection pool, so
-    a light switched back on keeps its id)."""
+    ``moved_gate`` (m): the same for a light chosen in the last frame (None: ``gate``; a
+    wider one keeps ids through jumps at a cost, see docs/tuning.md); ``snap_distance`` (m):
+    a larger change of the fitted position is taken as a move, a smaller one (re-estimation
+    noise) is blended in by ``smoothing`` per frame; ``max_missed``: frames a light survives
+    unseen (its map stays in the selection pool, so a light switched back on keeps its
+    id)."""
 
     gate: float = 0.5
     moved_gate: float | None = None

@@ -3,15 +3,20 @@ the lights a full selection would."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from lightest.interfaces import FrameRatios
-from lightest.solve import BudgetConfig, LightSolver
+from lightest.solve import LightSolver, SelectConfig
 from lightest.solve.hold import HoldConfig, sample_blocks, unchanged
+from lightest.solve.refine import RefineConfig
 from lightest.solve.solver import SolverConfig
 
-UNBOUNDED = SolverConfig(budget=BudgetConfig.unbounded())
+UNBOUNDED = SolverConfig(
+    select=SelectConfig(threshold=0.3), refine=RefineConfig(min_step=0.004, max_rounds=24)
+)
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +50,7 @@ def test_held_frames_give_the_lights_of_a_full_selection(scene, truth, blocks):
         LightSolver(
             scene.bank,
             scene.render,
-            config=SolverConfig(hold=HoldConfig(enabled=False), budget=UNBOUNDED.budget),
+            config=dataclasses.replace(UNBOUNDED, hold=HoldConfig(enabled=False)),
         ),
     ]
     runs: list[list] = [[], []]

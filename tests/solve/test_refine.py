@@ -5,6 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from lightest.solve import PartialCorrelation, refine_position
+from lightest.solve.refine import RefineConfig
+
+#: A search that pins the distance too (to 4 mm, in up to 24 rounds): the default leaves
+#: it to the joint fit of the shading, which these tests do not run.
+FINE = RefineConfig(min_step=0.004, max_rounds=24)
 
 
 def test_partial_correlation_without_others_is_pearson() -> None:
@@ -49,7 +54,9 @@ def test_refinement_beats_the_grid(scene, truth) -> None:
     light = truth.light_at(2.5, 50, 200)
     delta = truth.ratio_map(scene.maps(light[None]), [0.3], rng)
     start = light + np.array([0.25, -0.2, 0.2])  # about one grid spacing off
-    refined = refine_position(scene.render, PartialCorrelation(delta), start[None], step=0.2)
+    refined = refine_position(
+        scene.render, PartialCorrelation(delta), start[None], step=0.2, config=FINE
+    )
     assert np.linalg.norm(refined.position - light) < 0.05
     assert refined.correlation > PartialCorrelation(delta)(scene.maps(start[None]))[0]
     assert refined.renders <= 24

@@ -49,7 +49,8 @@ def test_tracked_map_wins_within_margin_and_is_kept_by_hysteresis(scene, truth) 
     light = truth.light_at(2.2, 55, 80)
     visibility = scene.maps(light[None])
     delta = truth.ratio_map(visibility, [0.4], rng)
-    picks = select_lights(scene.bank, delta, pool=light[None], pool_maps=visibility)
+    hard = SelectConfig(threshold=0.3)
+    picks = select_lights(scene.bank, delta, pool=light[None], pool_maps=visibility, config=hard)
     assert len(picks) == 1 and picks[0].track == 0
     # A faint shadow (low correlation): too weak for a new light, kept for a tracked one.
     faint = truth.ratio_map(visibility, [0.05], rng)
@@ -132,7 +133,8 @@ def test_a_tracked_light_whose_shadow_a_new_one_covers_is_kept(scene, truth) -> 
     assert (shadow_high & ~shadow_low).mean() < least <= shadow_high.mean()
     delta = truth.ratio_map(maps, [0.4, 0.3], rng)
     centre = np.zeros(3)
-    alone = select_lights(scene.bank, delta, centre=centre)
+    hard = SelectConfig(threshold=0.3)  # at the default 0.17 what is left makes a third pick
+    alone = select_lights(scene.bank, delta, centre=centre, config=hard)
     assert [p.track for p in alone] == [None]
     new = alone[0]
     # A track of the new light itself, where it was (along its ray, beyond merging), whose
@@ -141,13 +143,21 @@ def test_a_tracked_light_whose_shadow_a_new_one_covers_is_kept(scene, truth) -> 
     stale = new.position * (1.0 + 0.6 / np.linalg.norm(new.position))
     pool = np.stack([stale, high])
     pool_maps = np.stack([1.0 - stale_shadow, maps[1]]).astype(np.float32)
-    picks = select_lights(scene.bank, delta, pool=pool, pool_maps=pool_maps, centre=centre)
+    picks = select_lights(
+        scene.bank, delta, pool=pool, pool_maps=pool_maps, centre=centre, config=hard
+    )
     assert [p.track for p in picks] == [None, 1]
     assert np.array_equal(picks[1].position, high)
     # A track not chosen in the last frame is not kept so: most are where a moving light was.
     unseen = np.array([True, False])
     picks = select_lights(
-        scene.bank, delta, pool=pool, pool_maps=pool_maps, centre=centre, pool_seen=unseen
+        scene.bank,
+        delta,
+        pool=pool,
+        pool_maps=pool_maps,
+        centre=centre,
+        pool_seen=unseen,
+        config=hard,
     )
     assert [p.track for p in picks] == [None]
 
@@ -165,8 +175,9 @@ def test_a_lower_threshold_finds_a_light_whose_shadow_others_mostly_cover(scene,
     third = int(np.argmax(np.where((size >= 900) & (inside <= 0.85), inside, 0)))
     lights = bank.positions[[first, second, third]]
     delta = truth.ratio_map(scene.maps(lights), [0.35, 0.3, 0.2], np.random.default_rng(5))
-    assert len(select_lights(bank, delta)) == 2
-    # 0.17: the threshold of the shaded estimator (``lightest.pipeline.estimator``).
-    picks = select_lights(bank, delta, config=SelectConfig(threshold=0.17))
-    assert len(picks) == 3 and picks[2].correlation < SelectConfig().threshold
+    # 0.3, the threshold for the votes' hard ratio, finds two; the default, for the soft
+    # ratio that keeps weak shadows, the third.
+    assert len(select_lights(bank, delta, config=SelectConfig(threshold=0.3))) == 2
+    picks = select_lights(bank, delta)
+    assert len(picks) == 3 and 0.17 <= picks[2].correlation < 0.3
     assert np.linalg.norm(picks[2].position - lights[2]) < bank.spacing

@@ -21,11 +21,14 @@ from lightest.solve import (
 from lightest.solve.align import AlignConfig
 from lightest.solve.drift import DriftConfig
 from lightest.solve.intensities import IntensityConfig
+from lightest.solve.refine import RefineConfig
 from lightest.solve.solver import SolverConfig
 
 #: Every refinement run to its end in the frame it is due in (the paper's solver, and the
 #: figures these tests hold it to); the bounded budget has tests of its own below.
-UNBOUNDED = SolverConfig(budget=BudgetConfig.unbounded())
+UNBOUNDED = SolverConfig(
+    select=SelectConfig(threshold=0.3), refine=RefineConfig(min_step=0.004, max_rounds=24)
+)
 
 
 def _random_lights(rng: np.random.Generator, truth, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -153,7 +156,7 @@ def test_a_move_shorter_than_the_grid_is_followed(scene, truth) -> None:
     light = truth.light_at(2.0, 60, 30)
     side = np.cross(light, [1.0, 0.0, 0.0])
     moved = light + 0.12 * side / np.linalg.norm(side)
-    config = dataclasses.replace(UNBOUNDED, select=SelectConfig(track_margin=1.0))
+    config = dataclasses.replace(UNBOUNDED, select=SelectConfig(threshold=0.3, track_margin=1.0))
     solver = LightSolver(scene.bank, scene.render, config=config)
     estimates = []
     for frame in range(22):
@@ -416,7 +419,9 @@ def test_a_short_move_followed_by_aligning_the_shadows_edges(scene, truth) -> No
     side = np.cross(light, [1.0, 0.0, 0.0])
     moved = light + 0.12 * side / np.linalg.norm(side)
     config = dataclasses.replace(
-        UNBOUNDED, select=SelectConfig(track_margin=1.0), align=AlignConfig(enabled=True)
+        UNBOUNDED,
+        select=SelectConfig(threshold=0.3, track_margin=1.0),
+        align=AlignConfig(enabled=True),
     )
     render = _counting(scene.render)
     solver = LightSolver(scene.bank, render, grid=scene.grid, config=config)
