@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 
     import numpy.typing as npt
 
-    from lightest.solve import LightEstimate
+    from lightest.interfaces import LightEstimate
     from lightest.synth import FrameState, Truth
 
 #: Largest distance (m) at which an estimate may be matched to a true light.

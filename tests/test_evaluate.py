@@ -17,7 +17,7 @@ from lightest.evaluate import (
     true_shares,
     turn_deg,
 )
-from lightest.solve import Light, LightEstimate
+from lightest.interfaces import Light, LightEstimate
 from lightest.synth import Segment, load_truth
 
 DEFAULT = Path(__file__).resolve().parents[1] / "recordings" / "default"

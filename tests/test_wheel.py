@@ -34,13 +34,14 @@ LAYOUT = {"lightest": "lightest", "app": "app", "shaders": "lightest/shaders"}
 
 PROBE = """
 import json
-import app.estimator, lightest
+import app.compositor, app.estimator, lightest
 from lightest.gl import shader_dir
+from lightest.service.serve import DEFAULT_CONFIG
 print(json.dumps({
     "lightest": lightest.__file__,
     "app": app.__file__,
     "shaders": str(shader_dir()),
-    "zenoh_config": app.estimator.DEFAULT_CONFIG.is_file(),
+    "zenoh_config": DEFAULT_CONFIG.is_file(),
 }))
 """
 

@@ -21,9 +21,7 @@ import numpy as np
 
 from lightest.bench.table import BenchRow
 from lightest.evaluate import evaluate, merge
-from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
-from lightest.pipeline.setup import prepare_scene
-from lightest.recordings import open_recording
+from lightest.pipeline import EstimatorConfig, LightEstimator, open_replay
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:
@@ -116,15 +114,13 @@ def estimate_case(
     percentile of the held frames of three suite recordings took 21-26 ms so, 14-21 ms
     decoded ahead (four runs each). False measures it that way.
     """
-    with open_recording(recording) as source:
-        scene = prepare_scene(source)
-        frames: Iterable[RGBDFrame] = (
-            f for f in source.frames(depth=False) if f.index not in scene.skipped
-        )
+    with open_replay(recording) as replay:
+        frames: Iterable[RGBDFrame] = replay.frames(depth=False)
         if decode_ahead:
             frames = list(frames)
+        intrinsics = replay.recording.color_intrinsics
         start = time.perf_counter()
-        with LightEstimator(scene, source.color_intrinsics, config=config) as estimator:
+        with LightEstimator(replay.scene, intrinsics, config=config) as estimator:
             setup_s = time.perf_counter() - start
             estimates = [estimator.estimate(f) for f in frames]
     return estimates, setup_s, [e.timing_ms["total"] for e in estimates]

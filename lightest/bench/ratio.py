@@ -20,7 +20,7 @@ import numpy as np
 
 from lightest.bench.table import BenchRow
 from lightest.geometry import scene_geometry
-from lightest.pipeline.setup import prepare_scene
+from lightest.pipeline import prepare_scene
 from lightest.ratio import VARIANTS, RatioConfig, RatioEstimator
 from lightest.recordings import open_recording
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth

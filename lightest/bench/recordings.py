@@ -14,13 +14,14 @@ import numpy as np
 from lightest.bench.table import BenchRow
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.recordings import (
+    RECORDING_NAMES,
     RecordingContent,
     SourceInfo,
     StampedImage,
     StreamInfo,
     open_recording,
+    write_recording,
 )
-from lightest.recordings.writers import RECORDING_NAMES, write_recording
 
 if TYPE_CHECKING:
     from collections.abc import Iterator

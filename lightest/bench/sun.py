@@ -11,8 +11,7 @@ import numpy as np
 from lightest.bench.table import BenchRow
 from lightest.recordings import open_recording
 from lightest.sun import SunEstimator, SunPath, stack_pass
-from lightest.synth import load_truth
-from lightest.synth.outdoor import OutdoorConfig, generate_outdoor, load_outdoor, write_outdoor
+from lightest.synth import OutdoorConfig, generate_outdoor, load_outdoor, load_truth, write_outdoor
 
 
 def _angle(a: np.ndarray | None, b: list[float]) -> float:

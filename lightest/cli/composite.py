@@ -44,7 +44,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.compositor import run_compositor
+    from lightest.service import run_compositor
 
     objects = load_scene(args.objects)
     written = run_compositor(

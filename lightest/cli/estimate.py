@@ -11,17 +11,14 @@ from tqdm import tqdm
 
 from lightest.atomic import atomic_lines
 from lightest.cli.options import add_budget_argument, add_recording_arguments
-from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
-from lightest.pipeline.setup import clamp_span, prepare_scene
+from lightest.pipeline import EstimatorConfig, LightEstimator, open_replay
 from lightest.ratio import save_png
-from lightest.recordings import open_recording
-from lightest.viz import draw_shadow_contours, plot_series
-from lightest.viz.contours import light_color
+from lightest.viz import draw_shadow_contours, light_color, plot_series
 
 if TYPE_CHECKING:
     import argparse
 
-    from lightest.solve import LightEstimate
+    from lightest.interfaces import LightEstimate
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -97,31 +94,31 @@ def run(args: argparse.Namespace) -> int:
     if args.budget is not None:
         config = config.with_budget(args.budget)
     config = config.with_max_lights(args.max_lights)
-    with open_recording(
-        args.recording, color_topic=args.color_topic, depth_topic=args.depth_topic
-    ) as recording:
-        start, stop = clamp_span(args.frames or (0, None), len(recording), "--frames")
-        scene = prepare_scene(
-            recording, reference_frames=args.reference_frames, reference=args.reference
-        )
-        skip = scene.skipped
+    with open_replay(
+        args.recording,
+        frames=args.frames,
+        reference_frames=args.reference_frames,
+        reference=args.reference,
+        color_topic=args.color_topic,
+        depth_topic=args.depth_topic,
+    ) as replay:
         if args.viz:
             args.viz.mkdir(parents=True, exist_ok=True)
         history: list[LightEstimate] = []
         with (
-            LightEstimator(scene, recording.color_intrinsics, config=config) as estimator,
+            LightEstimator(
+                replay.scene, replay.recording.color_intrinsics, config=config
+            ) as estimator,
             atomic_lines(args.out) as out,
         ):
             frames = tqdm(
-                recording.frames(start, stop, depth=False),
-                total=stop - start,
+                replay.frames(depth=False),
+                total=len(replay),
                 desc="lightest estimate",
                 unit="frame",
                 disable=args.quiet,
             )
             for frame in frames:
-                if frame.index in skip:
-                    continue
                 estimate = estimator.estimate(frame)
                 out.write(json.dumps(estimate_line(estimate)) + "\n")
                 out.flush()

@@ -10,9 +10,8 @@ from tqdm import tqdm
 from lightest.cli import UsageError
 from lightest.cli.options import add_recording_arguments, frame_range
 from lightest.geometry import GeometryError
-from lightest.pipeline.setup import clamp_span, prepare_scene
+from lightest.pipeline import open_replay
 from lightest.ratio import VARIANTS, RatioConfig, RatioEstimator, ratio_image, save_npy, save_png
-from lightest.recordings import open_recording
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -51,16 +50,16 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def run(args: argparse.Namespace) -> int:
     config = RatioConfig(variant=args.variant, eps_r=args.eps_r, eps_l=args.eps_l)
-    with open_recording(
-        args.recording, color_topic=args.color_topic, depth_topic=args.depth_topic
-    ) as recording:
-        start, stop = clamp_span(args.frames or (0, None), len(recording), "--frames")
-        scene = prepare_scene(
-            recording,
-            reference_frames=args.reference_frames,
-            reference=args.reference,
-            geometry_frames=args.geometry_frames,
-        )
+    with open_replay(
+        args.recording,
+        frames=args.frames,
+        reference_frames=args.reference_frames,
+        reference=args.reference,
+        geometry_frames=args.geometry_frames,
+        color_topic=args.color_topic,
+        depth_topic=args.depth_topic,
+    ) as replay:
+        scene, recording = replay.scene, replay.recording
         try:
             estimator = RatioEstimator(scene.geometry, scene.reference, config=config)
         except GeometryError as err:
@@ -68,8 +67,9 @@ def run(args: argparse.Namespace) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         written = 0
         frames = tqdm(
-            recording.frames(start, stop),
-            total=stop - start,
+            # Every frame of the span, the reference frames included.
+            recording.frames(*replay.span),
+            total=replay.span[1] - replay.span[0],
             desc="lightest ratio",
             unit="frame",
         )

@@ -10,10 +10,8 @@ from tqdm import tqdm
 
 from lightest.cli.options import add_recording_arguments
 from lightest.composite import Compositor, Lighting, load_scene
-from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
-from lightest.pipeline.setup import clamp_span, prepare_scene
+from lightest.pipeline import EstimatorConfig, LightEstimator, open_replay
 from lightest.ratio import save_png
-from lightest.recordings import open_recording
 
 if TYPE_CHECKING:
     import argparse
@@ -48,37 +46,33 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def run(args: argparse.Namespace) -> int:
     objects = load_scene(args.objects)
-    with open_recording(
-        args.recording, color_topic=args.color_topic, depth_topic=args.depth_topic
-    ) as recording:
-        start, stop = clamp_span(args.frames or (0, None), len(recording), "--frames")
-        scene = prepare_scene(
-            recording, reference_frames=args.reference_frames, reference=args.reference
-        )
-        skip = scene.skipped
+    with open_replay(
+        args.recording,
+        frames=args.frames,
+        reference_frames=args.reference_frames,
+        reference=args.reference,
+        color_topic=args.color_topic,
+        depth_topic=args.depth_topic,
+    ) as replay:
+        intrinsics = replay.recording.color_intrinsics
         args.out.mkdir(parents=True, exist_ok=True)
         written = 0
         with (
             LightEstimator(
-                scene, recording.color_intrinsics, config=EstimatorConfig(cache_dir=args.cache)
+                replay.scene, intrinsics, config=EstimatorConfig(cache_dir=args.cache)
             ) as estimator,
             Compositor(
-                recording.color_intrinsics,
-                scene.geometry.plane.frame,
-                objects,
-                exposure=args.exposure,
+                intrinsics, replay.scene.geometry.plane.frame, objects, exposure=args.exposure
             ) as compositor,
         ):
             frames = tqdm(
-                recording.frames(start, stop),
-                total=stop - start,
+                replay.frames(),
+                total=len(replay),
                 desc="lightest render",
                 unit="frame",
                 disable=args.quiet,
             )
             for frame in frames:
-                if frame.index in skip:
-                    continue
                 lighting = Lighting.from_estimate(estimator.estimate(frame))
                 composite = compositor.render(frame.color, lighting)
                 save_png(args.out / f"composite_{frame.index:05d}.png", composite.image)

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from lightest.cli.options import add_budget_argument, add_recording_arguments
-from lightest.pipeline.background import LIVE_BUDGET
+from lightest.pipeline import LIVE_BUDGET
 
 if TYPE_CHECKING:
     import argparse
@@ -97,9 +97,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 def run(args: argparse.Namespace) -> int:
     import zenoh
 
-    from app.estimator import ServeOptions, load_config, main
     from lightest.cli import UsageError
-    from lightest.service import stream_keys
+    from lightest.service import ServeOptions, load_config, serve, stream_keys
 
     try:
         stream_keys(args.stream)
@@ -121,6 +120,6 @@ def run(args: argparse.Namespace) -> int:
     )
     try:
         conf = load_config(args.config, listen=args.listen, connect=args.connect)
-        return main(conf, args.stream, args.recording, options=options)
+        return serve(conf, args.stream, args.recording, options=options)
     except zenoh.ZError as err:
         raise UsageError(f"zenoh: {err}") from err

@@ -13,7 +13,7 @@ import numpy as np
 from lightest.atomic import atomic_path
 from lightest.cli import UsageError
 from lightest.geometry import scene_geometry
-from lightest.ratio.drawing import save_png
+from lightest.ratio import save_png
 from lightest.recordings import open_recording
 from lightest.sun import SHADOW, SUNLIT, SunEstimator, SunPath, stack_pass
 

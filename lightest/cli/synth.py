@@ -7,7 +7,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from lightest.cli import UsageError
-from lightest.recordings.writers import RECORDING_NAMES, WRITE_FORMATS
+from lightest.recordings import RECORDING_NAMES, WRITE_FORMATS
 from lightest.synth import PRESETS, generate_scene, write_synth
 
 if TYPE_CHECKING:
@@ -151,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_outdoor(args: argparse.Namespace) -> int:
-    from lightest.synth.outdoor import OUTDOOR_PRESET, generate_outdoor, write_outdoor
+    from lightest.synth import OUTDOOR_PRESET, generate_outdoor, write_outdoor
 
     config = OUTDOOR_PRESET if args.scale is None else replace(OUTDOOR_PRESET, scale=args.scale)
     outdoor = generate_outdoor(config, args.seed)

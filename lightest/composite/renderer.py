@@ -26,8 +26,7 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from lightest.composite.scene import VirtualObject
-    from lightest.interfaces import Extrinsics, Intrinsics
-    from lightest.solve import LightEstimate
+    from lightest.interfaces import Extrinsics, Intrinsics, LightEstimate
 
 #: Lights the shaders take (the atlas is 2 x 2 tiles); weaker ones beyond are dropped.
 MAX_LIGHTS = 4

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lightest.recordings.errors import RecordingError
+from lightest.recordings import RecordingError
 
 #: Shapes a scene may use.
 SHAPES = ("sphere", "box", "capsule")

@@ -11,10 +11,7 @@ from lightest.geometry.plane import (
     NOISE_COEFFICIENT,
     Plane,
     SceneGeometry,
-    detect_plane,
-    fit_plane,
-    grow_regions,
-    ransac_plane,
+    plane_axes,
     scene_geometry,
 )
 from lightest.geometry.points import (
@@ -33,11 +30,8 @@ __all__ = [
     "SceneGeometry",
     "average_depth",
     "block_mean",
-    "detect_plane",
-    "fit_plane",
-    "grow_regions",
     "organized_normals",
     "organized_points",
-    "ransac_plane",
+    "plane_axes",
     "scene_geometry",
 ]

@@ -32,25 +32,24 @@ from lightest.shadows import (
 )
 from lightest.solve import (
     BudgetConfig,
+    JointConfig,
     LightSolver,
     RefineConfig,
     SearchLevel,
     SelectConfig,
     ShadowBank,
     SolverConfig,
+    sample_blocks,
 )
-from lightest.solve.hold import sample_blocks
-from lightest.solve.joint import JointConfig
 
 if TYPE_CHECKING:
     from pathlib import Path
 
     import numpy.typing as npt
 
-    from lightest.interfaces import Intrinsics, RGBDFrame
+    from lightest.interfaces import Intrinsics, LightEstimate, RGBDFrame
     from lightest.pipeline.setup import SceneSetup
     from lightest.shadows import Mesh, PlaneSamples
-    from lightest.solve import LightEstimate
 
 #: Ratio at or above which a sample counts as fully lit when measuring the lit colour.
 LIT_RATIO = 0.97

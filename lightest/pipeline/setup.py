@@ -1,14 +1,15 @@
-"""One-time scene set-up shared by every command: reference image and main-plane geometry."""
+"""One-time scene set-up shared by every command: reference image and main-plane geometry,
+and the frames to estimate after it (:func:`open_replay`)."""
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from lightest.geometry import GEOMETRY_FRAMES, GeometryError, average_depth, scene_geometry
-from lightest.ratio import find_reference_frames, load_reference_image, mean_color
-from lightest.ratio.reference import IMAGE_SUFFIXES
+from lightest.ratio import IMAGE_SUFFIXES, find_reference_frames, load_reference_image, mean_color
 from lightest.recordings import open_recording
 
 if TYPE_CHECKING:
@@ -116,6 +117,57 @@ def prepare_scene(
     except GeometryError as err:
         raise SetupError(f"{recording.path}: {err}") from err
     return SceneSetup(reference=image, reference_frames=used, depth=depth, geometry=geometry)
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A recording opened for estimation: its scene set up, the span of frames to go through.
+
+    ``span``: (start, stop) color frame indices, already cut to the recording.
+    """
+
+    recording: Recording
+    scene: SceneSetup
+    span: tuple[int, int]
+
+    def frames(self, *, depth: bool = True) -> Iterator[RGBDFrame]:
+        """The span's frames but the reference frames, which get no estimate. ``depth=False``
+        does not decode the depth, which the per-frame estimate never reads."""
+        skipped = self.scene.skipped
+        for frame in self.recording.frames(*self.span, depth=depth):
+            if frame.index not in skipped:
+                yield frame
+
+    def __len__(self) -> int:
+        """How many frames :meth:`frames` yields."""
+        (start, stop), skipped = self.span, self.scene.skipped
+        return stop - start - len(range(max(start, skipped.start), min(stop, skipped.stop)))
+
+
+@contextmanager
+def open_replay(
+    path: str | Path,
+    *,
+    frames: Span | None = None,
+    reference_frames: Span | None = None,
+    reference: str | Path | None = None,
+    geometry_frames: Span | None = None,
+    color_topic: str | None = None,
+    depth_topic: str | None = None,
+) -> Iterator[Replay]:
+    """The recording at ``path`` open, its span ``frames`` (``--frames``, default all) cut
+    to it and its scene prepared (:func:`prepare_scene`), in that order so a span that
+    selects nothing fails before the set-up. Raises :class:`SetupError` and
+    :class:`~lightest.recordings.RecordingError`."""
+    with open_recording(path, color_topic=color_topic, depth_topic=depth_topic) as recording:
+        span = clamp_span(frames or (0, None), len(recording), "--frames")
+        scene = prepare_scene(
+            recording,
+            reference_frames=reference_frames,
+            reference=reference,
+            geometry_frames=geometry_frames,
+        )
+        yield Replay(recording, scene, span)
 
 
 def _external_reference(path: Path) -> npt.NDArray[np.float32]:

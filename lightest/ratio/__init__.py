@@ -7,26 +7,27 @@ dense fill propagates ratios to unvoted pixels with the matting Laplacian.
 
 from __future__ import annotations
 
-from lightest.ratio.dense import dense_fill, matting_laplacian
+from lightest.ratio.dense import dense_fill
 from lightest.ratio.drawing import ratio_image, save_npy, save_png
-from lightest.ratio.estimator import VARIANTS, RatioConfig, RatioEstimator, RatioMap
-from lightest.ratio.pairs import PairTable, albedo_pairs, random_partners
-from lightest.ratio.reference import find_reference_frames, load_reference_image, mean_color
-from lightest.ratio.voting import brighter_partner_votes, exposure_gain, ratio_of_ratios_votes
+from lightest.ratio.estimator import VARIANTS, RatioConfig, RatioEstimator
+from lightest.ratio.pairs import PairTable, random_partners
+from lightest.ratio.reference import (
+    IMAGE_SUFFIXES,
+    find_reference_frames,
+    load_reference_image,
+    mean_color,
+)
+from lightest.ratio.voting import ratio_of_ratios_votes
 
 __all__ = [
+    "IMAGE_SUFFIXES",
     "VARIANTS",
     "PairTable",
     "RatioConfig",
     "RatioEstimator",
-    "RatioMap",
-    "albedo_pairs",
-    "brighter_partner_votes",
     "dense_fill",
-    "exposure_gain",
     "find_reference_frames",
     "load_reference_image",
-    "matting_laplacian",
     "mean_color",
     "random_partners",
     "ratio_image",

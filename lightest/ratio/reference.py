@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from lightest.recordings.errors import RecordingError
+from lightest.recordings import RecordingError
 
 if TYPE_CHECKING:
     from collections.abc import Iterable

@@ -12,21 +12,26 @@ from typing import TYPE_CHECKING, Any
 from lightest.recordings.detect import detect_format, single_bag
 from lightest.recordings.errors import RecordingError
 from lightest.recordings.recording import Recording
+from lightest.recordings.registration import DepthRegistration
 from lightest.recordings.source import RecordingContent, SourceInfo, StampedImage, StreamInfo
+from lightest.recordings.writers import RECORDING_NAMES, WRITE_FORMATS, write_recording
 
 if TYPE_CHECKING:
     from lightest.recordings.source import Source
 
 __all__ = [
+    "RECORDING_NAMES",
+    "WRITE_FORMATS",
+    "DepthRegistration",
     "Recording",
     "RecordingContent",
     "RecordingError",
     "SourceInfo",
     "StampedImage",
     "StreamInfo",
-    "detect_format",
     "open_recording",
     "open_source",
+    "write_recording",
 ]
 
 

@@ -1,41 +1,15 @@
-"""Messages of the live light service (``lightest serve``): lights, camera and plane as JSON.
+"""The live light service (``lightest serve``) and its compositor client (``lightest composite``).
 
-Building them is pure (:mod:`lightest.service.messages`); the zenoh side lives in
-``app/estimator.py``. Every message names its JSON Schema, shipped in ``lightest/schemas``.
+Messages (lights, camera and plane as JSON) are built purely in :mod:`lightest.service.messages`,
+each naming its JSON Schema, shipped in ``lightest/schemas``; the zenoh side is
+:mod:`lightest.service.serve` and :mod:`lightest.service.compositor`. ``app/`` holds their
+entry points and zenoh config.
 """
 
 from __future__ import annotations
 
-from lightest.service.messages import (
-    CAMERA_SCHEMA,
-    LIGHTS_SCHEMA,
-    PLANE_SCHEMA,
-    StreamKeys,
-    ambient_harmonics,
-    camera_message,
-    frame_attachment,
-    lights_message,
-    plane_message,
-    primary_light,
-    sh_basis,
-    stream_keys,
-)
-from lightest.service.schemas import load_schema, validate_frame_attachment, validate_message
+from lightest.service.compositor import run_compositor
+from lightest.service.messages import stream_keys
+from lightest.service.serve import ServeOptions, load_config, serve
 
-__all__ = [
-    "CAMERA_SCHEMA",
-    "LIGHTS_SCHEMA",
-    "PLANE_SCHEMA",
-    "StreamKeys",
-    "ambient_harmonics",
-    "camera_message",
-    "frame_attachment",
-    "lights_message",
-    "load_schema",
-    "plane_message",
-    "primary_light",
-    "sh_basis",
-    "stream_keys",
-    "validate_frame_attachment",
-    "validate_message",
-]
+__all__ = ["ServeOptions", "load_config", "run_compositor", "serve", "stream_keys"]

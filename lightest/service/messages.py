@@ -20,8 +20,7 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from lightest.geometry import Plane
-    from lightest.interfaces import Intrinsics
-    from lightest.solve import LightEstimate
+    from lightest.interfaces import Intrinsics, LightEstimate
 
 LIGHTS_SCHEMA = "lightest/lights/1"
 CAMERA_SCHEMA = "lightest/camera/1"

@@ -2,39 +2,30 @@
 
 from __future__ import annotations
 
-from lightest.shadows.candidates import candidate_lights, plane_axes
-from lightest.shadows.maps import ShadowMaps, candidate_shadow_maps, default_cache_dir
+from lightest.shadows.candidates import candidate_lights
+from lightest.shadows.maps import candidate_shadow_maps
 from lightest.shadows.mesh import Mesh, occluder_mesh, simplify_mesh
 from lightest.shadows.render import ShadowRenderer
 from lightest.shadows.samples import (
-    BlockPooling,
     PlaneSamples,
     SampleGrid,
     block_pooling,
     edge_band,
     finite_mean,
-    interior,
     plane_samples,
-    signed_distance,
 )
 
 __all__ = [
-    "BlockPooling",
     "Mesh",
     "PlaneSamples",
     "SampleGrid",
-    "ShadowMaps",
     "ShadowRenderer",
     "block_pooling",
     "candidate_lights",
     "candidate_shadow_maps",
-    "default_cache_dir",
     "edge_band",
     "finite_mean",
-    "interior",
     "occluder_mesh",
-    "plane_axes",
     "plane_samples",
-    "signed_distance",
     "simplify_mesh",
 ]

@@ -23,7 +23,7 @@ from scipy import ndimage, sparse
 from scipy.sparse.csgraph import connected_components
 
 from lightest.camera import project
-from lightest.geometry.plane import NOISE_COEFFICIENT, plane_axes
+from lightest.geometry import NOISE_COEFFICIENT, plane_axes
 
 if TYPE_CHECKING:
     from collections.abc import Callable

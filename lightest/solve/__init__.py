@@ -8,46 +8,26 @@ explicit :class:`SolverState`; the stages underneath are pure functions.
 
 from __future__ import annotations
 
-from lightest.solve.color import light_colors
-from lightest.solve.correlate import Matching, ShadowBank, pearson
-from lightest.solve.intensities import (
-    IntensityConfig,
-    IntensityFit,
-    simplex_qp,
-    solve_channels,
-    solve_intensities,
-)
-from lightest.solve.refine import PartialCorrelation, RefineConfig, Refined, refine_position
-from lightest.solve.select import Pick, SelectConfig, select_lights, subgrid_position
+# For the type-only imports of pipeline/background.py and bench/motion.py until they name
+# lightest.interfaces, where the type lives; not part of the surface.
+from lightest.interfaces import LightEstimate  # noqa: F401
+from lightest.solve.correlate import ShadowBank
+from lightest.solve.hold import sample_blocks
+from lightest.solve.joint import JointConfig
+from lightest.solve.refine import RefineConfig
+from lightest.solve.select import SelectConfig
 from lightest.solve.solver import BudgetConfig, LightSolver, SearchLevel, SolverConfig
-from lightest.solve.state import SolverState, TrackConfig, TrackedLight
-from lightest.solve.types import Light, LightEstimate
+from lightest.solve.state import TrackedLight
 
 __all__ = [
     "BudgetConfig",
-    "IntensityConfig",
-    "IntensityFit",
-    "Light",
-    "LightEstimate",
+    "JointConfig",
     "LightSolver",
-    "Matching",
-    "PartialCorrelation",
-    "Pick",
     "RefineConfig",
-    "Refined",
     "SearchLevel",
     "SelectConfig",
     "ShadowBank",
     "SolverConfig",
-    "SolverState",
-    "TrackConfig",
     "TrackedLight",
-    "light_colors",
-    "pearson",
-    "refine_position",
-    "select_lights",
-    "simplex_qp",
-    "solve_channels",
-    "solve_intensities",
-    "subgrid_position",
+    "sample_blocks",
 ]

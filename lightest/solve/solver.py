@@ -47,6 +47,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from lightest.color import rgb_to_cct
+from lightest.interfaces import Light, LightEstimate
 from lightest.solve.align import AlignConfig, align_step, lateral_axes
 from lightest.solve.color import color_shares as colour_shares
 from lightest.solve.color import light_colors as light_colours
@@ -70,7 +71,6 @@ from lightest.solve.refine import (
 )
 from lightest.solve.select import SelectConfig, near_any, select_lights
 from lightest.solve.state import SolverState, TrackConfig, TrackedLight, match_tracks, smoothed
-from lightest.solve.types import Light, LightEstimate
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence

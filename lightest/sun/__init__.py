@@ -7,60 +7,7 @@ RANSAC or a constrained sun path for the sun direction, and the time of day it i
 
 from __future__ import annotations
 
-from lightest.sun.boundary import Boundary, BoundaryConfig, BoundaryFinder
-from lightest.sun.direction import (
-    DirectionConfig,
-    SunEstimate,
-    inlier_counts,
-    normal_bins,
-    ransac_direction,
-    sun_path_direction,
-)
-from lightest.sun.estimator import (
-    FrameSun,
-    StackPass,
-    SunConfig,
-    SunEstimator,
-    SunPath,
-    stack_pass,
-)
-from lightest.sun.labels import (
-    SHADOW,
-    SUNLIT,
-    UNLABELED,
-    LabelConfig,
-    ScenePoints,
-    ShadowLabeler,
-    cell_luminance,
-    dense_shadow_map,
-    grid_stride,
-    scene_points,
-)
+from lightest.sun.estimator import FrameSun, SunEstimator, SunPath, stack_pass
+from lightest.sun.labels import SHADOW, SUNLIT, ScenePoints
 
-__all__ = [
-    "SHADOW",
-    "SUNLIT",
-    "UNLABELED",
-    "Boundary",
-    "BoundaryConfig",
-    "BoundaryFinder",
-    "DirectionConfig",
-    "FrameSun",
-    "LabelConfig",
-    "ScenePoints",
-    "ShadowLabeler",
-    "StackPass",
-    "SunConfig",
-    "SunEstimate",
-    "SunEstimator",
-    "SunPath",
-    "cell_luminance",
-    "dense_shadow_map",
-    "grid_stride",
-    "inlier_counts",
-    "normal_bins",
-    "ransac_direction",
-    "scene_points",
-    "stack_pass",
-    "sun_path_direction",
-]
+__all__ = ["SHADOW", "SUNLIT", "FrameSun", "ScenePoints", "SunEstimator", "SunPath", "stack_pass"]

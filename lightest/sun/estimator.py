@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from lightest.geometry.points import GEOMETRY_FRAMES, average_depth
+from lightest.geometry import GEOMETRY_FRAMES, average_depth
 from lightest.solar import day_samples, enu_basis, solar_position, sun_vector, unix_time
 from lightest.sun.boundary import BoundaryConfig, BoundaryFinder
 from lightest.sun.direction import (

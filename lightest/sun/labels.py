@@ -23,10 +23,8 @@ import cv2
 import numpy as np
 
 from lightest.color import luminance_image
-from lightest.geometry.points import block_mean, organized_normals, organized_points
-from lightest.ratio.dense import dense_fill
-from lightest.ratio.pairs import random_partners
-from lightest.ratio.voting import ratio_of_ratios_votes
+from lightest.geometry import block_mean, organized_normals, organized_points
+from lightest.ratio import dense_fill, random_partners, ratio_of_ratios_votes
 
 if TYPE_CHECKING:
     from collections.abc import Iterable
@@ -34,7 +32,7 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from lightest.interfaces import Intrinsics
-    from lightest.ratio.pairs import PairTable
+    from lightest.ratio import PairTable
 
 #: Linear luminance below which a point counts as black (its log stays finite).
 LUMINANCE_FLOOR = 1e-6

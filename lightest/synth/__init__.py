@@ -9,29 +9,35 @@ those back.
 from __future__ import annotations
 
 from lightest.synth.config import PRESETS, SceneConfig
-from lightest.synth.layout import SceneLight
-from lightest.synth.render import Renderer, SynthFrame, render
-from lightest.synth.scene import Scene, generate_scene
-from lightest.synth.shapes import Occluder, ScenePlane
-from lightest.synth.timeline import FrameState, LightState, Segment
+from lightest.synth.outdoor import (
+    OUTDOOR_PRESET,
+    OutdoorConfig,
+    generate_outdoor,
+    load_outdoor,
+    write_outdoor,
+)
+from lightest.synth.render import Renderer
+from lightest.synth.scene import generate_scene
+from lightest.synth.shapes import Occluder
+from lightest.synth.timeline import FrameState, Segment
 from lightest.synth.truth import Truth, load_truth
-from lightest.synth.writer import write_synth
+from lightest.synth.writer import source_info, write_synth
 
 __all__ = [
+    "OUTDOOR_PRESET",
     "PRESETS",
     "FrameState",
-    "LightState",
     "Occluder",
+    "OutdoorConfig",
     "Renderer",
-    "Scene",
     "SceneConfig",
-    "SceneLight",
-    "ScenePlane",
     "Segment",
-    "SynthFrame",
     "Truth",
+    "generate_outdoor",
     "generate_scene",
+    "load_outdoor",
     "load_truth",
-    "render",
+    "source_info",
+    "write_outdoor",
     "write_synth",
 ]

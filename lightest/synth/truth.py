@@ -18,7 +18,7 @@ import numpy as np
 
 from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.recordings.errors import RecordingError
+from lightest.recordings import RecordingError
 from lightest.synth.layout import SceneLight
 from lightest.synth.shapes import Occluder, ScenePlane
 from lightest.synth.timeline import FrameState, Segment

@@ -7,8 +7,15 @@ from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
-from lightest.recordings.source import RecordingContent, SourceInfo, StampedImage, StreamInfo
-from lightest.recordings.writers import RECORDING_NAMES, WRITE_FORMATS, write_recording
+from lightest.recordings import (
+    RECORDING_NAMES,
+    WRITE_FORMATS,
+    RecordingContent,
+    SourceInfo,
+    StampedImage,
+    StreamInfo,
+    write_recording,
+)
 from lightest.synth.render import Renderer
 from lightest.synth.truth import TRUTH_FILE, MaskRecorder, write_truth
 

@@ -3,7 +3,7 @@ intensities over time (Fig. 4). Drawn with OpenCV, so no plotting library is nee
 
 from __future__ import annotations
 
-from lightest.viz.contours import LIGHT_COLORS, draw_shadow_contours
+from lightest.viz.contours import draw_shadow_contours, light_color
 from lightest.viz.plot import plot_series
 
-__all__ = ["LIGHT_COLORS", "draw_shadow_contours", "plot_series"]
+__all__ = ["draw_shadow_contours", "light_color", "plot_series"]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lightest.bench.motion import moving_light
-from lightest.solve import Light, LightEstimate
+from lightest.interfaces import Light, LightEstimate
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 

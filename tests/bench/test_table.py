@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from lightest.bench import BenchRow, format_table
+from lightest.bench import format_table
+from lightest.bench.table import BenchRow
 
 
 def test_small_values_keep_two_significant_digits() -> None:

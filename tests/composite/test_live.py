@@ -167,7 +167,9 @@ def test_live_compositor_renders_ignores_junk_and_resumes(tmp_path: Path) -> Non
         first_log = (tmp_path / "first.log").read_text()
         assert code == 0, first_log
         assert "Traceback" not in first_log
-        assert first_log.count("WARNING app.compositor: ignored") == len(junk), first_log
+        assert first_log.count("WARNING lightest.service.compositor: ignored") == len(junk), (
+            first_log
+        )
         # A restart mid-stream gets camera and plane by query and resumes.
         process = _start(endpoint, scene, out, tmp_path / "second.log")
         try:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from lightest.composite import VirtualObject, load_scene
-from lightest.recordings.errors import RecordingError
+from lightest.recordings import RecordingError
 
 DEFAULT_SCENE = Path(__file__).resolve().parents[2] / "recordings" / "default" / "scene.json"
 GOOD = {"shape": "box", "position": [0.1, -0.2], "size": [0.1, 0.2, 0.3], "albedo": [1, 0, 0.5]}

@@ -12,8 +12,7 @@ import pytest
 
 from lightest.cli import main
 from lightest.composite import Compositor, Lighting, PointLight, VirtualObject
-from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
-from lightest.pipeline.setup import prepare_scene
+from lightest.pipeline import EstimatorConfig, LightEstimator, prepare_scene
 from lightest.recordings import open_recording
 from lightest.synth import PRESETS, Occluder, generate_scene, load_truth, write_synth
 

@@ -11,13 +11,11 @@ from scipy import ndimage
 from lightest.geometry import (
     GeometryError,
     Plane,
-    fit_plane,
-    grow_regions,
     organized_normals,
     organized_points,
-    ransac_plane,
     scene_geometry,
 )
+from lightest.geometry.plane import fit_plane, grow_regions, ransac_plane
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> float:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lightest.geometry import average_depth, scene_geometry
-from lightest.recordings.registration import DepthRegistration
+from lightest.recordings import DepthRegistration
 from lightest.synth import PRESETS, Renderer, generate_scene
 
 

@@ -9,9 +9,14 @@ import pytest
 
 from lightest.evaluate import evaluate
 from lightest.interfaces import FrameRatios
-from lightest.pipeline.background import BackgroundError, BackgroundSolver, LiveEstimator
-from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
-from lightest.pipeline.setup import prepare_scene
+from lightest.pipeline import (
+    BackgroundSolver,
+    EstimatorConfig,
+    LightEstimator,
+    LiveEstimator,
+    prepare_scene,
+)
+from lightest.pipeline.background import BackgroundError
 from lightest.recordings import open_recording
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 

@@ -11,10 +11,9 @@ import pytest
 
 from lightest.cli import main
 from lightest.evaluate import evaluate
-from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
-from lightest.pipeline.setup import prepare_scene
+from lightest.pipeline import EstimatorConfig, LightEstimator, prepare_scene
 from lightest.recordings import open_recording
-from lightest.solve.joint import JointConfig
+from lightest.solve import JointConfig
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.

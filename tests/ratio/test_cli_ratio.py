@@ -9,10 +9,8 @@ import numpy as np
 import pytest
 
 from lightest.cli import main
-from lightest.recordings import RecordingContent, StampedImage
-from lightest.recordings.writers import write_recording
-from lightest.synth import PRESETS, Renderer, generate_scene, load_truth, write_synth
-from lightest.synth.writer import source_info
+from lightest.recordings import RecordingContent, StampedImage, write_recording
+from lightest.synth import PRESETS, Renderer, generate_scene, load_truth, source_info, write_synth
 
 
 @pytest.fixture(scope="module")

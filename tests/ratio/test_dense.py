@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.sparse.linalg import eigsh
 
-from lightest.ratio import dense_fill, matting_laplacian
+from lightest.ratio import dense_fill
+from lightest.ratio.dense import matting_laplacian
 
 
 @pytest.fixture

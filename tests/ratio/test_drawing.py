@@ -8,7 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from lightest.ratio import RatioMap, ratio_image, save_npy, save_png
+from lightest.ratio import ratio_image, save_npy, save_png
+from lightest.ratio.estimator import RatioMap
 
 
 def small_map() -> RatioMap:

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from lightest.ratio import albedo_pairs, random_partners
+from lightest.ratio import random_partners
+from lightest.ratio.pairs import albedo_pairs
 
 
 def real_partners(table) -> tuple[np.ndarray, np.ndarray]:

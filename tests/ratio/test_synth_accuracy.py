@@ -7,7 +7,7 @@ import pytest
 
 from lightest.geometry import average_depth, scene_geometry
 from lightest.ratio import RatioConfig, RatioEstimator, mean_color
-from lightest.recordings.registration import DepthRegistration
+from lightest.recordings import DepthRegistration
 from lightest.synth import PRESETS, Renderer, generate_scene
 
 #: A pixel counts as shadowed below this (linear) illumination ratio.

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lightest.ratio import PairTable, brighter_partner_votes, exposure_gain, ratio_of_ratios_votes
+from lightest.ratio import PairTable, ratio_of_ratios_votes
+from lightest.ratio.voting import brighter_partner_votes, exposure_gain
 
 
 def full_table(n: int) -> PairTable:

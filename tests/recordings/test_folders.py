@@ -13,17 +13,17 @@ from scipy.spatial.transform import Rotation
 
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.recordings import (
+    DepthRegistration,
     RecordingContent,
     RecordingError,
     SourceInfo,
     StampedImage,
     StreamInfo,
-    detect_format,
     open_recording,
+    write_recording,
 )
+from lightest.recordings.detect import detect_format
 from lightest.recordings.folders import quantize_depth, write_folder
-from lightest.recordings.registration import DepthRegistration
-from lightest.recordings.writers import write_recording
 
 if TYPE_CHECKING:
     from pathlib import Path

@@ -16,10 +16,16 @@ from recording_content import played_intrinsics, random_content, read_all
 from rosbags.rosbag1 import Reader, Writer
 
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.recordings import RecordingError, detect_format, open_recording
+from lightest.recordings import (
+    RecordingContent,
+    RecordingError,
+    SourceInfo,
+    StampedImage,
+    open_recording,
+)
+from lightest.recordings.detect import detect_format
 from lightest.recordings.librealsense_common import as_float32, rotation_from_quaternion
 from lightest.recordings.librealsense_ros1 import open_librealsense_ros1, write_librealsense_ros1
-from lightest.recordings.source import RecordingContent, SourceInfo, StampedImage
 
 if TYPE_CHECKING:
     from collections.abc import Callable

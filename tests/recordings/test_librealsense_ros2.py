@@ -16,11 +16,17 @@ from recording_content import played_intrinsics, random_content, read_all
 from rosbags.typesys import Stores, get_typestore
 
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.recordings import RecordingError, detect_format, open_recording
+from lightest.recordings import (
+    RecordingContent,
+    RecordingError,
+    SourceInfo,
+    StampedImage,
+    open_recording,
+)
+from lightest.recordings.detect import detect_format
 from lightest.recordings.librealsense_common import as_float32, rotation_from_quaternion
 from lightest.recordings.librealsense_ros2 import open_librealsense_ros2, write_librealsense_ros2
 from lightest.recordings.ros_images import decode_compressed
-from lightest.recordings.source import RecordingContent, SourceInfo, StampedImage
 
 REPO = Path(__file__).resolve().parents[2]
 FIXTURE = REPO / "tests/fixtures/librealsense/rs259.db3"

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lightest.recordings import StampedImage
 from lightest.recordings.recording import _Nearest
-from lightest.recordings.source import StampedImage
 
 
 def _stream(stamps: list[float]) -> list[StampedImage]:

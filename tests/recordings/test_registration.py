@@ -7,7 +7,8 @@ import pytest
 
 from lightest.camera import pixel_rays, project
 from lightest.interfaces import Extrinsics, Intrinsics
-from lightest.recordings.registration import DepthRegistration, scatter_min
+from lightest.recordings import DepthRegistration
+from lightest.recordings.registration import scatter_min
 
 COLOR = Intrinsics(width=160, height=120, fx=150.0, fy=150.0, cx=79.5, cy=59.5)
 DEPTH = Intrinsics(width=120, height=90, fx=105.0, fy=105.0, cx=59.5, cy=44.5)

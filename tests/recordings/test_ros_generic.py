@@ -16,16 +16,16 @@ from scipy.spatial.transform import Rotation
 
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.recordings import (
+    DepthRegistration,
     RecordingContent,
     RecordingError,
     SourceInfo,
     StampedImage,
     StreamInfo,
-    detect_format,
     open_recording,
+    write_recording,
 )
-from lightest.recordings.registration import DepthRegistration
-from lightest.recordings.writers import write_recording
+from lightest.recordings.detect import detect_format
 
 if TYPE_CHECKING:
     from pathlib import Path

@@ -13,19 +13,17 @@ import pytest
 import zenoh
 
 from lightest.geometry import Plane
-from lightest.interfaces import Intrinsics
-from lightest.service import (
+from lightest.interfaces import Intrinsics, Light, LightEstimate
+from lightest.service import stream_keys
+from lightest.service.messages import (
     ambient_harmonics,
     camera_message,
     frame_attachment,
     lights_message,
     plane_message,
     sh_basis,
-    stream_keys,
-    validate_frame_attachment,
-    validate_message,
 )
-from lightest.solve.types import Light, LightEstimate
+from lightest.service.schemas import validate_frame_attachment, validate_message
 
 #: A plane tilted toward the camera, 1 m away, as the R200 sees a table.
 NORMAL = np.array([0.0, -0.8, -0.6])

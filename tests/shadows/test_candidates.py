@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from lightest.shadows import candidate_lights, plane_axes
+from lightest.shadows import candidate_lights
+from lightest.shadows.candidates import plane_axes
 
 # An oblique table 1.2 m in front of the camera, normal toward the camera.
 NORMAL = np.array([0.0, -0.8, -0.6])

@@ -6,14 +6,13 @@ import numpy as np
 import pytest
 
 from lightest.shadows import (
-    ShadowMaps,
     ShadowRenderer,
     candidate_lights,
     candidate_shadow_maps,
-    default_cache_dir,
     occluder_mesh,
     plane_samples,
 )
+from lightest.shadows.maps import ShadowMaps, default_cache_dir
 
 if TYPE_CHECKING:
     from pathlib import Path

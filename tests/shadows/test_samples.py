@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lightest.shadows import block_pooling, interior, signed_distance
+from lightest.shadows import block_pooling
+from lightest.shadows.samples import interior, signed_distance
 
 
 def test_blocks_wholly_in_the_mask_and_their_nan_aware_mean() -> None:

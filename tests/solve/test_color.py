@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from lightest.color import LUMINANCE_WEIGHTS, cct_to_rgb
-from lightest.solve import light_colors
-from lightest.solve.color import color_shares
+from lightest.solve.color import color_shares, light_colors
 
 
 def test_light_colors_from_shares() -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lightest.solve import Matching, ShadowBank
-from lightest.solve.correlate import PixelSet, sequential_correlations
+from lightest.solve import ShadowBank
+from lightest.solve.correlate import Matching, PixelSet, sequential_correlations
 
 
 def _corrcoef(maps: np.ndarray, delta: np.ndarray, mask: np.ndarray) -> np.ndarray:

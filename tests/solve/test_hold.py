@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 
 from lightest.interfaces import FrameRatios
-from lightest.solve import BudgetConfig, LightSolver
-from lightest.solve.hold import HoldConfig, sample_blocks, unchanged
-from lightest.solve.solver import SolverConfig
+from lightest.solve import BudgetConfig, LightSolver, SolverConfig, sample_blocks
+from lightest.solve.hold import HoldConfig, unchanged
 
 UNBOUNDED = SolverConfig(budget=BudgetConfig.unbounded())
 

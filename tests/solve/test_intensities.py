@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from lightest.solve import IntensityConfig, simplex_qp, solve_channels, solve_intensities
+from lightest.solve.intensities import (
+    IntensityConfig,
+    simplex_qp,
+    solve_channels,
+    solve_intensities,
+)
 
 
 def _brute_force(h: np.ndarray, g: np.ndarray) -> np.ndarray:

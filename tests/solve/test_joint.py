@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lightest.solve.joint import JointConfig, fit_positions
+from lightest.solve import JointConfig
+from lightest.solve.joint import fit_positions
 
 SHARES = np.array([0.35, 0.3])
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lightest.solve import PartialCorrelation, refine_position
+from lightest.solve.refine import PartialCorrelation, refine_position
 
 
 def test_partial_correlation_without_others_is_pearson() -> None:

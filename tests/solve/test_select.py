@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from lightest.solve import Matching, SelectConfig, select_lights
-from lightest.solve.select import too_near
+from lightest.solve import SelectConfig
+from lightest.solve.correlate import Matching
+from lightest.solve.select import select_lights, too_near
 
 
 def test_each_light_found_at_its_nearest_candidate(scene, truth) -> None:

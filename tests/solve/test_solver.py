@@ -10,18 +10,11 @@ from scipy.optimize import linear_sum_assignment
 
 from lightest.color import LUMINANCE_WEIGHTS, cct_to_rgb
 from lightest.interfaces import FrameRatios
-from lightest.solve import (
-    BudgetConfig,
-    LightSolver,
-    SelectConfig,
-    SolverState,
-    TrackConfig,
-    TrackedLight,
-)
+from lightest.solve import BudgetConfig, LightSolver, SelectConfig, SolverConfig, TrackedLight
 from lightest.solve.align import AlignConfig
 from lightest.solve.drift import DriftConfig
 from lightest.solve.intensities import IntensityConfig
-from lightest.solve.solver import SolverConfig
+from lightest.solve.state import SolverState, TrackConfig
 
 #: Every refinement run to its end in the frame it is due in (the paper's solver, and the
 #: figures these tests hold it to); the bounded budget has tests of its own below.

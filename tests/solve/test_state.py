@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from lightest.solve import SolverState, TrackConfig, TrackedLight
-from lightest.solve.state import match_tracks, smoothed
+from lightest.solve import TrackedLight
+from lightest.solve.state import SolverState, TrackConfig, match_tracks, smoothed
 
 
 def _tracked(light_id: int, position, missed: int = 0) -> TrackedLight:

@@ -9,9 +9,9 @@ import pytest
 
 from lightest.camera import pixel_rays
 from lightest.recordings import open_recording
-from lightest.sun import BoundaryFinder, ScenePoints, SunEstimator, SunPath, stack_pass
-from lightest.synth import load_truth
-from lightest.synth.outdoor import OutdoorConfig, generate_outdoor, load_outdoor, write_outdoor
+from lightest.sun import ScenePoints, SunEstimator, SunPath, stack_pass
+from lightest.sun.boundary import BoundaryFinder
+from lightest.synth import OutdoorConfig, generate_outdoor, load_outdoor, load_truth, write_outdoor
 
 
 @pytest.fixture(scope="module")

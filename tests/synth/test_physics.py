@@ -8,7 +8,7 @@ import pytest
 
 from lightest.camera import pixel_rays
 from lightest.color import cct_to_rgb
-from lightest.recordings.registration import DepthRegistration
+from lightest.recordings import DepthRegistration
 from lightest.synth import Renderer, SceneConfig, generate_scene
 
 #: Small cameras keep every test well under a second of rendering.

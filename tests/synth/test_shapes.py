@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lightest.synth.shapes import Occluder, ScenePlane, nearest_hit, segment_blocked
+from lightest.synth import Occluder
+from lightest.synth.shapes import ScenePlane, nearest_hit, segment_blocked
 
 
 def _solid(kind: str, size: tuple[float, float, float]) -> Occluder:

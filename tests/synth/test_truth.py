@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from lightest.cli import main
-from lightest.recordings import RecordingError, open_recording
-from lightest.recordings.writers import WRITE_FORMATS
-from lightest.synth import SceneConfig, generate_scene, load_truth, render, write_synth
+from lightest.recordings import WRITE_FORMATS, RecordingError, open_recording
+from lightest.synth import SceneConfig, generate_scene, load_truth, write_synth
+from lightest.synth.render import render
 
 TINY = SceneConfig(
     scale=0.25, reference_frames=2, static_frames=2, move_frames=4, switch_frames=3, dim_frames=3

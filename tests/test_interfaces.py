@@ -1,11 +1,11 @@
-"""The solver's results as values: frozen vectors, and the dicts the JSON output is made of."""
+"""The estimated lights as values: frozen vectors, and the dicts the JSON output is made of."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lightest.solve import Light, LightEstimate
+from lightest.interfaces import Light, LightEstimate
 
 
 def _light(**changes) -> Light:
