@@ -15,6 +15,8 @@ from lightest.geometry.errors import GeometryError
 from lightest.pipeline.setup import SetupError
 from lightest.recordings.errors import RecordingError
 
+__all__ = ["limit_threads", "main"]
+
 #: Subcommand modules; each has ``add_parser(subparsers)`` and ``run(args) -> int``.
 COMMANDS = ("info", "synth", "ratio", "estimate", "serve", "render", "composite", "bench", "sun")
 
