@@ -11,9 +11,9 @@ import sys
 import cv2
 from threadpoolctl import ThreadpoolController
 
-from lightest.geometry.errors import GeometryError
-from lightest.pipeline.setup import SetupError
-from lightest.recordings.errors import RecordingError
+from lightest.geometry import GeometryError
+from lightest.pipeline import SetupError
+from lightest.recordings import RecordingError
 
 __all__ = ["limit_threads", "main"]
 
