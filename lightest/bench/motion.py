@@ -32,14 +32,18 @@ import numpy as np
 from lightest.bench.lights import estimate_case
 from lightest.bench.table import BenchRow
 from lightest.evaluate import evaluate, frame_estimate, match_frame, merge
-from lightest.pipeline.background import LIVE_BUDGET, BackgroundSolver, LiveEstimator
-from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
-from lightest.pipeline.setup import prepare_scene
-from lightest.recordings import open_recording
+from lightest.pipeline import (
+    LIVE_BUDGET,
+    BackgroundSolver,
+    EstimatorConfig,
+    LightEstimator,
+    LiveEstimator,
+    open_replay,
+)
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:
-    from lightest.solve import LightEstimate
+    from lightest.interfaces import LightEstimate
     from lightest.synth import Truth
 
 #: Configurations (changes to the ``default`` preset), each rendered with every seed.
@@ -162,10 +166,9 @@ def live_case(
     """``lightest serve``'s estimates of every non-reference frame, paced at the recording's
     clock from the end of the first frame's: the estimates, each frame's ms after the first,
     and how late (ms) after its frame was due each estimate was done."""
-    with open_recording(recording) as source:
-        scene = prepare_scene(source)
-        frames = [f for f in source.frames(depth=False) if f.index not in scene.skipped]
-        intrinsics = source.color_intrinsics
+    with open_replay(recording) as replay:
+        scene, frames = replay.scene, list(replay.frames(depth=False))
+        intrinsics = replay.recording.color_intrinsics
     with (
         LightEstimator(scene, intrinsics, config=config) as estimator,
         BackgroundSolver(scene, intrinsics, config) as background,

@@ -11,9 +11,11 @@ import sys
 import cv2
 from threadpoolctl import ThreadpoolController
 
-from lightest.geometry.errors import GeometryError
-from lightest.pipeline.setup import SetupError
-from lightest.recordings.errors import RecordingError
+from lightest.geometry import GeometryError
+from lightest.pipeline import SetupError
+from lightest.recordings import RecordingError
+
+__all__ = ["limit_threads", "main"]
 
 #: Subcommand modules; each has ``add_parser(subparsers)`` and ``run(args) -> int``.
 COMMANDS = ("info", "synth", "ratio", "estimate", "serve", "render", "composite", "bench", "sun")

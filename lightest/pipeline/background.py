@@ -32,9 +32,8 @@ from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 if TYPE_CHECKING:
     from multiprocessing.connection import Connection
 
-    from lightest.interfaces import FrameRatios, Intrinsics, RGBDFrame
+    from lightest.interfaces import FrameRatios, Intrinsics, LightEstimate, RGBDFrame
     from lightest.pipeline.setup import SceneSetup
-    from lightest.solve import LightEstimate
     from lightest.solve.state import TrackedLight
 
 log = logging.getLogger(__name__)

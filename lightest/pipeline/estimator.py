@@ -36,18 +36,17 @@ from lightest.solve import (
     SearchLevel,
     ShadowBank,
     SolverConfig,
+    sample_blocks,
 )
-from lightest.solve.hold import sample_blocks
 
 if TYPE_CHECKING:
     from pathlib import Path
 
     import numpy.typing as npt
 
-    from lightest.interfaces import Intrinsics, RGBDFrame
+    from lightest.interfaces import Intrinsics, LightEstimate, RGBDFrame
     from lightest.pipeline.setup import SceneSetup
     from lightest.shadows import Mesh, PlaneSamples
-    from lightest.solve import LightEstimate
 
 #: Lowest height above the plane (m) at which refinement may probe a light.
 MIN_LIGHT_HEIGHT = 0.05

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-from lightest.shadows.candidates import candidate_lights, plane_axes
+from lightest.shadows.candidates import candidate_lights
 from lightest.shadows.falloff import LightSpace, PlaneFalloff
-from lightest.shadows.maps import ShadowMaps, candidate_shadow_maps, default_cache_dir
+from lightest.shadows.maps import candidate_shadow_maps
 from lightest.shadows.mesh import Mesh, occluder_mesh, simplify_mesh
 from lightest.shadows.render import ShadowRenderer
 from lightest.shadows.samples import (
     PlaneSamples,
     SampleGrid,
     edge_band,
-    interior,
     plane_samples,
-    signed_distance,
 )
 
 __all__ = [
@@ -22,16 +20,11 @@ __all__ = [
     "PlaneFalloff",
     "PlaneSamples",
     "SampleGrid",
-    "ShadowMaps",
     "ShadowRenderer",
     "candidate_lights",
     "candidate_shadow_maps",
-    "default_cache_dir",
     "edge_band",
-    "interior",
     "occluder_mesh",
-    "plane_axes",
     "plane_samples",
-    "signed_distance",
     "simplify_mesh",
 ]

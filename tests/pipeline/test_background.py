@@ -9,10 +9,13 @@ import pytest
 
 from lightest.evaluate import evaluate
 from lightest.interfaces import FrameRatios
-from lightest.pipeline.background import BackgroundError, BackgroundSolver, LiveEstimator
-from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
-from lightest.pipeline.setup import prepare_scene
-from lightest.recordings import open_recording
+from lightest.pipeline import (
+    BackgroundSolver,
+    EstimatorConfig,
+    LightEstimator,
+    LiveEstimator,
+)
+from lightest.pipeline.background import BackgroundError
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:
@@ -31,10 +34,9 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[LiveEstimat
     root = tmp_path_factory.mktemp("background")
     recording = write_synth(root, generate_scene(SCENE, 3), fmt="folder", progress=False)
     config = EstimatorConfig(cache_dir=root / "cache").with_budget(6)
-    with open_recording(recording) as source:
-        scene = prepare_scene(source)
-        frames = [f for f in source.frames(depth=False) if f.index not in scene.skipped]
-        intrinsics = source.color_intrinsics
+    with open_replay(recording) as replay:
+        scene, frames = replay.scene, list(replay.frames(depth=False))
+        intrinsics = replay.recording.color_intrinsics
     with (
         LightEstimator(scene, intrinsics, config=config) as estimator,
         BackgroundSolver(scene, intrinsics, config) as background,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lightest.shadows import interior, signed_distance
+from lightest.shadows.samples import interior, signed_distance
 
 
 def test_signed_distance_of_a_disc_matches_its_radius() -> None:

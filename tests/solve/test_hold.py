@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 
 from lightest.interfaces import FrameRatios
-from lightest.solve import LightSolver, SelectConfig
-from lightest.solve.hold import HoldConfig, sample_blocks, unchanged
+from lightest.solve import LightSolver, SelectConfig, SolverConfig, sample_blocks
+from lightest.solve.hold import HoldConfig, unchanged
 from lightest.solve.refine import RefineConfig
-from lightest.solve.solver import SolverConfig
 
 UNBOUNDED = SolverConfig(
     select=SelectConfig(threshold=0.3), refine=RefineConfig(min_step=0.004, max_rounds=24)

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lightest.solve import PartialCorrelation, refine_position
-from lightest.solve.refine import RefineConfig
+from lightest.solve.refine import PartialCorrelation, RefineConfig, refine_position
 
 #: A search that pins the distance too (to 4 mm, in up to 24 rounds): the default leaves
 #: it to the joint fit of the shading, which these tests do not run.
