@@ -14,6 +14,7 @@ from lightest.pipeline import (
     EstimatorConfig,
     LightEstimator,
     LiveEstimator,
+    open_replay,
 )
 from lightest.pipeline.background import BackgroundError
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
