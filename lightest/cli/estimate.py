@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -10,9 +11,17 @@ import numpy as np
 from tqdm import tqdm
 
 from lightest.atomic import atomic_lines
-from lightest.cli.options import add_budget_argument, add_recording_arguments
-from lightest.pipeline import EstimatorConfig, LightEstimator, open_replay
+from lightest.cli.options import add_budget_argument, add_recording_arguments, positive_count
+from lightest.pipeline import (
+    LIVE_BUDGET,
+    BackgroundSolver,
+    EstimatorConfig,
+    LightEstimator,
+    LiveEstimator,
+    open_replay,
+)
 from lightest.ratio import save_png
+from lightest.solve import SelectConfig
 from lightest.viz import draw_shadow_contours, light_color, plot_series
 
 if TYPE_CHECKING:
@@ -46,7 +55,11 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help="write lights_NNNNN.png (shadow contours per light) and intensities.png",
     )
     parser.add_argument(
-        "--max-lights", type=int, default=3, metavar="N", help="most lights per frame (3)"
+        "--max-lights",
+        type=int,
+        default=SelectConfig.max_lights,
+        metavar="N",
+        help="most lights per frame (default: %(default)s)",
     )
     parser.add_argument(
         "--candidates",
@@ -67,6 +80,16 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "--no-refine", action="store_true", help="keep positions on the candidate grid"
     )
     add_budget_argument(parser)
+    parser.add_argument(
+        "--lag",
+        type=positive_count,
+        metavar="FRAMES",
+        help="estimate every frame at once as `lightest serve` does, from the lights the "
+        "solver, in its own process, found FRAMES frames earlier: it takes every FRAMES-th "
+        "frame, and its lights are used from FRAMES frames later on (a frame waits only "
+        "when it falls behind), so a run still repeats exactly. The solver's budget is then "
+        f"--budget, default {LIVE_BUDGET}",
+    )
     parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
@@ -91,8 +114,9 @@ def run(args: argparse.Namespace) -> int:
         pool=args.pool,
         cache_dir=args.cache,
     )
-    if args.budget is not None:
-        config = config.with_budget(args.budget)
+    budget = LIVE_BUDGET if args.lag is not None and args.budget is None else args.budget
+    if budget is not None:
+        config = config.with_budget(budget)
     config = config.with_max_lights(args.max_lights)
     with open_replay(
         args.recording,
@@ -105,12 +129,16 @@ def run(args: argparse.Namespace) -> int:
         if args.viz:
             args.viz.mkdir(parents=True, exist_ok=True)
         history: list[LightEstimate] = []
+        intrinsics = replay.recording.color_intrinsics
         with (
-            LightEstimator(
-                replay.scene, replay.recording.color_intrinsics, config=config
-            ) as estimator,
+            LightEstimator(replay.scene, intrinsics, config=config) as estimator,
+            contextlib.ExitStack() as stack,
             atomic_lines(args.out) as out,
         ):
+            estimate_frame = estimator.estimate
+            if args.lag is not None:
+                background = stack.enter_context(BackgroundSolver(replay.scene, intrinsics, config))
+                estimate_frame = LiveEstimator(estimator, background, lag=args.lag).estimate
             frames = tqdm(
                 replay.frames(depth=False),
                 total=len(replay),
@@ -119,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
                 disable=args.quiet,
             )
             for frame in frames:
-                estimate = estimator.estimate(frame)
+                estimate = estimate_frame(frame)
                 out.write(json.dumps(estimate_line(estimate)) + "\n")
                 out.flush()
                 history.append(estimate)

@@ -39,8 +39,8 @@ def add_recording_arguments(parser: argparse.ArgumentParser, *, topics: bool = T
         parser.add_argument("--depth-topic", help="depth image topic (generic ROS bags)")
 
 
-def budget_units(text: str) -> int:
-    """A positive whole number of work units; argparse reports errors."""
+def positive_count(text: str) -> int:
+    """A whole number >= 1 (work units, frames); argparse reports errors."""
     try:
         units = int(text)
     except ValueError:
@@ -66,5 +66,5 @@ def add_budget_argument(
 ) -> None:
     """``--budget UNITS``: the light solver's refinement work per frame it solves."""
     parser.add_argument(
-        "--budget", type=budget_units, default=default, metavar="UNITS", help=meaning
+        "--budget", type=positive_count, default=default, metavar="UNITS", help=meaning
     )

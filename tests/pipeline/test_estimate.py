@@ -161,3 +161,23 @@ def test_the_falloff_fit_fixes_the_distance_shadows_leave(tmp_path: Path, seed: 
     shadows_only, fitted = errors
     assert fitted <= 0.06
     assert shadows_only > 0.3
+
+
+def test_estimate_with_a_lag_repeats_exactly_and_finds_the_light(tmp_path: Path) -> None:
+    # The solver in its own process, its lights used two frames later: as serve does, on a
+    # fixed schedule, so two runs write the same lines.
+    config = SINGLE.replace(static_frames=6)
+    recording = write_synth(tmp_path, generate_scene(config, 3), fmt="folder", progress=False)
+    runs = []
+    for run in range(2):
+        out = tmp_path / f"lights{run}.jsonl"
+        common = ["--out", str(out), "--cache", str(tmp_path / "cache"), "--quiet"]
+        assert main(["estimate", str(recording), *common, "--lag", "2"]) == 0
+        lines = [json.loads(line) for line in out.read_text().splitlines()]
+        for line in lines:
+            del line["timing_ms"]
+        runs.append(lines)
+    assert runs[0] == runs[1]
+    result = evaluate(runs[0], load_truth(tmp_path))
+    assert result.precision == result.recall == 1.0
+    assert result.median_position_error_m < 0.05
