@@ -100,7 +100,7 @@ STILL_SPREAD = (
 REFINING_PERCENTILES = (5, 50, 95)
 
 #: Per-frame stages reported with their medians (``timing_ms`` keys of an estimate).
-STAGES = ("ratio", "select", "refine", "intensities", "colour")
+STAGES = ("ratio", "select", "refine", "intensities", "color")
 
 
 def estimate_case(

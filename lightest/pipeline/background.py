@@ -4,7 +4,7 @@ A frame whose lights move or appear costs the solver tenths of a second on a CPU
 which a live service cannot wait for. :class:`LiveEstimator` splits the work in two:
 
 - the **frame path**, in the caller's process: the frame's ratio map and shading, and the
-  intensities and colours of the lights where the solver last put them
+  intensities and colors of the lights where the solver last put them
   (:meth:`~lightest.solve.LightSolver.relight`), a few milliseconds;
 - the **solver** (selection, refinement, the joint fit, tracking), in a child process with
   its own EGL context (:class:`BackgroundSolver`): it takes the newest frame whenever it is

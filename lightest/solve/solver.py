@@ -22,8 +22,8 @@ One frame runs, in order:
    again now;
 7. **align** and **probe**: aligning lights take a step; settled lights get maps rendered
    around them, which notice their later moves;
-8. **intensities** and **colours** (:mod:`lightest.solve.intensities`,
-   :mod:`lightest.solve.colour`), then the report: smoothed positions, misses counted, lights
+8. **intensities** and **colors** (:mod:`lightest.solve.intensities`,
+   :mod:`lightest.solve.color`), then the report: smoothed positions, misses counted, lights
    unseen too long retired.
 
 Stages 5-7 spend a budget of work counted per frame (:class:`BudgetConfig`). Unbounded, each
@@ -49,8 +49,7 @@ import numpy as np
 from lightest.color import rgb_to_cct
 from lightest.interfaces import Light, LightEstimate
 from lightest.solve.align import AlignConfig, align_step, lateral_axes
-from lightest.solve.color import color_shares as colour_shares
-from lightest.solve.color import light_colors as light_colours
+from lightest.solve.color import color_shares, light_colors
 from lightest.solve.correlate import SHADOW_LEVEL, sequential_correlations
 from lightest.solve.drift import DriftConfig, make_probes, moved
 from lightest.solve.hold import HoldConfig, unchanged
@@ -307,7 +306,7 @@ class LightSolver:
         frame: int,
         timestamp: float,
     ) -> LightEstimate:
-        """This frame's intensities and colours of ``lights`` where an earlier frame's
+        """This frame's intensities and colors of ``lights`` where an earlier frame's
         :meth:`step` put them (:meth:`chosen`): the frame path of a solver whose selection
         and refinement run elsewhere (:mod:`lightest.pipeline.background`). It carries no
         state: a light that went out gets a share near 0 and is not reported, one that
@@ -335,7 +334,7 @@ class LightSolver:
     ) -> LightEstimate:
         """The estimate of ``lights`` on frame ``now``, numbered and timed by ``stamp``
         (the correlations computed if not given)."""
-        shares, colours, kelvin, reported = self.intensities(lights, now, clock)
+        shares, colors, kelvin, reported = self.intensities(lights, now, clock)
         if correlations is None:
             correlations = (
                 sequential_correlations(np.stack([x.visibility for x in lights]), now.delta)
@@ -343,36 +342,36 @@ class LightSolver:
                 else np.zeros(0)
             )
         out = tuple(
-            Light(x.id, x.position, shares[k + 1], colours[k + 1], kelvin[k + 1], r)
+            Light(x.id, x.position, shares[k + 1], colors[k + 1], kelvin[k + 1], r)
             for k, (x, r) in enumerate(zip(lights, correlations, strict=True))
             if reported[k]
         )
         # What the faint lights add is as good as ambient, and the shares still sum to 1.
         ambient = shares[0] + float(np.sum(shares[1:][~reported]))
         timing = {**clock.timing, "total": clock.total()}
-        return LightEstimate(*stamp, out, ambient, colours[0], timing, held=held)
+        return LightEstimate(*stamp, out, ambient, colors[0], timing, held=held)
 
     def intensities(
         self, lights: Sequence[TrackedLight], now: _Frame, clock: _Clock
     ) -> tuple[Array, Array, Array, npt.NDArray[np.bool_]]:
-        """The robust constrained intensities (ambient first), per-channel colours when the
-        frame has them (the shares are then of ``intensity x color``), their colour
+        """The robust constrained intensities (ambient first), per-channel colors when the
+        frame has them (the shares are then of ``intensity x color``), their color
         temperatures, and which lights are bright enough to report."""
         pixels = fit_pixels(now.target, self.config.intensity.max_pixels)
         maps = self._design(lights, pixels, shaded=now.shaded)
         fit = solve_intensities(maps, now.target[pixels], config=self.config.intensity)
         clock.lap("intensities")
         if now.channels is None:
-            colours = np.ones((len(lights) + 1, 3))
+            colors = np.ones((len(lights) + 1, 3))
             kelvin = np.full(len(lights) + 1, np.nan)
             shares = fit.values
         else:
             channels = solve_channels(maps, np.take(now.channels, pixels, axis=0), fit.weights)
-            colours = light_colours(channels, now.lit_rgb)
-            kelvin = rgb_to_cct(colours)
-            shares = colour_shares(fit.values, colours)
-        clock.lap("colour")
-        return shares, colours, kelvin, fit.values[1:] >= self.config.intensity.min_reported
+            colors = light_colors(channels, now.lit_rgb)
+            kelvin = rgb_to_cct(colors)
+            shares = color_shares(fit.values, colors)
+        clock.lap("color")
+        return shares, colors, kelvin, fit.values[1:] >= self.config.intensity.min_reported
 
     def _frame(self, ratios: FrameRatios) -> _Frame:
         delta = np.asarray(ratios.delta, dtype=np.float32)
