@@ -32,14 +32,7 @@ import numpy as np
 from lightest.bench.lights import estimate_case
 from lightest.bench.table import BenchRow
 from lightest.evaluate import evaluate, frame_estimate, match_frame, merge
-from lightest.pipeline import (
-    LIVE_BUDGET,
-    BackgroundSolver,
-    EstimatorConfig,
-    LightEstimator,
-    LiveEstimator,
-    open_replay,
-)
+from lightest.pipeline import LIVE_BUDGET, EstimatorConfig, open_live, open_replay
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:
@@ -170,11 +163,7 @@ def live_case(
     with open_replay(recording) as replay:
         scene, frames = replay.scene, list(replay.frames(depth=False))
         intrinsics = replay.recording.color_intrinsics
-    with (
-        LightEstimator(scene, intrinsics, config=config) as estimator,
-        BackgroundSolver(scene, intrinsics, config) as background,
-    ):
-        live = LiveEstimator(estimator, background)
+    with open_live(scene, intrinsics, config) as live:
         estimates = [live.estimate(frames[0])]
         started = time.monotonic() - frames[0].timestamp
         late = []

@@ -11,15 +11,13 @@ import numpy as np
 from tqdm import tqdm
 
 from lightest.atomic import atomic_lines
-from lightest.cli.options import add_budget_argument, add_recording_arguments, positive_count
-from lightest.pipeline import (
-    LIVE_BUDGET,
-    BackgroundSolver,
-    EstimatorConfig,
-    LightEstimator,
-    LiveEstimator,
-    open_replay,
+from lightest.cli.options import (
+    add_budget_argument,
+    add_recording_arguments,
+    open_replay_of,
+    positive_count,
 )
+from lightest.pipeline import LIVE_BUDGET, EstimatorConfig, LightEstimator, open_live
 from lightest.ratio import save_png
 from lightest.solve import SelectConfig
 from lightest.viz import draw_shadow_contours, light_color, plot_series
@@ -118,27 +116,23 @@ def run(args: argparse.Namespace) -> int:
     if budget is not None:
         config = config.with_budget(budget)
     config = config.with_max_lights(args.max_lights)
-    with open_replay(
-        args.recording,
-        frames=args.frames,
-        reference_frames=args.reference_frames,
-        reference=args.reference,
-        color_topic=args.color_topic,
-        depth_topic=args.depth_topic,
-    ) as replay:
+    with open_replay_of(args) as replay:
         if args.viz:
             args.viz.mkdir(parents=True, exist_ok=True)
         history: list[LightEstimate] = []
         intrinsics = replay.recording.color_intrinsics
-        with (
-            LightEstimator(replay.scene, intrinsics, config=config) as estimator,
-            contextlib.ExitStack() as stack,
-            atomic_lines(args.out) as out,
-        ):
-            estimate_frame = estimator.estimate
-            if args.lag is not None:
-                background = stack.enter_context(BackgroundSolver(replay.scene, intrinsics, config))
-                estimate_frame = LiveEstimator(estimator, background, lag=args.lag).estimate
+        with contextlib.ExitStack() as stack:
+            if args.lag is None:
+                estimator = stack.enter_context(
+                    LightEstimator(replay.scene, intrinsics, config=config)
+                )
+                estimate_frame = estimator.estimate
+            else:
+                live = stack.enter_context(
+                    open_live(replay.scene, intrinsics, config, lag=args.lag)
+                )
+                estimator, estimate_frame = live.estimator, live.estimate
+            out = stack.enter_context(atomic_lines(args.out))
             frames = tqdm(
                 replay.frames(depth=False),
                 total=len(replay),

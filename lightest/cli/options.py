@@ -3,6 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+from typing import TYPE_CHECKING
+
+from lightest.pipeline import open_replay
+
+if TYPE_CHECKING:
+    from lightest.pipeline import Replay
 
 
 def frame_range(text: str) -> tuple[int, int | None]:
@@ -67,4 +74,18 @@ def add_budget_argument(
     """``--budget UNITS``: the light solver's refinement work per frame it solves."""
     parser.add_argument(
         "--budget", type=positive_count, default=default, metavar="UNITS", help=meaning
+    )
+
+
+def open_replay_of(args: argparse.Namespace) -> contextlib.AbstractContextManager[Replay]:
+    """:func:`~lightest.pipeline.open_replay` of what :func:`add_recording_arguments` parsed
+    (and ``--geometry-frames`` where the command has it)."""
+    return open_replay(
+        args.recording,
+        frames=args.frames,
+        reference_frames=args.reference_frames,
+        reference=args.reference,
+        geometry_frames=getattr(args, "geometry_frames", None),
+        color_topic=getattr(args, "color_topic", None),
+        depth_topic=getattr(args, "depth_topic", None),
     )

@@ -8,9 +8,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from lightest.cli import UsageError
-from lightest.cli.options import add_recording_arguments, frame_range
+from lightest.cli.options import add_recording_arguments, frame_range, open_replay_of
 from lightest.geometry import GeometryError
-from lightest.pipeline import open_replay
 from lightest.ratio import VARIANTS, RatioConfig, RatioEstimator, ratio_image, save_npy, save_png
 
 
@@ -50,15 +49,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def run(args: argparse.Namespace) -> int:
     config = RatioConfig(variant=args.variant, eps_r=args.eps_r, eps_l=args.eps_l)
-    with open_replay(
-        args.recording,
-        frames=args.frames,
-        reference_frames=args.reference_frames,
-        reference=args.reference,
-        geometry_frames=args.geometry_frames,
-        color_topic=args.color_topic,
-        depth_topic=args.depth_topic,
-    ) as replay:
+    with open_replay_of(args) as replay:
         scene, recording = replay.scene, replay.recording
         try:
             estimator = RatioEstimator(scene.geometry, scene.reference, config=config)

@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
-from lightest.cli.options import add_recording_arguments
+from lightest.cli.options import add_recording_arguments, open_replay_of
 from lightest.composite import Compositor, Lighting, load_scene
-from lightest.pipeline import EstimatorConfig, LightEstimator, open_replay
+from lightest.pipeline import EstimatorConfig, LightEstimator
 from lightest.ratio import save_png
 
 if TYPE_CHECKING:
@@ -46,14 +46,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def run(args: argparse.Namespace) -> int:
     objects = load_scene(args.objects)
-    with open_replay(
-        args.recording,
-        frames=args.frames,
-        reference_frames=args.reference_frames,
-        reference=args.reference,
-        color_topic=args.color_topic,
-        depth_topic=args.depth_topic,
-    ) as replay:
+    with open_replay_of(args) as replay:
         intrinsics = replay.recording.color_intrinsics
         args.out.mkdir(parents=True, exist_ok=True)
         written = 0

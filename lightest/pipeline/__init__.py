@@ -7,7 +7,7 @@
 
 from __future__ import annotations
 
-from lightest.pipeline.background import LIVE_BUDGET, BackgroundSolver, LiveEstimator
+from lightest.pipeline.background import LIVE_BUDGET, BackgroundSolver, LiveEstimator, open_live
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.pipeline.setup import Replay, SetupError, open_replay, prepare_scene
 
@@ -19,6 +19,7 @@ __all__ = [
     "LiveEstimator",
     "Replay",
     "SetupError",
+    "open_live",
     "open_replay",
     "prepare_scene",
 ]

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
     from multiprocessing.connection import Connection
 
     from lightest.interfaces import FrameRatios, Intrinsics, LightEstimate, RGBDFrame
@@ -240,3 +241,21 @@ class LiveEstimator:
         if solved is not None:
             self._lights = solved.lights
             self.solved_frame = solved.estimate.frame
+
+
+@contextlib.contextmanager
+def open_live(
+    scene: SceneSetup,
+    intrinsics: Intrinsics,
+    config: EstimatorConfig | None = None,
+    *,
+    lag: int | None = None,
+) -> Iterator[LiveEstimator]:
+    """A :class:`LiveEstimator` of ``scene``: the frame path's estimator first, so that the
+    solver's, in its process, reads the shadow maps this one computed from the cache; both
+    closed on the way out."""
+    with (
+        LightEstimator(scene, intrinsics, config=config) as estimator,
+        BackgroundSolver(scene, intrinsics, config) as background,
+    ):
+        yield LiveEstimator(estimator, background, lag=lag)

@@ -30,14 +30,7 @@ import cv2
 import numpy as np
 import zenoh
 
-from lightest.pipeline import (
-    LIVE_BUDGET,
-    BackgroundSolver,
-    EstimatorConfig,
-    LightEstimator,
-    LiveEstimator,
-    open_replay,
-)
+from lightest.pipeline import LIVE_BUDGET, EstimatorConfig, open_live, open_replay
 from lightest.service.messages import (
     camera_message,
     frame_attachment,
@@ -126,14 +119,7 @@ def serve(
         scene = replay.scene
         plane = scene.geometry.plane
         intrinsics = replay.recording.color_intrinsics
-        # The frame path's estimator first: the solver's, in its process, reads the shadow
-        # maps this one computed from the cache.
-        with (
-            LightEstimator(scene, intrinsics, config=config) as estimator,
-            BackgroundSolver(scene, intrinsics, config) as background,
-            zenoh.open(conf) as session,
-        ):
-            live = LiveEstimator(estimator, background)
+        with open_live(scene, intrinsics, config) as live, zenoh.open(conf) as session:
             channel = _Channel(
                 session,
                 keys,

@@ -9,13 +9,7 @@ import pytest
 
 from lightest.evaluate import evaluate
 from lightest.interfaces import FrameRatios
-from lightest.pipeline import (
-    BackgroundSolver,
-    EstimatorConfig,
-    LightEstimator,
-    LiveEstimator,
-    open_replay,
-)
+from lightest.pipeline import EstimatorConfig, LiveEstimator, open_live, open_replay
 from lightest.pipeline.background import BackgroundError
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
@@ -38,11 +32,8 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[LiveEstimat
     with open_replay(recording) as replay:
         scene, frames = replay.scene, list(replay.frames(depth=False))
         intrinsics = replay.recording.color_intrinsics
-    with (
-        LightEstimator(scene, intrinsics, config=config) as estimator,
-        BackgroundSolver(scene, intrinsics, config) as background,
-    ):
-        yield LiveEstimator(estimator, background), root, frames
+    with open_live(scene, intrinsics, config) as live:
+        yield live, root, frames
 
 
 def test_every_frame_is_estimated_from_its_first(live: tuple) -> None:
