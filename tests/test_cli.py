@@ -48,6 +48,35 @@ def test_bad_recording_is_one_line_exit_2(tmp_path: Path, make, problem: str) ->
         assert path.read_bytes() == before
 
 
+@pytest.mark.parametrize(
+    ("args", "problem"),
+    [
+        (("estimate", "recordings/default"), "--out"),
+        (("estimate", "x.db3", "--out", "y", "--budget", "two"), "--budget"),
+        (("frobnicate",), "frobnicate"),
+    ],
+)
+def test_argument_errors_are_one_line_exit_2(args: tuple[str, ...], problem: str) -> None:
+    result = _lightest(*args)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert problem in lines[0] and "--help" in lines[0]
+
+
+def test_reference_frames_that_leave_no_frame_are_an_error(tmp_path: Path) -> None:
+    recording = Path(__file__).resolve().parents[1] / "recordings" / "default" / "recording.db3"
+    out = tmp_path / "lights.jsonl"
+    result = _lightest(
+        "estimate", str(recording), "--reference-frames", "0:1000", "--out", str(out)
+    )
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert "32 frames" in lines[0] and "no frame" in lines[0]
+    assert not out.exists()
+
+
 def _write(path: Path, data: bytes) -> Path:
     path.write_bytes(data)
     return path

@@ -77,11 +77,14 @@ def add_budget_argument(
     )
 
 
-def open_replay_of(args: argparse.Namespace) -> contextlib.AbstractContextManager[Replay]:
+def open_replay_of(
+    args: argparse.Namespace, *, estimated: bool = True
+) -> contextlib.AbstractContextManager[Replay]:
     """:func:`~lightest.pipeline.open_replay` of what :func:`add_recording_arguments` parsed
     (and ``--geometry-frames`` where the command has it)."""
     return open_replay(
         args.recording,
+        estimated=estimated,
         frames=args.frames,
         reference_frames=args.reference_frames,
         reference=args.reference,

@@ -49,7 +49,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def run(args: argparse.Namespace) -> int:
     config = RatioConfig(variant=args.variant, eps_r=args.eps_r, eps_l=args.eps_l)
-    with open_replay_of(args) as replay:
+    # The reference frames get ratio maps too.
+    with open_replay_of(args, estimated=False) as replay:
         scene, recording = replay.scene, replay.recording
         try:
             estimator = RatioEstimator(scene.geometry, scene.reference, config=config)

@@ -154,10 +154,12 @@ def open_replay(
     geometry_frames: Span | None = None,
     color_topic: str | None = None,
     depth_topic: str | None = None,
+    estimated: bool = True,
 ) -> Iterator[Replay]:
     """The recording at ``path`` open, its span ``frames`` (``--frames``, default all) cut
     to it and its scene prepared (:func:`prepare_scene`), in that order so a span that
-    selects nothing fails before the set-up. Raises :class:`SetupError` and
+    selects nothing fails before the set-up; with ``estimated``, reference frames that
+    leave nothing of the span to estimate are an error too. Raises :class:`SetupError` and
     :class:`~lightest.recordings.RecordingError`."""
     with open_recording(path, color_topic=color_topic, depth_topic=depth_topic) as recording:
         span = clamp_span(frames or (0, None), len(recording), "--frames")
@@ -167,7 +169,16 @@ def open_replay(
             reference=reference,
             geometry_frames=geometry_frames,
         )
-        yield Replay(recording, scene, span)
+        replay = Replay(recording, scene, span)
+        if estimated and len(replay) == 0:
+            skipped = scene.skipped
+            msg = (
+                f"{recording.path}: the reference frames {skipped.start}:{skipped.stop} leave "
+                f"no frame to estimate in {span[0]}:{span[1]} (the recording has "
+                f"{len(recording)} frames)"
+            )
+            raise SetupError(msg)
+        yield replay
 
 
 def _external_reference(path: Path) -> npt.NDArray[np.float32]:
