@@ -48,13 +48,6 @@ if TYPE_CHECKING:
     from lightest.pipeline.setup import SceneSetup
     from lightest.shadows import Mesh, PlaneSamples
 
-#: Lowest height above the plane (m) at which refinement may probe a light.
-MIN_LIGHT_HEIGHT = 0.05
-#: Farthest a light may be refined from the plane centre, over the outermost candidate shell:
-#: shadows of slightly oversized occluders shrink as a light recedes, so an unbounded search
-#: can drift toward infinity along the weakly constrained distance.
-MAX_LIGHT_REACH = 1.25
-
 
 @dataclass(frozen=True)
 class EstimatorConfig:
@@ -71,6 +64,10 @@ class EstimatorConfig:
     ``search_pool`` and ``search_faces``: refinements search on blocks of that many samples
     a side, with the occluder mesh simplified to that many triangles (None: on the working
     samples and the mesh itself), about 9x cheaper a round (docs/tuning.md).
+    ``min_light_height`` (m): lowest a light may be refined to above the plane;
+    ``light_reach``: farthest from the plane centre, over the outermost candidate shell
+    (shadows of slightly oversized occluders shrink as a light recedes, so an unbounded
+    search can drift away along the weakly constrained distance).
     """
 
     ratio: RatioConfig = field(default_factory=RatioConfig)
@@ -83,6 +80,8 @@ class EstimatorConfig:
     cache_dir: Path | None = None
     search_pool: int | None = None
     search_faces: int | None = None
+    min_light_height: float = 0.05
+    light_reach: float = 1.25
 
     def with_max_lights(self, count: int) -> EstimatorConfig:
         select = dataclasses.replace(self.solver.select, max_lights=count)
@@ -177,8 +176,8 @@ class LightEstimator:
             plane.normal,
             plane.offset,
             centre,
-            reach=MAX_LIGHT_REACH * float(np.max(np.linalg.norm(positions - centre, axis=1))),
-            min_height=MIN_LIGHT_HEIGHT,
+            reach=config.light_reach * float(np.max(np.linalg.norm(positions - centre, axis=1))),
+            min_height=config.min_light_height,
         )
         self.falloff = PlaneFalloff(self.samples.points, self.space)
         middle = int(np.argmin(np.linalg.norm(self.falloff.points - centre, axis=1)))
