@@ -116,3 +116,11 @@ def test_wheel_holds_every_module_and_the_shaders(tmp_path: Path) -> None:
     lines = [json.loads(line) for line in out.read_text().splitlines()]
     assert [line["frame"] for line in lines] == [6, 7, 8]
     assert all(line["lights"] for line in lines)
+    # The rest of the demo: ratio maps, and virtual objects rendered with their shadows.
+    ratio, composite = elsewhere / "ratio", elsewhere / "composite"
+    _run(lightest, "ratio", DEFAULT, "--frames", "6:8", "--out", ratio, cwd=elsewhere, env=env)
+    assert len(list(ratio.glob("*.png"))) >= 2
+    objects = DEFAULT / "scene.json"
+    render = ("--objects", objects, "--frames", "6:8", "--out", composite)
+    _run(lightest, "render", DEFAULT, *render, cwd=elsewhere, env=env)
+    assert len(list(composite.glob("*.png"))) >= 2
