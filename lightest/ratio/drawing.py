@@ -35,8 +35,10 @@ def ratio_image(ratio_map: RatioMap) -> npt.NDArray[np.uint8]:
 
 
 def save_png(path: str | Path, rgb: npt.NDArray[np.uint8]) -> None:
-    """Write (H, W, 3) uint8 RGB as PNG atomically."""
-    ok, encoded = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    """Write (H, W, 3) uint8 RGB, or (H, W) uint8 grey, as PNG atomically."""
+    ok, encoded = cv2.imencode(
+        ".png", rgb if rgb.ndim == 2 else cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+    )
     if not ok:
         msg = f"PNG encoding failed for {path}"
         raise OSError(msg)

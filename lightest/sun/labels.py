@@ -175,18 +175,37 @@ def dense_shadow_map(
     labels: npt.NDArray[np.int8],
     color: npt.NDArray[np.uint8],
 ) -> npt.NDArray[np.float32]:
-    """(H // s, W // s) soft sun map (1 sunlit, 0 shadow) at the point grid (section 4.1).
+    """(H // s, W // s) float32 soft sun map in [0, 1] (1 sunlit, 0 shadow) at the point
+    grid (section 4.1, eq. 7).
 
-    The sparse labels constrain the matting-Laplacian fill of :func:`lightest.ratio.dense_fill`
-    guided by the frame's colors; cells without depth are filled too.
+    The sparse labels of the (H, W, 3) uint8 ``color`` frame constrain the matting-Laplacian
+    fill of :func:`lightest.ratio.dense_fill`, which follows the frame's color edges; cells
+    without a label or without depth are filled too. With no label at all the fill's prior
+    holds everywhere: all sunlit.
     """
     gh, gw = points.grid
     s = points.stride
     alpha = np.full(gh * gw, np.nan, dtype=np.float32)
     known = labels != UNLABELED
+    if not known.any():
+        return np.ones((gh, gw), dtype=np.float32)
     alpha[points.index[known]] = (labels[known] == SUNLIT).astype(np.float32)
     image = cast(
         "npt.NDArray[np.uint8]",
         cv2.resize(color[: gh * s, : gw * s], (gw, gh), interpolation=cv2.INTER_AREA),
     )
     return dense_fill(alpha.reshape(gh, gw), image / 255.0)
+
+
+def grid_to_pixels(
+    grid_map: npt.NDArray[np.float32], stride: int, size: tuple[int, int]
+) -> npt.NDArray[np.float32]:
+    """(H, W) float32 of a (H // stride, W // stride) cell map, ``size`` = (W, H): bilinear
+    between cell centres, the last cell's value over the columns and rows no cell covers."""
+    gh, gw = grid_map.shape
+    width, height = size
+    up = cv2.resize(grid_map, (gw * stride, gh * stride), interpolation=cv2.INTER_LINEAR)
+    padded = cv2.copyMakeBorder(
+        up, 0, height - gh * stride, 0, width - gw * stride, cv2.BORDER_REPLICATE
+    )
+    return cast("npt.NDArray[np.float32]", padded)

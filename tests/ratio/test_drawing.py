@@ -41,10 +41,15 @@ def test_saves_round_trip_and_leave_no_temporaries(tmp_path) -> None:
     image = ratio_image(small_map())
     save_png(tmp_path / "a.png", image)
     np.testing.assert_array_equal(cv2.imread(str(tmp_path / "a.png"))[..., ::-1], image)
+    grey = image[..., 1]
+    save_png(tmp_path / "grey.png", grey)
+    np.testing.assert_array_equal(
+        cv2.imread(str(tmp_path / "grey.png"), cv2.IMREAD_UNCHANGED), grey
+    )
     save_npy(tmp_path / "a.npy", small_map().delta)
     save_npy(tmp_path / "a.npy", small_map().delta)  # replacing an existing file
     np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), small_map().delta)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.npy", "a.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.npy", "a.png", "grey.png"]
 
 
 def test_failed_save_leaves_nothing(tmp_path) -> None:

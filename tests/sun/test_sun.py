@@ -11,14 +11,7 @@ from lightest.camera import pixel_rays
 from lightest.recordings import open_recording
 from lightest.sun import ScenePoints, SunEstimator, SunPath, stack_pass
 from lightest.sun.boundary import BoundaryFinder
-from lightest.synth import OutdoorConfig, generate_outdoor, load_outdoor, load_truth, write_outdoor
-
-
-@pytest.fixture(scope="module")
-def outdoor(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("outdoor")
-    write_outdoor(out, generate_outdoor(OutdoorConfig(scale=0.5, frames=13), 1), progress=False)
-    return out
+from lightest.synth import load_outdoor, load_truth
 
 
 def _setup(out: Path) -> tuple:
