@@ -13,13 +13,26 @@ import numpy as np
 from lightest.atomic import atomic_path
 from lightest.cli import UsageError
 from lightest.geometry import scene_geometry
-from lightest.ratio import save_png
+from lightest.ratio import save_npy, save_png
 from lightest.recordings import open_recording
-from lightest.sun import SHADOW, SUNLIT, SunEstimator, SunPath, stack_pass
+from lightest.sun import (
+    SHADOW,
+    SUNLIT,
+    SunEstimator,
+    SunPath,
+    dense_shadow_map,
+    grid_to_pixels,
+    stack_pass,
+)
 
 if TYPE_CHECKING:
+    from collections.abc import Iterable
+
     from lightest.interfaces import Intrinsics, RGBDFrame
     from lightest.sun import FrameSun, ScenePoints
+
+#: RGB the dense shadow picture blends shadowed pixels towards.
+SHADOW_TINT = np.array([40.0, 60.0, 255.0])
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -30,7 +43,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "Label every scene point sunlit or shadowed in each frame by ratio-of-ratios votes "
             "(robust to auto-exposure), find attached-shadow boundaries and estimate the "
             "direction towards the sun (color camera optical frame) by RANSAC, or along the "
-            "day's sun path with --lat/--lon/--date/--north, which also gives the time of day."
+            "day's sun path with --lat/--lon/--date/--north, which also gives the time of day. "
+            "With --shadows or --viz the labels are also made dense (matting Laplacian at the "
+            "label grid, following the frame's color edges) and each line gains "
+            "shadow_fraction, the soft share of the scene points in shadow."
         ),
     )
     parser.add_argument("recording", help="recording file or folder")
@@ -47,7 +63,17 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     parser.add_argument(
         "--up", type=_vector, metavar="X,Y,Z", help="up, camera frame (default: ground normal)"
     )
-    parser.add_argument("--viz", metavar="DIR", help="boundary, inlier and relit PNGs")
+    parser.add_argument(
+        "--shadows",
+        metavar="DIR",
+        type=Path,
+        help="dense shadow maps at color resolution: DIR/shadow_NNNNN.npy (float32 in [0, 1], "
+        "1 sunlit, 0 shadow) and DIR/shadow_NNNNN.png (8-bit grey, 255 sunlit); NNNNN is "
+        "the 0-based frame index",
+    )
+    parser.add_argument(
+        "--viz", metavar="DIR", help="boundary, inlier, relit and dense-shadow PNGs"
+    )
     parser.set_defaults(run=run)
 
 
@@ -86,21 +112,54 @@ def run(args: argparse.Namespace) -> int:
         path = _sun_path(args, stack.depth, recording.color_intrinsics)
         estimator = SunEstimator(stack.points, stack.luminances, path=path)
         results = [estimator.estimate(row) for row in stack.luminances]
+        fractions: list[float | None] = [None] * len(results)
+        if args.shadows or args.viz:
+            viz = None if args.viz is None else Path(args.viz)
+            fractions = _dense_outputs(
+                recording.frames(), stack.points, results, shadows=args.shadows, viz=viz
+            )
         out = Path(args.out)
         with atomic_path(out) as tmp, tmp.open("w", encoding="utf-8") as stream:
-            for index, stamp, result in zip(stack.indices, stack.timestamps, results, strict=True):
-                stream.write(json.dumps(_record(index, stamp, result)) + "\n")
+            lines = zip(stack.indices, stack.timestamps, results, fractions, strict=True)
+            for index, stamp, result, fraction in lines:
+                stream.write(json.dumps(_record(index, stamp, result, fraction)) + "\n")
                 stream.flush()
-        if args.viz:
-            viz = Path(args.viz)
-            viz.mkdir(parents=True, exist_ok=True)
-            for frame in recording.frames():
-                _draw(viz, frame, stack.points, results[frame.index])
     print(f"sun         {out} ({len(results)} frames, {'sun path' if path else 'ransac'})")
     return 0
 
 
-def _record(index: int, stamp: float, result: FrameSun) -> dict[str, object]:
+def _dense_outputs(
+    frames: Iterable[RGBDFrame],
+    points: ScenePoints,
+    results: list[FrameSun],
+    *,
+    shadows: Path | None,
+    viz: Path | None,
+) -> list[float | None]:
+    """Each frame's dense sun map, written to ``shadows`` and drawn in ``viz`` (either may be
+    None); returns the soft share of the scene points in shadow per frame."""
+    for folder in (shadows, viz):
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+    fractions: list[float | None] = []
+    for frame in frames:
+        result = results[frame.index]
+        grid_map = dense_shadow_map(points, result.labels, frame.color)
+        fractions.append(round(1.0 - float(grid_map.ravel()[points.index].mean()), 4))
+        height, width = frame.color.shape[:2]
+        sun_map = grid_to_pixels(grid_map, points.stride, (width, height))
+        if shadows is not None:
+            stem = f"shadow_{frame.index:05d}"
+            save_npy(shadows / f"{stem}.npy", sun_map)
+            save_png(shadows / f"{stem}.png", np.rint(255 * sun_map).astype(np.uint8))
+        if viz is not None:
+            _draw(viz, frame, points, result, sun_map)
+    return fractions
+
+
+def _record(
+    index: int, stamp: float, result: FrameSun, shadow_fraction: float | None
+) -> dict[str, object]:
     best = result.best
     record: dict[str, object] = {
         "frame": index,
@@ -109,14 +168,19 @@ def _record(index: int, stamp: float, result: FrameSun) -> dict[str, object]:
         "inliers": best.inliers,
         "method": "sun_path" if best is result.path else "ransac",
     }
+    if shadow_fraction is not None:
+        record["shadow_fraction"] = shadow_fraction
     if result.time is not None:
         record["estimated_time_utc"] = datetime.fromtimestamp(result.time, UTC).isoformat()
     return record
 
 
-def _draw(viz: Path, frame: RGBDFrame, points: ScenePoints, result: FrameSun) -> None:
-    """Labels (red sun, blue shadow), boundary points (white), inliers (green), and the
-    point cloud shaded by the estimated sun (Lambertian plus a little ambient)."""
+def _draw(
+    viz: Path, frame: RGBDFrame, points: ScenePoints, result: FrameSun, sun_map: np.ndarray
+) -> None:
+    """Labels (red sun, blue shadow), boundary points (white), inliers (green), the point
+    cloud shaded by the estimated sun (Lambertian plus a little ambient), and the frame
+    darkened and tinted blue by the dense shadow map."""
     overlay = (frame.color // 2).copy()
     x, y = points.pixels[:, 0], points.pixels[:, 1]
     overlay[y[result.labels == SUNLIT], x[result.labels == SUNLIT]] = (255, 60, 60)
@@ -131,3 +195,6 @@ def _draw(viz: Path, frame: RGBDFrame, points: ScenePoints, result: FrameSun) ->
         shade = 0.15 + 0.85 * np.clip(points.normals @ result.best.direction, 0.0, 1.0)
         relit[y, x] = (255 * shade[:, None]).astype(np.uint8)
     save_png(viz / f"relit_{frame.index:05d}.png", relit)
+    shadow = 1.0 - sun_map[..., None]
+    tinted = frame.color * (1.0 - 0.6 * shadow) + 0.3 * shadow * SHADOW_TINT
+    save_png(viz / f"dense_{frame.index:05d}.png", np.clip(tinted, 0, 255).astype(np.uint8))
