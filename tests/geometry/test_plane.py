@@ -1,4 +1,5 @@
-"""Main-plane detection on analytic table scenes with R200-like noise, holes and flying pixels."""
+"""Main-plane detection on analytic table scenes with R200-like noise, holes and flying pixels,
+and on synthetic recordings."""
 
 from __future__ import annotations
 
@@ -11,11 +12,14 @@ from scipy import ndimage
 from lightest.geometry import (
     GeometryError,
     Plane,
+    average_depth,
     organized_normals,
     organized_points,
     scene_geometry,
 )
 from lightest.geometry.plane import fit_plane, grow_regions, ransac_plane
+from lightest.recordings import DepthRegistration
+from lightest.synth import PRESETS, Renderer, generate_scene
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -135,3 +139,24 @@ def test_plane_is_frozen_and_read_only() -> None:
         plane.offset = 2.0  # type: ignore[misc]
     with pytest.raises(ValueError, match="read-only"):
         plane.normal[0] = 1.0
+
+
+# Photoreal synthetic R200 recordings (registered, noisy, with holes).
+@pytest.mark.parametrize("seed", [0, 5])
+def test_plane_of_synthetic_recording(seed: int) -> None:
+    scene = generate_scene(PRESETS["default"].replace(scale=0.5), seed)
+    renderer = Renderer(scene)
+    register = DepthRegistration(
+        scene.depth, scene.color, scene.depth_to_color, depth_units=scene.depth_units
+    )
+    start, stop = scene.reference_frames
+    depths = [register(f.depth) for f, _ in zip(renderer.frames(), range(stop), strict=False)]
+    geometry = scene_geometry(average_depth(depths[start:stop]), scene.color)
+    plane = geometry.plane
+    truth = renderer.labels == 0
+    assert (plane.inliers & truth).sum() / truth.sum() >= 0.98
+    normal = np.asarray(scene.plane.normal)
+    assert math.degrees(math.acos(min(1.0, abs(float(plane.normal @ normal))))) < 1.0
+    assert (plane.inliers & ~truth).sum() <= 0.05 * plane.inliers.sum()
+    occluders = renderer.labels > 0
+    assert (geometry.occluders & occluders).sum() >= 0.9 * occluders.sum()
