@@ -84,3 +84,13 @@ def test_black_and_vector_shapes() -> None:
     out = rgb_to_cct(np.stack([cct_to_rgb(3000), cct_to_rgb(6000), np.zeros(3)]))
     assert out.shape == (3,)
     np.testing.assert_allclose(out[:2], [3000, 6000], atol=3)
+
+
+def test_color_temperatures() -> None:
+    white = cct_to_rgb(6500)
+    assert white.max() == 1.0
+    assert white.min() > 0.92
+    warm = cct_to_rgb(2700)
+    assert warm[0] > warm[1] > warm[2]
+    blue_share = [cct_to_rgb(t)[2] for t in (2700, 3500, 4500, 5500, 6500)]
+    assert blue_share == sorted(blue_share)
