@@ -1,3 +1,5 @@
+"""The one context factory and the shader loader: clear errors for what is missing or broken."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -16,7 +18,7 @@ from lightest.gl import (
 from lightest.interfaces import Intrinsics
 from lightest.shadows import Mesh, ShadowRenderer, plane_samples
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[1]
 
 
 def test_missing_egl_library_is_one_clear_error() -> None:
