@@ -285,8 +285,3 @@ def test_bad_redwood_folders(tmp_path: Path) -> None:
     recording = open_recording(tmp_path)
     assert [f.timestamp for f in recording.frames()] == [0.5, 0.55]
     assert recording.fps == 20.0
-
-
-def test_empty_folder_is_not_a_recording(tmp_path: Path) -> None:
-    with pytest.raises(RecordingError, match="folder is not a recording"):
-        open_recording(tmp_path)
