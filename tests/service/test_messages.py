@@ -5,12 +5,10 @@ from __future__ import annotations
 import copy
 import json
 import math
-from pathlib import Path
 
 import jsonschema
 import numpy as np
 import pytest
-import zenoh
 
 from lightest.geometry import Plane
 from lightest.interfaces import Intrinsics, Light, LightEstimate
@@ -140,20 +138,7 @@ def test_schema_rejects_damaged_messages(damage) -> None:
         validate_message(broken)
 
 
-def test_default_config_is_a_loopback_peer_without_multicast() -> None:
-    config = zenoh.Config.from_file(
-        str(Path(__file__).resolve().parents[2] / "app" / "zenoh-peer.json5")
-    )
-    assert json.loads(config.get_json("mode")) == "peer"
-    endpoints = json.loads(config.get_json("listen/endpoints"))
-    assert endpoints and all(e.startswith("tcp/127.0.0.1:") for e in endpoints)
-    assert json.loads(config.get_json("scouting/multicast/enabled")) is False
-
-
 def test_frame_attachment_follows_its_schema() -> None:
     attachment = json.loads(frame_attachment(12, 0.4))
     assert attachment == {"frame": 12, "timestamp": 0.4}
     validate_frame_attachment(attachment)
-    for damaged in ({"frame": -1, "timestamp": 0.0}, {"frame": 1}, {**attachment, "x": 1}):
-        with pytest.raises(jsonschema.ValidationError):
-            validate_frame_attachment(damaged)

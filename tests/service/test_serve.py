@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from lightest.service.serve import load_config
 from lightest.synth import load_truth
 
 HERE = Path(__file__).resolve().parent
@@ -163,3 +164,13 @@ def test_sigint_during_realtime_replay_exits_cleanly(short_recording: Path, tmp_
     code, err = _finish(server)
     assert code == 0
     assert "Traceback" not in err
+
+
+def test_default_config_is_a_loopback_peer_without_multicast() -> None:
+    config = load_config()
+    assert json.loads(config.get_json("mode")) == "peer"
+    endpoints = json.loads(config.get_json("listen/endpoints"))
+    assert endpoints and all(e.startswith("tcp/127.0.0.1:") for e in endpoints)
+    assert json.loads(config.get_json("scouting/multicast/enabled")) is False
+    endpoint = "tcp/127.0.0.1:7999"
+    assert json.loads(load_config(listen=[endpoint]).get_json("listen/endpoints")) == [endpoint]
