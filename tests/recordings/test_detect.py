@@ -93,6 +93,7 @@ def test_a_folder_holding_one_bag_is_that_bag(tmp_path: Path) -> None:
         ("broken.bag", b"#ROSBAG V2.0\n" + bytes(64), "corrupt ROS1 bag"),
         ("broken.db3", b"SQLite format 3\x00" + bytes(64), "not a ROS2 bag database"),
     ],
+    ids=["text", "empty", "ros1-header-only", "sqlite-header-only"],
 )
 def test_a_junk_file_is_a_recording_error_naming_it(
     tmp_path: Path, name: str, data: bytes, problem: str
