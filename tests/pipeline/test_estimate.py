@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from lightest.cli import main
-from lightest.evaluate import evaluate
+from lightest.evaluate import evaluate, frame_estimate, match_frame
 from lightest.pipeline import EstimatorConfig, LightEstimator, prepare_scene
 from lightest.recordings import open_recording
 from lightest.solve import JointConfig
@@ -18,15 +18,21 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
-#: Bounds the default estimator meets on it (measured 0.073 m, 0.92, 0.92, 0.012, 0.014).
-#: The strong light is found in every frame, 2-6 cm off when still and up to 24 cm while it
-#: moves. The weak one (share 0.26, 79 degrees up, 3 m away) is lost for four frames of that
-#: move and comes out up to 0.36 m too far: its distance, which the falloff of the shading
-#: fixes, follows the 0.2 % smooth errors the recording's JPEG color leaves (stored as
-#: PNG: 0.051 m, 1.00, 1.00).
+#: Bounds the default estimator meets on it (precision, recall, intensity and ambient MAE
+#: measured 0.92, 0.92, 0.012, 0.014). The strong light is found in every frame, 2-6 cm off
+#: when still and up to 24 cm while it moves (median 0.070 m). The weak one (share 0.26, 79
+#: degrees up, 3 m away) is lost for four frames of that move and comes out up to 0.49 m too
+#: far: its distance, which the falloff of the shading fixes, follows the 0.2 % smooth
+#: errors the recording's JPEG color leaves, and which way it goes turns on the last bits of
+#: the fit's sums: a median of 0.18 m with OpenBLAS's Zen and Haswell kernels, 0.25 m with
+#: its generic one. So each light has its bound; the median over both, which falls between
+#: the two lights' errors, moved from 0.174 to 0.184 m between kernels.
 #: The shares are fitted to the measured shading with a free scale, then made shares of
 #: intensity x color (as luminance shares, the tinted lights' were 0.045 and 0.034 off).
-POSITION_BOUND_M = 0.18
+STRONG_BOUND_M = 0.1
+WEAK_BOUND_M = 0.35
+#: Farthest the strong light is in a static frame.
+STATIC_BOUND_M = 0.18
 PRECISION_BOUND = 0.9
 RECALL_BOUND = 0.9
 INTENSITY_BOUND = 0.03
@@ -83,17 +89,23 @@ def test_lines_follow_the_contract(estimated) -> None:
 def test_estimates_meet_measured_bounds(estimated) -> None:
     truth = load_truth(DEFAULT)
     result = evaluate(estimated, truth)
-    assert result.median_position_error_m <= POSITION_BOUND_M
+    by_light: dict[int, list[float]] = {}
+    for line in estimated:
+        state = truth.frames[line["frame"]]
+        for t, e in match_frame(state, frame_estimate(line)).pairs:
+            offset = np.subtract(line["lights"][e]["position"], state.lights[t].position)
+            by_light.setdefault(t, []).append(float(np.linalg.norm(offset)))
+    static = next(s for s in truth.segments if s.name == "static")
+    shares = [light.intensity for light in truth.frames[static.start].lights]
+    strong, weak = np.argsort(shares)[::-1]
+    assert np.median(by_light[strong]) <= STRONG_BOUND_M
+    assert np.median(by_light[weak]) <= WEAK_BOUND_M
     assert result.precision >= PRECISION_BOUND
     assert result.recall >= RECALL_BOUND
     assert result.intensity_mae <= INTENSITY_BOUND
     assert result.ambient_mae <= AMBIENT_BOUND
     assert result.max_jitter_m <= 0.01
     # The strong light is found in every static frame.
-    static = next(s for s in truth.segments if s.name == "static")
-    strong = max(
-        range(len(truth.lights)), key=lambda i: truth.frames[static.start].lights[i].intensity
-    )
     by_frame = {line["frame"]: line for line in estimated}
     for index in range(static.start, static.stop):
         position = truth.frames[index].lights[strong].position
@@ -101,7 +113,7 @@ def test_estimates_meet_measured_bounds(estimated) -> None:
             np.linalg.norm(np.subtract(light["position"], position))
             for light in by_frame[index]["lights"]
         ]
-        assert min(errors) <= POSITION_BOUND_M
+        assert min(errors) <= STATIC_BOUND_M
 
 
 def test_plane_without_occluders_has_no_lights(tmp_path: Path) -> None:
