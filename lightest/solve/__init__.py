@@ -11,16 +11,13 @@ from __future__ import annotations
 from lightest.solve.correlate import ShadowBank
 from lightest.solve.hold import sample_blocks
 from lightest.solve.joint import JointConfig
-from lightest.solve.refine import RefineConfig
 from lightest.solve.select import SelectConfig
-from lightest.solve.solver import BudgetConfig, LightSolver, SearchLevel, SolverConfig
+from lightest.solve.solver import LightSolver, SearchLevel, SolverConfig
 from lightest.solve.state import TrackedLight
 
 __all__ = [
-    "BudgetConfig",
     "JointConfig",
     "LightSolver",
-    "RefineConfig",
     "SearchLevel",
     "SelectConfig",
     "ShadowBank",

@@ -9,8 +9,8 @@ import pytest
 
 from lightest.evaluate import evaluate
 from lightest.interfaces import FrameRatios
-from lightest.pipeline import EstimatorConfig, LiveEstimator, open_live, open_replay
-from lightest.pipeline.background import BackgroundError
+from lightest.pipeline import EstimatorConfig, open_live, open_replay
+from lightest.pipeline.background import BackgroundError, LiveEstimator
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:

@@ -10,11 +10,12 @@ from scipy.optimize import linear_sum_assignment
 
 from lightest.color import LUMINANCE_WEIGHTS, cct_to_rgb
 from lightest.interfaces import FrameRatios
-from lightest.solve import BudgetConfig, LightSolver, SelectConfig, SolverConfig, TrackedLight
+from lightest.solve import LightSolver, SelectConfig, SolverConfig, TrackedLight
 from lightest.solve.align import AlignConfig
 from lightest.solve.drift import DriftConfig
 from lightest.solve.intensities import IntensityConfig
 from lightest.solve.refine import RefineConfig
+from lightest.solve.solver import BudgetConfig
 from lightest.solve.state import SolverState, TrackConfig
 
 #: Every refinement run to its end in the frame it is due in (the paper's solver, and the
