@@ -5,16 +5,16 @@ which a live service cannot wait for. :class:`LiveEstimator` splits the work in 
 
 - the **frame path**, in the caller's process: the frame's ratio map and shading, and the
   intensities and colors of the lights where the solver last put them
-  (:meth:`~lightest.solve.LightSolver.relight`), a few milliseconds;
+  (:meth:`~lightest.solve.LightSolver.relight`), about 15 ms on two CPU cores;
 - the **solver** (selection, refinement, the joint fit, tracking), in a child process with
   its own EGL context (:class:`BackgroundSolver`): it takes the newest frame whenever it is
   free and hands back that frame's lights, which the frame path uses from then on.
 
 A light that moves keeps its old shadow for as long as the solver takes on the frame that
-shows the move; a light that goes out has a share near 0 at once and is not reported. The
-solver skips the frames that come while it is busy, so which frames it solves depends on
-the timing: use :class:`~lightest.pipeline.estimator.LightEstimator` itself where a run
-must be reproducible (``lightest estimate``).
+shows the move; a light that goes out has a share near 0 at once and is not reported.
+Taking the newest frame when free (``lightest serve``), which frames the solver solves
+depends on the timing; on a fixed schedule (``lightest estimate --lag``) it does not, and a
+run repeats exactly.
 """
 
 from __future__ import annotations
@@ -187,8 +187,9 @@ class LiveEstimator:
     lights are used from L frames later on, waiting for them if need be, so a run is the
     same run to run and a frame's time says whether the solver kept up. Either way the
     first frame after the start or a :meth:`reset` waits for the solver, so that the lights
-    are known from it on. :attr:`solved_frame`: the frame whose solution the last
-    estimate's lights come from.
+    are known from it on. Each estimate's ``timing_ms`` has ``ratio``, the frame path's
+    stages and ``wait`` (handing the frame to the solver, and waiting for it).
+    :attr:`solved_frame`: the frame whose solution the last estimate's lights come from.
     """
 
     def __init__(
@@ -219,11 +220,12 @@ class LiveEstimator:
             self._take(self.background.wait())
             self._submit(ratios, frame)
         self._count += 1
+        wait_ms = 1e3 * (time.perf_counter() - start) - ratio_ms
         solver = self.estimator.solver
         estimate = solver.relight(
             ratios, self._lights or [], frame=frame.index, timestamp=frame.timestamp
         )
-        timing = {"ratio": ratio_ms, **estimate.timing_ms}
+        timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return dataclasses.replace(estimate, timing_ms=timing)
 
