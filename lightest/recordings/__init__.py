@@ -1,7 +1,9 @@
 """Readers (and writers) of RGB-D recordings: librealsense bags, ROS bags, image folders.
 
 ``open_recording`` detects the format and returns a :class:`Recording` that streams
-:class:`~lightest.interfaces.RGBDFrame` with depth registered to the color camera.
+:class:`~lightest.interfaces.RGBDFrame` with depth registered to the color camera. A corrupt
+frame (a PNG CRC error, a libjpeg warning) stops the read with a :class:`RecordingError`
+naming the frame, never a silently damaged image (see :mod:`lightest.recordings.codecs`).
 """
 
 from __future__ import annotations

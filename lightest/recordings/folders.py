@@ -18,6 +18,7 @@ import numpy as np
 
 from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics, Intrinsics
+from lightest.recordings.codecs import CorruptImageError, ImageDecodeError, decode_image
 from lightest.recordings.errors import RecordingError
 from lightest.recordings.registration import DepthRegistration
 from lightest.recordings.source import SourceInfo, StampedImage, StreamInfo
@@ -91,7 +92,8 @@ def open_folder(path: Path, *, layout: str) -> FolderSource:
 
 
 class FolderSource:
-    """Decodes one image file per frame (cv2), so memory stays one frame per stream."""
+    """Decodes one image file per frame (cv2), so memory stays one frame per stream; a corrupt
+    file raises :class:`RecordingError` naming it."""
 
     def __init__(
         self, path: Path, info: SourceInfo, color: Sequence[_Frame], depth: Sequence[_Frame]
@@ -151,10 +153,11 @@ def _imread(file: Path) -> npt.NDArray[Any]:
         data = np.fromfile(file, dtype=np.uint8)
     except OSError as err:
         raise RecordingError(file, f"cannot be read ({err.strerror or err})") from err
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-    if image is None:
-        raise RecordingError(file, "not a readable PNG or JPEG image")
-    return image
+    try:
+        return decode_image(data, cv2.IMREAD_UNCHANGED)
+    except ImageDecodeError as err:
+        detail = f" ({err})" if isinstance(err, CorruptImageError) else ""
+        raise RecordingError(file, f"not a readable PNG or JPEG image{detail}") from err
 
 
 def _tum_list(listing: Path) -> list[_Frame]:

@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from lightest.interfaces import Extrinsics, Intrinsics
+from lightest.recordings.codecs import ImageDecodeError
 from lightest.recordings.errors import RecordingError
-from lightest.recordings.ros_images import ImageDecodeError
 from lightest.recordings.source import SourceInfo, StreamInfo
 
 if TYPE_CHECKING:

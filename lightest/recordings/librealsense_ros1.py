@@ -24,8 +24,9 @@ from rosbags.typesys.msg import TypesysError
 from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics
 from lightest.recordings import librealsense_common as rs
+from lightest.recordings.codecs import ImageDecodeError
 from lightest.recordings.errors import RecordingError
-from lightest.recordings.ros_images import ImageDecodeError, decode_raw, intrinsics_from_camera_info
+from lightest.recordings.ros_images import decode_raw, intrinsics_from_camera_info
 from lightest.recordings.source import StampedImage
 
 if TYPE_CHECKING:

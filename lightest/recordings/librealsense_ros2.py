@@ -27,10 +27,10 @@ from rosbags.typesys import Stores, get_typestore
 from lightest.atomic import atomic_path
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.recordings import librealsense_common as rs
+from lightest.recordings.codecs import check_size
 from lightest.recordings.errors import RecordingError
 from lightest.recordings.ros_images import (
     COMPRESSED_DEPTH_HEADER,
-    check_size,
     decode_compressed,
     decode_raw,
     intrinsics_from_camera_info,
@@ -96,7 +96,8 @@ def connect_read_only(path: Path) -> sqlite3.Connection:
 
 
 class LibrealsenseRos2Source:
-    """A librealsense ROS2 database as a :class:`~lightest.recordings.source.Source`."""
+    """A librealsense ROS2 database as a :class:`~lightest.recordings.source.Source`; a
+    corrupt frame raises :class:`RecordingError` naming its stream and index."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
@@ -123,20 +124,21 @@ class LibrealsenseRos2Source:
         query, params, msgtype = self._queries[stream.name]
 
         with _reading(self.path, f"bad {stream.name} frame"):
-            for data, metadata in self._db.execute(query, params):
-                msg: Any = _TYPESTORE.deserialize_cdr(data, msgtype)
-                if msgtype == COMPRESSED:
-                    image = decode_compressed(msg.format, msg.data)
-                else:
-                    image = decode_raw(
-                        msg.encoding,
-                        msg.width,
-                        msg.height,
-                        msg.step,
-                        msg.data,
-                        big_endian=bool(msg.is_bigendian),
-                    )
-                rs.check_image(image, stream, depth=depth)
+            for index, (data, metadata) in enumerate(self._db.execute(query, params)):
+                with _reading(self.path, f"bad {stream.name} frame {index}"):
+                    msg: Any = _TYPESTORE.deserialize_cdr(data, msgtype)
+                    if msgtype == COMPRESSED:
+                        image = decode_compressed(msg.format, msg.data)
+                    else:
+                        image = decode_raw(
+                            msg.encoding,
+                            msg.width,
+                            msg.height,
+                            msg.step,
+                            msg.data,
+                            big_endian=bool(msg.is_bigendian),
+                        )
+                    rs.check_image(image, stream, depth=depth)
                 yield StampedImage(_frame_time(msg, metadata), image)
 
 

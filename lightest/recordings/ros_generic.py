@@ -21,11 +21,11 @@ from rosbags.rosbag2 import ReaderError as Reader2Error
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_typestore
 
+from lightest.recordings.codecs import ImageDecodeError
 from lightest.recordings.errors import RecordingError
 from lightest.recordings.folders import measured_fps
 from lightest.recordings.ros_images import (
     COMPRESSED_DEPTH_HEADER,
-    ImageDecodeError,
     decode_compressed,
     decode_raw,
     image_size,
@@ -110,7 +110,8 @@ def open_ros_bag(
 
 
 class RosBagSource:
-    """Streams the chosen color and depth topics; each stream reads through its own reader."""
+    """Streams the chosen color and depth topics; each stream reads through its own reader.
+    A corrupt image raises :class:`RecordingError` naming its topic and frame index."""
 
     def __init__(
         self, path: Path, bag: Path, info: SourceInfo, color: _Stream, depth: _Stream
@@ -136,9 +137,10 @@ class RosBagSource:
     def _read(self, stream: _Stream) -> Generator[StampedImage, None, None]:
         with _reading(self.path), _open_reader(self._bag) as reader:
             connections = topic_connections(reader, stream.topic.name)
-            for connection, bag_ns, raw in reader.messages(connections=connections):
+            messages = reader.messages(connections=connections)
+            for index, (connection, bag_ns, raw) in enumerate(messages):
                 message = reader.deserialize(raw, connection.msgtype)
-                image = _decode(self.path, stream.topic, stream.kind, message)
+                image = _decode(self.path, stream.topic, stream.kind, message, frame=index)
                 if image.shape != stream.shape or image.dtype != stream.dtype:
                     problem = (
                         f"{stream.topic.name}: image {image_size(image)} {image.dtype} differs "
@@ -216,8 +218,11 @@ def _stream(
     return _Stream(topic, kind, image.shape, image.dtype), info
 
 
-def _decode(path: Path, topic: Topic, kind: str, message: Any) -> npt.NDArray[Any]:
-    """One message as color (H, W, 3) uint8 RGB or depth (H, W) uint16 mm / float32 m."""
+def _decode(
+    path: Path, topic: Topic, kind: str, message: Any, *, frame: int | None = None
+) -> npt.NDArray[Any]:
+    """One message as color (H, W, 3) uint8 RGB or depth (H, W) uint16 mm / float32 m; an
+    error names the ``frame`` (the message's index in its topic) where one is given."""
     try:
         if topic.compressed:
             image = _decode_compressed(message.format, message.data)
@@ -231,7 +236,8 @@ def _decode(path: Path, topic: Topic, kind: str, message: Any) -> npt.NDArray[An
                 big_endian=bool(message.is_bigendian),
             )
     except ImageDecodeError as err:
-        raise RecordingError(path, f"{topic.name}: {err}") from err
+        where = topic.name if frame is None else f"{topic.name}: frame {frame}"
+        raise RecordingError(path, f"{where}: {err}") from err
     if kind == "color":
         if image.dtype != np.uint8:
             raise RecordingError(path, f"{topic.name}: {image.dtype} color is not supported")

@@ -8,12 +8,10 @@ import cv2
 import numpy as np
 
 from lightest.interfaces import Intrinsics
+from lightest.recordings.codecs import ImageDecodeError, check_size, decode_image
 
 if TYPE_CHECKING:
     import numpy.typing as npt
-
-#: Largest image side accepted: guards against absurd dimensions in corrupt headers.
-MAX_SIDE = 8192
 
 _RAW_ENCODINGS: dict[str, tuple[np.dtype[Any], int]] = {
     "rgb8": (np.dtype(np.uint8), 3),
@@ -35,16 +33,6 @@ _RAW_ENCODINGS: dict[str, tuple[np.dtype[Any], int]] = {
 #: compressedDepth messages start with a ConfigHeader (format enum int32, depth quantization
 #: parameters 2 x float32) before the PNG stream.
 COMPRESSED_DEPTH_HEADER = 12
-
-
-class ImageDecodeError(ValueError):
-    """An image message that cannot be decoded; the reader adds the file name."""
-
-
-def check_size(width: int, height: int) -> None:
-    if not (0 < width <= MAX_SIDE and 0 < height <= MAX_SIDE):
-        msg = f"absurd image size {width}x{height}"
-        raise ImageDecodeError(msg)
 
 
 def decode_raw(
@@ -100,29 +88,16 @@ def decode_compressed(fmt: str, data: npt.NDArray[np.uint8]) -> npt.NDArray[Any]
         if len(buf) <= COMPRESSED_DEPTH_HEADER:
             msg = "compressedDepth message shorter than its header"
             raise ImageDecodeError(msg)
-        image = _imdecode(buf[COMPRESSED_DEPTH_HEADER:], cv2.IMREAD_UNCHANGED)
+        image = decode_image(buf[COMPRESSED_DEPTH_HEADER:], cv2.IMREAD_UNCHANGED)
         if image.ndim != 2:
             msg = f"compressedDepth image has {image.shape[2]} channels, expected 1"
             raise ImageDecodeError(msg)
         return image
     if any(name in lowered for name in ("16uc1", "mono16", "32fc1")):
-        return _imdecode(buf, cv2.IMREAD_UNCHANGED)
+        return decode_image(buf, cv2.IMREAD_UNCHANGED)
     # OpenCV decodes straight to RGB (one copy fewer than BGR then a swap); the format names
     # the original encoding first and the packed one last ("rgb8; png compressed bgr8").
-    return _imdecode(buf, cv2.IMREAD_COLOR_RGB)
-
-
-def _imdecode(buf: npt.NDArray[np.uint8], flags: int) -> npt.NDArray[Any]:
-    try:
-        image = cv2.imdecode(buf, flags)
-    except cv2.error as err:
-        msg = f"compressed image does not decode ({err.msg.strip()})"
-        raise ImageDecodeError(msg) from err
-    if image is None:
-        msg = "compressed image does not decode"
-        raise ImageDecodeError(msg)
-    check_size(image.shape[1], image.shape[0])
-    return image
+    return decode_image(buf, cv2.IMREAD_COLOR_RGB)
 
 
 _DISTORTION_NAMES = {

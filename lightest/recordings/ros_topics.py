@@ -8,8 +8,9 @@ from dataclasses import dataclass, replace
 from itertools import islice
 from typing import TYPE_CHECKING, Any
 
+from lightest.recordings.codecs import ImageDecodeError
 from lightest.recordings.errors import RecordingError
-from lightest.recordings.ros_images import ImageDecodeError, intrinsics_from_camera_info
+from lightest.recordings.ros_images import intrinsics_from_camera_info
 
 if TYPE_CHECKING:
     from pathlib import Path
