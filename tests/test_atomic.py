@@ -75,12 +75,14 @@ def test_flushed_lines_are_visible_before_the_rename(tmp_path: Path) -> None:
     assert [p.name for p in target.parent.iterdir()] == ["lines.jsonl"]
 
 
-def test_interrupted_lines_keep_the_target_and_what_was_written(tmp_path: Path) -> None:
+@pytest.mark.parametrize("interrupt", [Interrupted, KeyboardInterrupt])
+def test_interrupted_lines_keep_the_target_and_no_temporary(
+    tmp_path: Path, interrupt: type[BaseException]
+) -> None:
     target = tmp_path / "lines.jsonl"
     target.write_text("old\n")
-    with pytest.raises(Interrupted), atomic_lines(target) as stream:
+    with pytest.raises(interrupt), atomic_lines(target) as stream:
         stream.write("first\n")
-        raise Interrupted
+        raise interrupt
     assert target.read_text() == "old\n"
-    (partial,) = tmp_path.glob(".lines.jsonl.*.partial")
-    assert partial.read_text() == "first\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["lines.jsonl"]
