@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import queue
 import threading
+import weakref
 from typing import TYPE_CHECKING, Any, Generic, NamedTuple, TypeVar
 
 import numpy as np
@@ -38,6 +39,10 @@ class Recording:
             info.depth_to_color,
             depth_units=info.depth_units,
         )
+        # The frame iterators' decoding threads: an iterator left unfinished by an error or
+        # a signal in its consumer (not closed until collected) must not keep reading the
+        # source's streams while close() closes them.
+        self._prefetches: weakref.WeakSet[_Prefetch[Any]] = weakref.WeakSet()
 
     @property
     def path(self) -> Path:
@@ -111,6 +116,7 @@ class Recording:
         tolerance = 0.5 / self.fps
         colors = _Prefetch(self.source.color_images())
         depths = _Prefetch(self._registered_depths() if depth else iter(()))
+        self._prefetches.update((colors, depths))
         try:
             nearest = _Nearest(iter(depths), tolerance)
             invalid = None
@@ -139,6 +145,8 @@ class Recording:
             yield StampedImage(depth.timestamp, self._registration(depth.image))
 
     def close(self) -> None:
+        for prefetch in list(self._prefetches):
+            prefetch.close()
         self.source.close()
 
     def __enter__(self) -> Recording:
