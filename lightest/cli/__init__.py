@@ -1,4 +1,5 @@
-"""The ``lightest`` command line: one module per subcommand, errors as one line and exit 2."""
+"""The ``lightest`` command line: one module per subcommand, errors as one line and exit 2;
+SIGINT exits 130 and SIGTERM 143, both after the outputs' temporaries are cleaned up."""
 
 from __future__ import annotations
 
@@ -6,8 +7,9 @@ import argparse
 import importlib
 import logging
 import os
+import signal
 import sys
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import cv2
 from threadpoolctl import ThreadpoolController
@@ -15,6 +17,9 @@ from threadpoolctl import ThreadpoolController
 from lightest.geometry import GeometryError
 from lightest.pipeline import SetupError
 from lightest.recordings import RecordingError
+
+if TYPE_CHECKING:
+    from types import FrameType
 
 __all__ = ["limit_threads", "main"]
 
@@ -24,6 +29,16 @@ COMMANDS = ("info", "synth", "ratio", "estimate", "serve", "render", "composite"
 
 class UsageError(Exception):
     """Bad input the user can fix; printed as one line, exit code 2."""
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread as SIGINT raises KeyboardInterrupt: the ``finally``
+    blocks and context managers on the way out remove the outputs' temporaries."""
+
+
+def _terminate(signum: int, _frame: FrameType | None) -> None:
+    signal.signal(signum, signal.SIG_DFL)  # a second SIGTERM ends the process at once
+    raise _Terminated
 
 
 class _Parser(argparse.ArgumentParser):
@@ -73,6 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    # What a folder output's manifest records (lightest.cli.options.OutputFolder).
+    args.command_line = ["lightest", *(sys.argv[1:] if argv is None else argv)]
+    # The services (serve, composite) set their own handlers while they run.
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args.run(args) or 0)
     except (RecordingError, UsageError, SetupError, GeometryError) as err:
@@ -80,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except _Terminated:
+        return 128 + signal.SIGTERM
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

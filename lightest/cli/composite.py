@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from lightest.cli.options import CREATED, writable_folder
 from lightest.composite import load_scene
 
 if TYPE_CHECKING:
@@ -25,7 +26,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     parser.add_argument("--stream", default="default", help="stream name (default: default)")
     parser.add_argument("--objects", metavar="JSON", required=True, type=Path, help="scene.json")
-    parser.add_argument("--out", metavar="DIR", required=True, type=Path, help="output folder")
+    parser.add_argument(
+        "--out", metavar="DIR", required=True, type=Path, help="output folder (" + CREATED + ")"
+    )
     parser.add_argument(
         "--connect",
         metavar="ENDPOINT",
@@ -46,6 +49,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 def run(args: argparse.Namespace) -> int:
     from lightest.service import run_compositor
 
+    writable_folder(args.out, "--out")
     objects = load_scene(args.objects)
     written = run_compositor(
         args.stream, objects, args.out, connect=args.connect, exposure=args.exposure

@@ -12,10 +12,15 @@ from tqdm import tqdm
 
 from lightest.atomic import atomic_lines
 from lightest.cli.options import (
+    CREATED,
+    MANIFESTED,
+    OutputFolder,
     add_budget_argument,
     add_recording_arguments,
     open_replay_of,
     positive_count,
+    writable_file,
+    writable_folder,
 )
 from lightest.pipeline import LIVE_BUDGET, EstimatorConfig, LightEstimator, open_live
 from lightest.ratio import save_png
@@ -40,17 +45,22 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             '"ambient_color", "held" (true: the scene had not changed but in the depth of its '
             "shadows, the lights are the previous frame's, intensities and colors fitted "
             'anew), "timing_ms"}. Reference '
-            "frames produce no line. Lines are flushed as they come; the file takes its final "
-            "name when the run ends."
+            "frames produce no line. Lines are flushed as they come, into a temporary "
+            ".NAME.PID.XXXXXXXX.partial beside --out that takes the final name when the run "
+            "ends and is removed if it fails or is stopped (SIGINT: exit 130, SIGTERM: 143). "
+            "The output paths are checked before any work; " + CREATED + "."
         ),
     )
     add_recording_arguments(parser)
-    parser.add_argument("--out", metavar="FILE", required=True, type=Path, help="lights.jsonl")
+    parser.add_argument(
+        "--out", metavar="FILE", required=True, type=Path, help="lights.jsonl (" + CREATED + ")"
+    )
     parser.add_argument(
         "--viz",
         metavar="DIR",
         type=Path,
-        help="write lights_NNNNN.png (shadow contours per light) and intensities.png",
+        help="write lights_NNNNN.png (shadow contours per light) and intensities.png; "
+        + MANIFESTED,
     )
     parser.add_argument(
         "--max-lights",
@@ -88,7 +98,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "when it falls behind), so a run still repeats exactly. The solver's budget is then "
         f"--budget, default {LIVE_BUDGET}",
     )
-    parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
+    parser.add_argument(
+        "--cache", metavar="DIR", type=Path, help="shadow-map cache folder (" + CREATED + ")"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
 
@@ -106,6 +118,9 @@ def run(args: argparse.Namespace) -> int:
 
         msg = "--max-lights must be >= 0, --candidates and --pool >= 1"
         raise UsageError(msg)
+    writable_file(args.out, "--out")
+    writable_folder(args.viz, "--viz")
+    writable_folder(args.cache, "--cache")
     config = EstimatorConfig(
         candidates=args.candidates,
         refine=not args.no_refine,
@@ -117,8 +132,6 @@ def run(args: argparse.Namespace) -> int:
         config = config.with_budget(budget)
     config = config.with_max_lights(args.max_lights)
     with open_replay_of(args) as replay:
-        if args.viz:
-            args.viz.mkdir(parents=True, exist_ok=True)
         history: list[LightEstimate] = []
         intrinsics = replay.recording.color_intrinsics
         with contextlib.ExitStack() as stack:
@@ -132,6 +145,9 @@ def run(args: argparse.Namespace) -> int:
                     open_live(replay.scene, intrinsics, config, lag=args.lag)
                 )
                 estimator, estimate_frame = live.estimator, live.estimate
+            viz = None
+            if args.viz:
+                viz = stack.enter_context(OutputFolder(args.viz, args.command_line))
             out = stack.enter_context(atomic_lines(args.out))
             frames = tqdm(
                 replay.frames(depth=False),
@@ -145,15 +161,15 @@ def run(args: argparse.Namespace) -> int:
                 out.write(json.dumps(estimate_line(estimate)) + "\n")
                 out.flush()
                 history.append(estimate)
-                if args.viz:
+                if viz is not None:
                     picture = draw_shadow_contours(
                         frame.color,
                         estimator.shadow_masks(estimate),
                         [light.id for light in estimate.lights],
                     )
-                    save_png(args.viz / f"lights_{frame.index:05d}.png", picture)
-        if args.viz and history:
-            save_png(args.viz / "intensities.png", intensity_plot(history))
+                    save_png(viz.file(f"lights_{frame.index:05d}.png"), picture)
+            if viz is not None and history:
+                save_png(viz.file("intensities.png"), intensity_plot(history))
     totals = [e.timing_ms["total"] for e in history]
     timing = ""
     if totals:

@@ -1,15 +1,35 @@
-"""Command-line options shared by the commands that read a recording and its reference."""
+"""Command-line options shared by the commands: the recording and its reference, the
+budget, and the output paths."""
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-from typing import TYPE_CHECKING
+import json
+import tempfile
+from typing import TYPE_CHECKING, NoReturn
 
+from lightest.atomic import remove_stale, write_atomic
+from lightest.cli import UsageError
 from lightest.pipeline import open_replay
 
 if TYPE_CHECKING:
+    from pathlib import Path
+    from types import TracebackType
+
     from lightest.pipeline import Replay
+
+#: What the output options' help says about folders that are not there yet.
+CREATED = "missing folders are created"
+
+#: The file of a folder output (:class:`OutputFolder`) that says what the run wrote there.
+MANIFEST = "manifest.json"
+
+#: What the folder outputs' help says about :data:`MANIFEST`.
+MANIFESTED = (
+    f'DIR/{MANIFEST} says {{"complete": false}} while a run writes and, written last, '
+    '{"command": [...], "complete": true, "files": [the names this run wrote]}'
+)
 
 
 def frame_range(text: str) -> tuple[int, int | None]:
@@ -92,3 +112,81 @@ def open_replay_of(
         color_topic=getattr(args, "color_topic", None),
         depth_topic=getattr(args, "depth_topic", None),
     )
+
+
+def writable_file(path: Path, option: str) -> None:
+    """Check, before any work, that a run can write its output file ``path`` (given as
+    ``option``): not a folder, in a folder that takes new files or, where folders are missing,
+    under one that does (the writer creates them). The stale temporaries of ``path`` that
+    killed runs left are removed. Raises :class:`~lightest.cli.UsageError` naming the option,
+    the path and the problem."""
+    if path.is_dir():
+        _unusable(option, path, "is a folder, expected a file")
+    _check_writable(path.parent, option, path)
+    remove_stale(path.parent, path.name)
+
+
+def writable_folder(path: Path | None, option: str) -> None:
+    """:func:`writable_file` for an output folder (nothing to check when ``path`` is None);
+    the stale temporaries inside it are removed."""
+    if path is None:
+        return
+    if path.exists() and not path.is_dir():
+        _unusable(option, path, "is a file, expected a folder")
+    _check_writable(path, option, path)
+    remove_stale(path)
+
+
+def _check_writable(folder: Path, option: str, path: Path) -> None:
+    """``folder``, or the nearest folder above it where it is missing, takes new files."""
+    existing = next(p for p in (folder, *folder.parents) if p.exists())
+    if not existing.is_dir():
+        _unusable(option, path, f"{existing} is a file, not a folder")
+    try:
+        tempfile.TemporaryFile(dir=existing).close()
+    except OSError as err:
+        _unusable(option, path, f"cannot create files in {existing} ({err.strerror})")
+
+
+def _unusable(option: str, path: Path, problem: str) -> NoReturn:
+    msg = f"{option} {path}: {problem}"
+    raise UsageError(msg)
+
+
+class OutputFolder:
+    """A folder a run writes files into, with a :data:`MANIFEST` that tells this run's files
+    from an earlier run's, and a finished run from one that was killed or failed.
+
+    Entering writes ``{"command", "complete": false, "files": []}``; a clean exit rewrites it
+    with ``"complete": true`` and the sorted names :meth:`file` gave out; an error leaves it
+    incomplete. Check the folder with :func:`writable_folder` first.
+    """
+
+    def __init__(self, path: Path, command: list[str]) -> None:
+        self.path = path
+        self.command = command
+        self.files: set[str] = set()
+
+    def file(self, name: str) -> Path:
+        """The path of ``name`` inside the folder, listed in the manifest."""
+        self.files.add(name)
+        return self.path / name
+
+    def __enter__(self) -> OutputFolder:
+        self.path.mkdir(parents=True, exist_ok=True)
+        self._write_manifest(complete=False)
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        if kind is None:
+            self._write_manifest(complete=True)
+
+    def _write_manifest(self, *, complete: bool) -> None:
+        manifest = {"command": self.command, "complete": complete, "files": sorted(self.files)}
+        text = json.dumps(manifest, indent=1) + "\n"
+        write_atomic(self.path / MANIFEST, lambda stream: stream.write(text.encode()))

@@ -8,7 +8,15 @@ from pathlib import Path
 from tqdm import tqdm
 
 from lightest.cli import UsageError
-from lightest.cli.options import add_recording_arguments, frame_range, open_replay_of
+from lightest.cli.options import (
+    CREATED,
+    MANIFESTED,
+    OutputFolder,
+    add_recording_arguments,
+    frame_range,
+    open_replay_of,
+    writable_folder,
+)
 from lightest.geometry import GeometryError
 from lightest.ratio import VARIANTS, RatioConfig, RatioEstimator, ratio_image, save_npy, save_png
 
@@ -21,11 +29,17 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "Find the main plane once (median depth of the reference frames), then write for "
             "each frame DIR/ratio_NNNNN.npy (float32 ratio per color pixel: 1 lit, <1 shadowed, "
             "NaN off the plane or unmatched) and DIR/ratio_NNNNN.png (background red, "
-            "occluders blue, ratio grey, unmatched green); NNNNN is the 0-based frame index."
+            "occluders blue, ratio grey, unmatched green); NNNNN is the 0-based frame index. "
+            + MANIFESTED
+            + ". DIR is checked before any work; "
+            + CREATED
+            + "."
         ),
     )
     add_recording_arguments(parser)
-    parser.add_argument("--out", metavar="DIR", required=True, type=Path, help="output folder")
+    parser.add_argument(
+        "--out", metavar="DIR", required=True, type=Path, help="output folder (" + CREATED + ")"
+    )
     parser.add_argument(
         "--geometry-frames",
         metavar="A:B",
@@ -48,6 +62,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def run(args: argparse.Namespace) -> int:
+    writable_folder(args.out, "--out")
     config = RatioConfig(variant=args.variant, eps_r=args.eps_r, eps_l=args.eps_l)
     # The reference frames get ratio maps too.
     with open_replay_of(args, estimated=False) as replay:
@@ -56,7 +71,6 @@ def run(args: argparse.Namespace) -> int:
             estimator = RatioEstimator(scene.geometry, scene.reference, config=config)
         except GeometryError as err:
             raise UsageError(f"{recording.path}: {err}") from err
-        args.out.mkdir(parents=True, exist_ok=True)
         written = 0
         frames = tqdm(
             # Every frame of the span, the reference frames included.
@@ -65,11 +79,12 @@ def run(args: argparse.Namespace) -> int:
             desc="lightest ratio",
             unit="frame",
         )
-        for frame in frames:
-            ratio_map = estimator(frame.color, dense=args.dense)
-            stem = f"ratio_{frame.index:05d}"
-            save_npy(args.out / f"{stem}.npy", ratio_map.delta)
-            save_png(args.out / f"{stem}.png", ratio_image(ratio_map))
-            written += 1
+        with OutputFolder(args.out, args.command_line) as out:
+            for frame in frames:
+                ratio_map = estimator(frame.color, dense=args.dense)
+                stem = f"ratio_{frame.index:05d}"
+                save_npy(out.file(f"{stem}.npy"), ratio_map.delta)
+                save_png(out.file(f"{stem}.png"), ratio_image(ratio_map))
+                written += 1
     print(f"wrote {written} ratio maps to {args.out}")
     return 0

@@ -8,7 +8,14 @@ from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
-from lightest.cli.options import add_recording_arguments, open_replay_of
+from lightest.cli.options import (
+    CREATED,
+    MANIFESTED,
+    OutputFolder,
+    add_recording_arguments,
+    open_replay_of,
+    writable_folder,
+)
 from lightest.composite import Compositor, Lighting, load_scene
 from lightest.pipeline import EstimatorConfig, LightEstimator
 from lightest.ratio import save_png
@@ -26,12 +33,18 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "of --objects (scene.json: shapes standing on the main plane) lit by them, with "
             "their shadows on the real plane by differential rendering, into "
             "DIR/composite_NNNNN.png (NNNNN the 0-based color frame index). Reference frames "
-            "are skipped."
+            "are skipped. "
+            + MANIFESTED
+            + ". The output paths are checked before any work; "
+            + CREATED
+            + "."
         ),
     )
     add_recording_arguments(parser)
     parser.add_argument("--objects", metavar="JSON", required=True, type=Path, help="scene.json")
-    parser.add_argument("--out", metavar="DIR", required=True, type=Path, help="output folder")
+    parser.add_argument(
+        "--out", metavar="DIR", required=True, type=Path, help="output folder (" + CREATED + ")"
+    )
     parser.add_argument(
         "--exposure",
         type=float,
@@ -39,16 +52,19 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         metavar="X",
         help="linear value of a white virtual surface under the full light (default: 1)",
     )
-    parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
+    parser.add_argument(
+        "--cache", metavar="DIR", type=Path, help="shadow-map cache folder (" + CREATED + ")"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    writable_folder(args.out, "--out")
+    writable_folder(args.cache, "--cache")
     objects = load_scene(args.objects)
     with open_replay_of(args) as replay:
         intrinsics = replay.recording.color_intrinsics
-        args.out.mkdir(parents=True, exist_ok=True)
         written = 0
         with (
             LightEstimator(
@@ -57,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
             Compositor(
                 intrinsics, replay.scene.geometry.plane.frame, objects, exposure=args.exposure
             ) as compositor,
+            OutputFolder(args.out, args.command_line) as out,
         ):
             frames = tqdm(
                 replay.frames(),
@@ -68,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
             for frame in frames:
                 lighting = Lighting.from_estimate(estimator.estimate(frame))
                 composite = compositor.render(frame.color, lighting)
-                save_png(args.out / f"composite_{frame.index:05d}.png", composite.image)
+                save_png(out.file(f"composite_{frame.index:05d}.png"), composite.image)
                 written += 1
     print(f"wrote {written} composites to {args.out}")
     return 0

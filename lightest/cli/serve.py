@@ -5,7 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lightest.cli.options import add_budget_argument, add_recording_arguments
+from lightest.cli.options import (
+    CREATED,
+    add_budget_argument,
+    add_recording_arguments,
+    writable_folder,
+)
 from lightest.pipeline import LIVE_BUDGET
 
 if TYPE_CHECKING:
@@ -90,7 +95,12 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "and solves fewer frames"
         ),
     )
-    parser.add_argument("--cache", metavar="DIR", type=Path, help="shadow-map cache folder")
+    parser.add_argument(
+        "--cache",
+        metavar="DIR",
+        type=Path,
+        help="shadow-map cache folder, checked before any work (" + CREATED + ")",
+    )
     parser.set_defaults(run=run)
 
 
@@ -107,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
     if args.wait_subscriber < 0:
         msg = "--wait-subscriber must be >= 0"
         raise UsageError(msg)
+    writable_folder(args.cache, "--cache")
     options = ServeOptions(
         reference_frames=args.reference_frames,
         reference=args.reference,

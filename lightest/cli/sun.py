@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 from datetime import UTC, date, datetime
 from pathlib import Path
@@ -12,6 +13,13 @@ import numpy as np
 
 from lightest.atomic import atomic_path
 from lightest.cli import UsageError
+from lightest.cli.options import (
+    CREATED,
+    MANIFESTED,
+    OutputFolder,
+    writable_file,
+    writable_folder,
+)
 from lightest.geometry import scene_geometry
 from lightest.ratio import save_npy, save_png
 from lightest.recordings import open_recording
@@ -46,11 +54,18 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "day's sun path with --lat/--lon/--date/--north, which also gives the time of day. "
             "With --shadows or --viz the labels are also made dense (matting Laplacian at the "
             "label grid, following the frame's color edges) and each line gains "
-            "shadow_fraction, the soft share of the scene points in shadow."
+            "shadow_fraction, the soft share of the scene points in shadow. The output paths "
+            "are checked before any work; " + CREATED + "."
         ),
     )
     parser.add_argument("recording", help="recording file or folder")
-    parser.add_argument("--out", required=True, metavar="FILE", help="JSON lines output")
+    parser.add_argument(
+        "--out",
+        required=True,
+        metavar="FILE",
+        type=Path,
+        help="JSON lines output (" + CREATED + ")",
+    )
     parser.add_argument("--lat", type=float, metavar="D", help="latitude (degrees north)")
     parser.add_argument("--lon", type=float, metavar="D", help="longitude (degrees east)")
     parser.add_argument("--date", type=date.fromisoformat, metavar="YYYY-MM-DD", help="date")
@@ -69,10 +84,13 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         type=Path,
         help="dense shadow maps at color resolution: DIR/shadow_NNNNN.npy (float32 in [0, 1], "
         "1 sunlit, 0 shadow) and DIR/shadow_NNNNN.png (8-bit grey, 255 sunlit); NNNNN is "
-        "the 0-based frame index",
+        "the 0-based frame index; " + MANIFESTED,
     )
     parser.add_argument(
-        "--viz", metavar="DIR", help="boundary, inlier, relit and dense-shadow PNGs"
+        "--viz",
+        metavar="DIR",
+        type=Path,
+        help="boundary, inlier, relit and dense-shadow PNGs; " + MANIFESTED,
     )
     parser.set_defaults(run=run)
 
@@ -107,6 +125,9 @@ def _sun_path(
 
 
 def run(args: argparse.Namespace) -> int:
+    writable_file(args.out, "--out")
+    writable_folder(args.shadows, "--shadows")
+    writable_folder(args.viz, "--viz")
     with open_recording(args.recording) as recording:
         stack = stack_pass(recording.frames(), recording.color_intrinsics)
         path = _sun_path(args, stack.depth, recording.color_intrinsics)
@@ -114,17 +135,22 @@ def run(args: argparse.Namespace) -> int:
         results = [estimator.estimate(row) for row in stack.luminances]
         fractions: list[float | None] = [None] * len(results)
         if args.shadows or args.viz:
-            viz = None if args.viz is None else Path(args.viz)
-            fractions = _dense_outputs(
-                recording.frames(), stack.points, results, shadows=args.shadows, viz=viz
-            )
-        out = Path(args.out)
-        with atomic_path(out) as tmp, tmp.open("w", encoding="utf-8") as stream:
+            with contextlib.ExitStack() as folders:
+                shadows: OutputFolder | None = None
+                viz: OutputFolder | None = None
+                if args.shadows:
+                    shadows = folders.enter_context(OutputFolder(args.shadows, args.command_line))
+                if args.viz:
+                    viz = folders.enter_context(OutputFolder(args.viz, args.command_line))
+                fractions = _dense_outputs(
+                    recording.frames(), stack.points, results, shadows=shadows, viz=viz
+                )
+        with atomic_path(args.out) as tmp, tmp.open("w", encoding="utf-8") as stream:
             lines = zip(stack.indices, stack.timestamps, results, fractions, strict=True)
             for index, stamp, result, fraction in lines:
                 stream.write(json.dumps(_record(index, stamp, result, fraction)) + "\n")
                 stream.flush()
-    print(f"sun         {out} ({len(results)} frames, {'sun path' if path else 'ransac'})")
+    print(f"sun         {args.out} ({len(results)} frames, {'sun path' if path else 'ransac'})")
     return 0
 
 
@@ -133,14 +159,11 @@ def _dense_outputs(
     points: ScenePoints,
     results: list[FrameSun],
     *,
-    shadows: Path | None,
-    viz: Path | None,
+    shadows: OutputFolder | None,
+    viz: OutputFolder | None,
 ) -> list[float | None]:
     """Each frame's dense sun map, written to ``shadows`` and drawn in ``viz`` (either may be
     None); returns the soft share of the scene points in shadow per frame."""
-    for folder in (shadows, viz):
-        if folder is not None:
-            folder.mkdir(parents=True, exist_ok=True)
     fractions: list[float | None] = []
     for frame in frames:
         result = results[frame.index]
@@ -150,8 +173,8 @@ def _dense_outputs(
         sun_map = grid_to_pixels(grid_map, points.stride, (width, height))
         if shadows is not None:
             stem = f"shadow_{frame.index:05d}"
-            save_npy(shadows / f"{stem}.npy", sun_map)
-            save_png(shadows / f"{stem}.png", np.rint(255 * sun_map).astype(np.uint8))
+            save_npy(shadows.file(f"{stem}.npy"), sun_map)
+            save_png(shadows.file(f"{stem}.png"), np.rint(255 * sun_map).astype(np.uint8))
         if viz is not None:
             _draw(viz, frame, points, result, sun_map)
     return fractions
@@ -176,7 +199,7 @@ def _record(
 
 
 def _draw(
-    viz: Path, frame: RGBDFrame, points: ScenePoints, result: FrameSun, sun_map: np.ndarray
+    viz: OutputFolder, frame: RGBDFrame, points: ScenePoints, result: FrameSun, sun_map: np.ndarray
 ) -> None:
     """Labels (red sun, blue shadow), boundary points (white), inliers (green), the point
     cloud shaded by the estimated sun (Lambertian plus a little ambient), and the frame
@@ -189,12 +212,12 @@ def _draw(
     overlay[y[boundary], x[boundary]] = (255, 255, 255)
     inliers = boundary[result.best.inlier_mask]
     overlay[y[inliers], x[inliers]] = (0, 255, 0)
-    save_png(viz / f"boundary_{frame.index:05d}.png", overlay)
+    save_png(viz.file(f"boundary_{frame.index:05d}.png"), overlay)
     relit = np.zeros_like(frame.color)
     if result.best.direction is not None:
         shade = 0.15 + 0.85 * np.clip(points.normals @ result.best.direction, 0.0, 1.0)
         relit[y, x] = (255 * shade[:, None]).astype(np.uint8)
-    save_png(viz / f"relit_{frame.index:05d}.png", relit)
+    save_png(viz.file(f"relit_{frame.index:05d}.png"), relit)
     shadow = 1.0 - sun_map[..., None]
     tinted = frame.color * (1.0 - 0.6 * shadow) + 0.3 * shadow * SHADOW_TINT
-    save_png(viz / f"dense_{frame.index:05d}.png", np.clip(tinted, 0, 255).astype(np.uint8))
+    save_png(viz.file(f"dense_{frame.index:05d}.png"), np.clip(tinted, 0, 255).astype(np.uint8))

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from lightest.cli import UsageError
+from lightest.cli.options import CREATED, writable_folder
 from lightest.recordings import RECORDING_NAMES, WRITE_FORMATS
 from lightest.synth import PRESETS, generate_scene, write_synth
 
@@ -32,7 +34,13 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         ),
         epilog="presets: " + "; ".join(f"{k}: {_describe(c)}" for k, c in PRESETS.items()),
     )
-    parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    parser.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        type=Path,
+        help="output folder, checked before any work (" + CREATED + ")",
+    )
     parser.add_argument(
         "--format",
         choices=WRITE_FORMATS,
@@ -137,6 +145,7 @@ def config_from_args(args: argparse.Namespace) -> SceneConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    writable_folder(args.out, "--out")
     if args.outdoor:
         return _run_outdoor(args)
     config = config_from_args(args)

@@ -117,7 +117,7 @@ def test_render_command_writes_every_processed_frame(synth: Path, tmp_path: Path
     truth = load_truth(synth.parent)
     stop = truth.reference_frames[1]
     expected = [f"composite_{i:05d}.png" for i in range(stop, len(truth.frames))]
-    assert sorted(p.name for p in out.iterdir()) == expected
+    assert sorted(p.name for p in out.iterdir()) == [*expected, "manifest.json"]
     with open_recording(synth) as recording:
         original = next(iter(recording.frames(stop, stop + 1))).color
     picture = cv2.cvtColor(cv2.imread(str(out / expected[0])), cv2.COLOR_BGR2RGB)

@@ -26,7 +26,8 @@ def test_writes_one_map_and_picture_per_frame(recording, tmp_path, capsys) -> No
     assert main(["ratio", str(recording), "--out", str(out), "--frames", "8:12"]) == 0
     truth = load_truth(recording.parent)
     names = sorted(p.name for p in out.iterdir())
-    assert names == [f"ratio_{i:05d}.{ext}" for i in range(8, 12) for ext in ("npy", "png")]
+    written = [f"ratio_{i:05d}.{ext}" for i in range(8, 12) for ext in ("npy", "png")]
+    assert names == ["manifest.json", *written]
     for index in range(8, 12):
         delta = np.load(out / f"ratio_{index:05d}.npy")
         assert delta.dtype == np.float32

@@ -130,7 +130,8 @@ def test_cli_writes_a_dense_shadow_map_per_frame(outdoor: Path, tmp_path: Path) 
         errors.append(abs(line["shadow_fraction"] - truly))
     print(f"shadow_fraction error: median {np.median(errors):.3f}, max {np.max(errors):.3f}")
     assert sorted(p.name for p in shadows.iterdir()) == sorted(
-        f"shadow_{line['frame']:05d}.{ext}" for line in lines for ext in ("npy", "png")
+        [f"shadow_{line['frame']:05d}.{ext}" for line in lines for ext in ("npy", "png")]
+        + ["manifest.json"]
     )
     assert np.median(errors) <= 0.03  # measured 0.007 (max 0.17, the low sun's frame)
     # Without --shadows or --viz: no dense maps, the lines as before.
