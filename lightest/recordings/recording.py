@@ -114,9 +114,8 @@ class Recording:
         depth it would not read takes a core from it.
         """
         tolerance = 0.5 / self.fps
-        colors = _Prefetch(self.source.color_images())
-        depths = _Prefetch(self._registered_depths() if depth else iter(()))
-        self._prefetches.update((colors, depths))
+        colors = self._prefetch(self.source.color_images())
+        depths = self._prefetch(self._registered_depths() if depth else iter(()))
         try:
             nearest = _Nearest(iter(depths), tolerance)
             invalid = None
@@ -139,6 +138,12 @@ class Recording:
         finally:
             colors.close()
             depths.close()
+
+    def _prefetch(self, items: Iterator[T]) -> _Prefetch[T]:
+        prefetch = _Prefetch(items)
+        self._prefetches.add(prefetch)  # before its thread starts: a signal may come between
+        prefetch.start()
+        return prefetch
 
     def _registered_depths(self) -> Iterator[StampedImage]:
         for depth in self.source.depth_images():
@@ -164,7 +169,7 @@ _END = object()
 
 
 class _Prefetch(Generic[T]):
-    """Runs an iterator on a worker thread, up to ``size`` items ahead.
+    """Runs an iterator on a worker thread (from :meth:`start`), up to ``size`` items ahead.
 
     Decoding (OpenCV) and registration (numpy) release the GIL, so color and depth advance
     in parallel. A failure in the worker is raised in the consumer; :meth:`close` stops the
@@ -175,6 +180,8 @@ class _Prefetch(Generic[T]):
         self._queue: queue.Queue[object] = queue.Queue(maxsize=size)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, args=(items,), daemon=True)
+
+    def start(self) -> None:
         self._thread.start()
 
     def _run(self, items: Iterator[T]) -> None:
@@ -210,7 +217,8 @@ class _Prefetch(Generic[T]):
 
     def close(self) -> None:
         self._stop.set()
-        self._thread.join()
+        if self._thread.ident is not None:  # started
+            self._thread.join()
 
 
 class _Nearest:
