@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import queue
 import threading
+import weakref
 from typing import TYPE_CHECKING, Any, Generic, NamedTuple, TypeVar
 
 import numpy as np
@@ -38,6 +39,10 @@ class Recording:
             info.depth_to_color,
             depth_units=info.depth_units,
         )
+        # The frame iterators' decoding threads: an iterator left unfinished by an error or
+        # a signal in its consumer (not closed until collected) must not keep reading the
+        # source's streams while close() closes them.
+        self._prefetches: weakref.WeakSet[_Prefetch[Any]] = weakref.WeakSet()
 
     @property
     def path(self) -> Path:
@@ -109,8 +114,8 @@ class Recording:
         depth it would not read takes a core from it.
         """
         tolerance = 0.5 / self.fps
-        colors = _Prefetch(self.source.color_images())
-        depths = _Prefetch(self._registered_depths() if depth else iter(()))
+        colors = self._prefetch(self.source.color_images())
+        depths = self._prefetch(self._registered_depths() if depth else iter(()))
         try:
             nearest = _Nearest(iter(depths), tolerance)
             invalid = None
@@ -134,11 +139,19 @@ class Recording:
             colors.close()
             depths.close()
 
+    def _prefetch(self, items: Iterator[T]) -> _Prefetch[T]:
+        prefetch = _Prefetch(items)
+        self._prefetches.add(prefetch)  # before its thread starts: a signal may come between
+        prefetch.start()
+        return prefetch
+
     def _registered_depths(self) -> Iterator[StampedImage]:
         for depth in self.source.depth_images():
             yield StampedImage(depth.timestamp, self._registration(depth.image))
 
     def close(self) -> None:
+        for prefetch in list(self._prefetches):
+            prefetch.close()
         self.source.close()
 
     def __enter__(self) -> Recording:
@@ -156,7 +169,7 @@ _END = object()
 
 
 class _Prefetch(Generic[T]):
-    """Runs an iterator on a worker thread, up to ``size`` items ahead.
+    """Runs an iterator on a worker thread (from :meth:`start`), up to ``size`` items ahead.
 
     Decoding (OpenCV) and registration (numpy) release the GIL, so color and depth advance
     in parallel. A failure in the worker is raised in the consumer; :meth:`close` stops the
@@ -167,6 +180,8 @@ class _Prefetch(Generic[T]):
         self._queue: queue.Queue[object] = queue.Queue(maxsize=size)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, args=(items,), daemon=True)
+
+    def start(self) -> None:
         self._thread.start()
 
     def _run(self, items: Iterator[T]) -> None:
@@ -202,7 +217,8 @@ class _Prefetch(Generic[T]):
 
     def close(self) -> None:
         self._stop.set()
-        self._thread.join()
+        if self._thread.ident is not None:  # started
+            self._thread.join()
 
 
 class _Nearest:
