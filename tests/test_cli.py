@@ -149,3 +149,20 @@ def test_the_command_line_limits_threads_not_the_import(given: str | None, threa
     assert report["after"] == dict.fromkeys(names, given or "1")
     assert report["blas"] == [threads]
     assert report["cv2"] == threads
+
+
+@pytest.mark.parametrize("day", ["2026-06-21", "2026/06/21", "21.06.2026", "June 21, 2026"])
+def test_sun_takes_vectors_and_days_as_typed(tmp_path: Path, day: str) -> None:
+    # Parsed, the command reaches the recording, which is missing: its error, not argparse's.
+    missing = tmp_path / "missing.bag"
+    vectors = ("--north", "-0.34,0.70,-0.63", "--up", "-0,-1,0")
+    where = ("--lat", "48.1", "--lon", "-1.7", "--date", day)
+    result = _lightest("sun", str(missing), "--out", str(tmp_path / "sun.jsonl"), *where, *vectors)
+    assert result.returncode == 2
+    assert "no such file or directory" in result.stderr and "--help" not in result.stderr
+
+
+def test_sun_refuses_a_day_whose_month_is_unclear(tmp_path: Path) -> None:
+    result = _lightest("sun", "x.bag", "--out", str(tmp_path / "s.jsonl"), "--date", "01/02/2026")
+    assert result.returncode == 2
+    assert "--date" in result.stderr and "2026-06-21" in result.stderr

@@ -7,6 +7,7 @@ import argparse
 import importlib
 import logging
 import os
+import re
 import signal
 import sys
 from typing import TYPE_CHECKING, NoReturn
@@ -82,10 +83,27 @@ def limit_threads() -> None:
         cv2.setNumThreads(1)
 
 
+#: A value of comma-separated numbers (a vector), which argparse takes for an option when
+#: it starts with a minus (``--north -0.34,0.70,-0.63``).
+_VECTOR = re.compile(r"-[\d.]+(?:,-?[\d.]+)+")
+
+
+def _vectors_attached(argv: list[str]) -> list[str]:
+    """``argv`` with each vector that starts with a minus attached to the option before it
+    (``--north=-0.34,0.70,-0.63``), as a user types it either way."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _VECTOR.fullmatch(arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     limit_threads()
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_vectors_attached(sys.argv[1:] if argv is None else argv))
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     # What a folder output's manifest records (lightest.cli.options.OutputFolder).

@@ -68,12 +68,18 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     parser.add_argument("--lat", type=float, metavar="D", help="latitude (degrees north)")
     parser.add_argument("--lon", type=float, metavar="D", help="longitude (degrees east)")
-    parser.add_argument("--date", type=date.fromisoformat, metavar="YYYY-MM-DD", help="date")
+    parser.add_argument(
+        "--date",
+        type=_day,
+        metavar="YYYY-MM-DD",
+        help="the calendar day at --lon: its mean solar day, local midnight to midnight, not "
+        "the UTC date (also 2026/06/21, 21.06.2026, 21 June 2026, June 21 2026)",
+    )
     parser.add_argument(
         "--north",
         type=_vector,
         metavar="X,Y,Z",
-        help="north, camera frame (write --north=-1,0,0 when it starts with a minus)",
+        help="north, camera frame (e.g. --north -0.34,0.70,-0.63)",
     )
     parser.add_argument(
         "--up", type=_vector, metavar="X,Y,Z", help="up, camera frame (default: ground normal)"
@@ -93,6 +99,23 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help="boundary, inlier, relit and dense-shadow PNGs; " + MANIFESTED,
     )
     parser.set_defaults(run=run)
+
+
+#: The ways of writing a day that :func:`_day` takes besides ISO's; none where day and
+#: month could swap (01/02/2026).
+DAY_FORMATS = ("%Y/%m/%d", "%d.%m.%Y", "%d %B %Y", "%B %d %Y", "%d %b %Y", "%b %d %Y")
+
+
+def _day(text: str) -> date:
+    """A calendar day as a user writes it; argparse reports errors."""
+    cleaned = text.strip().replace(",", "")
+    with contextlib.suppress(ValueError):
+        return date.fromisoformat(cleaned)
+    for form in DAY_FORMATS:
+        with contextlib.suppress(ValueError):
+            return datetime.strptime(cleaned, form).date()
+    msg = f"expected a day such as 2026-06-21, got {text!r}"
+    raise argparse.ArgumentTypeError(msg)
 
 
 def _vector(text: str) -> np.ndarray:
