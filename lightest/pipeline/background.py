@@ -55,11 +55,11 @@ class BackgroundError(RuntimeError):
 
 
 class Solved(NamedTuple):
-    """The solver's answer for one frame: its ``estimate`` and its ``lights`` with their maps
+    """The solver's answer for one ``frame``: its ``lights`` with their maps
     (:meth:`~lightest.solve.LightSolver.chosen`); ``epoch`` counts resets."""
 
     epoch: int
-    estimate: LightEstimate
+    frame: int
     lights: list[TrackedLight]
 
 
@@ -87,8 +87,7 @@ class BackgroundSolver:
         child.close()
         self._epoch = 0
         self.busy = False
-        #: The child's set-up times (ms), once it is ready.
-        self.setup_ms: dict[str, float] = self._receive()
+        self._receive()  # the child's set-up is done (or its error raised here)
 
     def submit(self, ratios: FrameRatios, *, frame: int, timestamp: float) -> bool:
         """Hand the solver this frame if it is free; whether it took it."""
@@ -132,7 +131,8 @@ class BackgroundSolver:
         self._conn.close()
 
     def _receive(self) -> Any:
-        """What the child sent next (its set-up times, or a :class:`Solved`)."""
+        """What the child sent next (None once it is set up, then a :class:`Solved` a
+        frame)."""
         # A child that dies may leave its end of the pipe open (in the resource sharer that
         # handed it over), so its death is watched for, not only the end of the pipe.
         while not self._conn.poll(ALIVE_CHECK):
@@ -163,14 +163,14 @@ def _serve_solver(
     try:
         with LightEstimator(scene, intrinsics, config=config) as estimator:
             solver = estimator.solver
-            conn.send(("ready", estimator.setup_ms))
+            conn.send(("ready", None))
             while (request := conn.recv())[0] != "stop":
                 if request[0] == "reset":
                     solver.reset()
                     continue
                 _, epoch, ratios, frame, timestamp = request
-                estimate = solver.step(ratios, frame=frame, timestamp=timestamp)
-                conn.send(("solved", Solved(epoch, estimate, solver.chosen())))
+                solver.step(ratios, frame=frame, timestamp=timestamp)
+                conn.send(("solved", Solved(epoch, frame, solver.chosen())))
     except EOFError:  # the caller went away
         pass
     except Exception as err:  # reported to the caller, which raises it
@@ -242,7 +242,7 @@ class LiveEstimator:
     def _take(self, solved: Solved | None) -> None:
         if solved is not None:
             self._lights = solved.lights
-            self.solved_frame = solved.estimate.frame
+            self.solved_frame = solved.frame
 
 
 @contextlib.contextmanager
