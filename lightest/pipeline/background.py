@@ -25,7 +25,7 @@ import logging
 import multiprocessing
 import signal
 import time
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, NoReturn
 
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 
@@ -93,7 +93,10 @@ class BackgroundSolver:
         """Hand the solver this frame if it is free; whether it took it."""
         if self.busy:
             return False
-        self._conn.send(("step", self._epoch, ratios, frame, timestamp))
+        try:
+            self._conn.send(("step", self._epoch, ratios, frame, timestamp))
+        except BrokenPipeError:
+            self._died()
         self.busy = True
         return True
 
@@ -133,20 +136,24 @@ class BackgroundSolver:
     def _receive(self) -> Any:
         """What the child sent next (None once it is set up, then a :class:`Solved` a
         frame)."""
-        # A child that dies may leave its end of the pipe open (in the resource sharer that
-        # handed it over), so its death is watched for, not only the end of the pipe.
+        # A child that dies before it took its end of the pipe leaves that end open (in the
+        # resource sharer that hands it over), so its death is watched for: the pipe would
+        # never end.
         while not self._conn.poll(ALIVE_CHECK):
-            if not self._process.is_alive():
-                break
+            if not self._process.is_alive() and not self._conn.poll(0.0):
+                self._died()
         try:
             kind, value = self._conn.recv()
         except EOFError:
-            self._process.join(CLOSE_TIMEOUT)
-            code = self._process.exitcode
-            raise BackgroundError(f"the solver process died (exit code {code})") from None
+            self._died()
         if kind == "error":
             raise BackgroundError(f"the solver process failed: {value}")
         return value
+
+    def _died(self) -> NoReturn:
+        self._process.join(CLOSE_TIMEOUT)
+        code = self._process.exitcode
+        raise BackgroundError(f"the solver process died (exit code {code})") from None
 
     def __enter__(self) -> BackgroundSolver:
         return self

@@ -86,3 +86,16 @@ def test_a_failing_solver_is_an_error_here(live: tuple) -> None:
     assert background.submit(FrameRatios(wrong, None, None, None), frame=0, timestamp=0.0)
     with pytest.raises(BackgroundError, match="the solver process failed: ValueError"):
         background.wait()
+
+
+def test_a_solver_that_dies_is_an_error_here(tmp_path: Path) -> None:
+    recording = write_synth(tmp_path, generate_scene(SCENE, 3), fmt="folder", progress=False)
+    config = EstimatorConfig(cache_dir=tmp_path / "cache").with_budget(6)
+    with open_replay(recording) as replay:
+        scene, frames = replay.scene, list(replay.frames(depth=False))
+        intrinsics = replay.recording.color_intrinsics
+    with open_live(scene, intrinsics, config) as live:
+        live.estimate(frames[0])
+        live.background._process.kill()
+        with pytest.raises(BackgroundError, match=r"the solver process died \(exit code -9\)"):
+            live.estimate(frames[1])
