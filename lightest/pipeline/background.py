@@ -89,12 +89,16 @@ class BackgroundSolver:
         self.busy = False
         self._receive()  # the child's set-up is done (or its error raised here)
 
-    def submit(self, ratios: FrameRatios, *, frame: int, timestamp: float) -> bool:
-        """Hand the solver this frame if it is free; whether it took it."""
+    def submit(
+        self, ratios: FrameRatios, *, frame: int, timestamp: float, full: bool = False
+    ) -> bool:
+        """Hand the solver this frame if it is free; whether it took it. ``full``: it is
+        waited for, and solved by the configuration's ``waited_solver``, refinements to
+        their ends whatever the budget."""
         if self.busy:
             return False
         try:
-            self._conn.send(("step", self._epoch, ratios, frame, timestamp))
+            self._conn.send(("step", self._epoch, ratios, frame, timestamp, full))
         except BrokenPipeError:
             self._died()
         self.busy = True
@@ -170,13 +174,21 @@ def _serve_solver(
     try:
         with LightEstimator(scene, intrinsics, config=config) as estimator:
             solver = estimator.solver
+            waited = solver
+            if config.waited_solver is not None:
+                waited = estimator.solver_of(config.waited_solver)
             conn.send(("ready", None))
             while (request := conn.recv())[0] != "stop":
                 if request[0] == "reset":
                     solver.reset()
                     continue
-                _, epoch, ratios, frame, timestamp = request
-                solver.step(ratios, frame=frame, timestamp=timestamp)
+                _, epoch, ratios, frame, timestamp, full = request
+                if full:  # solved to the end, then tracked on from there
+                    waited.state = solver.state
+                    waited.step(ratios, frame=frame, timestamp=timestamp)
+                    solver.state = waited.state
+                else:
+                    solver.step(ratios, frame=frame, timestamp=timestamp)
                 conn.send(("solved", Solved(epoch, frame, solver.chosen())))
     except EOFError:  # the caller went away
         pass
@@ -218,7 +230,7 @@ class LiveEstimator:
         ratio_ms = 1e3 * (time.perf_counter() - start)
         if self._lights is None:  # the start, a reset: what is in flight, then its own
             self._take(self.background.wait())
-            self._submit(ratios, frame)
+            self._submit(ratios, frame, full=True)
             self._take(self.background.wait())
         elif self.lag is None:
             self._take(self.background.poll())
@@ -243,8 +255,8 @@ class LiveEstimator:
         self._count = 0
         self.solved_frame = -1
 
-    def _submit(self, ratios: FrameRatios, frame: RGBDFrame) -> None:
-        self.background.submit(ratios, frame=frame.index, timestamp=frame.timestamp)
+    def _submit(self, ratios: FrameRatios, frame: RGBDFrame, *, full: bool = False) -> None:
+        self.background.submit(ratios, frame=frame.index, timestamp=frame.timestamp, full=full)
 
     def _take(self, solved: Solved | None) -> None:
         if solved is not None:

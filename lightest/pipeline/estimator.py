@@ -68,6 +68,9 @@ class EstimatorConfig:
     ``light_reach``: farthest from the plane centre, over the outermost candidate shell
     (shadows of slightly oversized occluders shrink as a light recedes, so an unbounded
     search can drift away along the weakly constrained distance).
+    ``waited_solver``: options of the solver of a frame whose lights are waited for (the
+    first after a start or a cut, :mod:`lightest.pipeline.background`), which runs on the
+    working samples and the whole mesh; None: ``solver``'s, on the search level.
     """
 
     ratio: RatioConfig = field(default_factory=RatioConfig)
@@ -82,6 +85,7 @@ class EstimatorConfig:
     search_faces: int | None = None
     min_light_height: float = 0.05
     light_reach: float = 1.25
+    waited_solver: SolverConfig | None = None
 
     def with_max_lights(self, count: int) -> EstimatorConfig:
         select = dataclasses.replace(self.solver.select, max_lights=count)
@@ -90,9 +94,15 @@ class EstimatorConfig:
     def with_budget(self, units: int) -> EstimatorConfig:
         """This configuration with ``units`` of refinement work a frame
         (:meth:`~lightest.solve.SolverConfig.with_budget`), its searches on blocks of 2 x 2
-        samples and a 300-face mesh."""
-        solver = self.solver.with_budget(units)
-        return dataclasses.replace(self, solver=solver, search_pool=2, search_faces=300)
+        samples and a 300-face mesh; a frame that is waited for is solved as before, to
+        the end of its refinements (``waited_solver``)."""
+        return dataclasses.replace(
+            self,
+            solver=self.solver.with_budget(units),
+            search_pool=2,
+            search_faces=300,
+            waited_solver=self.waited_solver or self.solver,
+        )
 
 
 class LightEstimator:
@@ -165,8 +175,7 @@ class LightEstimator:
             renderer=self.renderer,
         )
         clock = _lap(timing, "shadow_maps", clock)
-        bank = ShadowBank.from_visibility(positions, maps.visibility)
-        render = self._render if config.refine else None
+        self.bank = ShadowBank.from_visibility(positions, maps.visibility)
         search = None
         if config.refine and self.search_renderer is not None:
             search_render = functools.partial(self._render, renderer=self.search_renderer)
@@ -182,18 +191,23 @@ class LightEstimator:
         self.falloff = PlaneFalloff(self.samples.points, self.space)
         middle = int(np.argmin(np.linalg.norm(self.falloff.points - centre, axis=1)))
         self.sample_ratios = ShadingSampler(self.ratio, self.pooling, middle, config.shading)
-        self.solver = LightSolver(
-            bank,
-            render,
-            search=search,
-            falloff=self.falloff,
-            centre=centre,
-            blocks=sample_blocks(self.pooling.mask),
-            grid=SampleGrid(self.pooling.mask),
-            config=config.solver,
-        )
+        self.solver = self.solver_of(config.solver, search)
         _lap(timing, "solver", clock)
         self.setup_ms = timing
+
+    def solver_of(self, config: SolverConfig, search: SearchLevel | None = None) -> LightSolver:
+        """A solver of this scene with ``config`` on its candidate bank, refining on the
+        working samples, or searching on ``search``."""
+        return LightSolver(
+            self.bank,
+            self._render if self.config.refine else None,
+            search=search,
+            falloff=self.falloff,
+            centre=self.space.centre,
+            blocks=sample_blocks(self.pooling.mask),
+            grid=SampleGrid(self.pooling.mask),
+            config=config,
+        )
 
     def _render(
         self, positions: npt.NDArray[np.floating], *, renderer: ShadowRenderer | None = None

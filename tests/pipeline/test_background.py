@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import dataclasses
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from lightest.evaluate import evaluate
 from lightest.interfaces import FrameRatios
 from lightest.pipeline import EstimatorConfig, open_live, open_replay
 from lightest.pipeline.background import BackgroundError, LiveEstimator
+from lightest.pipeline.estimator import LightEstimator
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:
@@ -24,8 +26,10 @@ SCENE = PRESETS["easy"].replace(
 
 
 @pytest.fixture(scope="module")
-def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[LiveEstimator, Path, list]]:
-    """A live estimator of the scene, its recording and its frames."""
+def live(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> Iterator[tuple[LiveEstimator, Path, list, Any]]:
+    """A live estimator of the scene, its recording, its frames and their intrinsics."""
     root = tmp_path_factory.mktemp("background")
     recording = write_synth(root, generate_scene(SCENE, 3), fmt="folder", progress=False)
     config = EstimatorConfig(cache_dir=root / "cache").with_budget(6)
@@ -33,11 +37,11 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[LiveEstimat
         scene, frames = replay.scene, list(replay.frames(depth=False))
         intrinsics = replay.recording.color_intrinsics
     with open_live(scene, intrinsics, config) as live:
-        yield live, root, frames
+        yield live, root, frames, intrinsics
 
 
 def test_every_frame_is_estimated_from_its_first(live: tuple) -> None:
-    estimator, root, frames = live
+    estimator, root, frames, _ = live
     estimates = [estimator.estimate(frame) for frame in frames]
     assert [e.frame for e in estimates] == [f.index for f in frames]
     # The first frame waited for the solver: its lights are its own.
@@ -48,8 +52,25 @@ def test_every_frame_is_estimated_from_its_first(live: tuple) -> None:
     assert summary["intensity_mae"] < 0.05
 
 
+def test_the_first_frame_is_solved_as_estimate_solves_it(live: tuple) -> None:
+    served, _, frames, intrinsics = live
+    served.reset()
+    first = served.estimate(frames[0])
+    # The unbounded solver of ``lightest estimate``, on the working samples.
+    config = served.estimator.config
+    unbounded = dataclasses.replace(
+        config, solver=config.waited_solver, search_pool=None, search_faces=None
+    )
+    with LightEstimator(served.estimator.scene, intrinsics, config=unbounded) as e:
+        alone = e.estimate(frames[0])
+    assert len(first.lights) == len(alone.lights) == 1
+    # The same solve of the same ratios (the budgeted solver's is a millimetre off here).
+    error = np.linalg.norm(first.lights[0].position - alone.lights[0].position)
+    assert error < 1e-6, error
+
+
 def test_after_a_reset_the_next_frame_waits_for_the_solver(live: tuple) -> None:
-    estimator, _, frames = live
+    estimator, _, frames, _ = live
     estimator.estimate(frames[0])
     estimator.reset()
     assert estimator.solved_frame == -1
@@ -59,7 +80,7 @@ def test_after_a_reset_the_next_frame_waits_for_the_solver(live: tuple) -> None:
 
 
 def test_with_a_lag_a_run_repeats_exactly(live: tuple) -> None:
-    served, _, frames = live
+    served, _, frames, _ = live
     runs, solved = [], []
     for _ in range(2):
         estimator = LiveEstimator(served.estimator, served.background, lag=2)
@@ -79,7 +100,7 @@ def test_with_a_lag_a_run_repeats_exactly(live: tuple) -> None:
 
 
 def test_a_failing_solver_is_an_error_here(live: tuple) -> None:
-    estimator, _, _ = live
+    estimator, _, _, _ = live
     background = estimator.background
     background.wait()  # whatever is in flight
     wrong = np.ones(7, dtype=np.float32)  # not the scene's samples
