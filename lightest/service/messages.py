@@ -26,8 +26,9 @@ LIGHTS_SCHEMA = "lightest/lights/1"
 CAMERA_SCHEMA = "lightest/camera/1"
 PLANE_SCHEMA = "lightest/plane/1"
 
-#: A stream name is one key-expression chunk with no wildcard or reserved character.
-STREAM_PATTERN = re.compile(r"[A-Za-z0-9_.\-]+")
+#: A stream name is one key-expression chunk with no wildcard or reserved character, at most
+#: as long as the schemas allow.
+STREAM_PATTERN = re.compile(r"[A-Za-z0-9_.\-]{1,256}")
 
 #: Smallest cosine of incidence used to turn a light's share of the plane irradiance into its
 #: irradiance at normal incidence (keeps grazing lights finite).
@@ -52,7 +53,7 @@ class StreamKeys(NamedTuple):
 def stream_keys(stream: str) -> StreamKeys:
     """Keys of ``stream``; raises ValueError unless it is one chunk of ``[A-Za-z0-9_.-]``."""
     if not STREAM_PATTERN.fullmatch(stream):
-        msg = f"stream name {stream!r} must be letters, digits, '_', '.' or '-'"
+        msg = f"stream name {stream!r} must be 1 to 256 letters, digits, '_', '.' or '-'"
         raise ValueError(msg)
     return StreamKeys(*(f"lightest/{stream}/{name}" for name in StreamKeys._fields))
 

@@ -45,7 +45,8 @@ def test_stream_keys_are_one_chunk() -> None:
     keys = stream_keys("cam-1")
     assert keys.lights == "lightest/cam-1/lights"
     assert keys.composite == "lightest/cam-1/composite"
-    for bad in ("", "a/b", "*", "a b", "x$"):
+    assert stream_keys("s" * 256).lights == f"lightest/{'s' * 256}/lights"
+    for bad in ("", "a/b", "*", "a b", "x$", "s" * 257):  # the schemas' maxLength
         with pytest.raises(ValueError, match="stream name"):
             stream_keys(bad)
 
