@@ -42,6 +42,9 @@ class Intrinsics:
             msg = f"unknown distortion model {self.model!r}"
             raise ValueError(msg)
         object.__setattr__(self, "coeffs", tuple(float(c) for c in self.coeffs))
+        if len(self.coeffs) != 5:
+            msg = f"{len(self.coeffs)} distortion coefficients, not 5"
+            raise ValueError(msg)
 
     @property
     def matrix(self) -> npt.NDArray[np.float64]:
@@ -70,18 +73,25 @@ class Intrinsics:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Intrinsics:
         """The inverse of :meth:`to_dict` (the form of truth files and camera messages);
-        raises KeyError, TypeError or ValueError on a malformed dict."""
-        distortion = data.get("distortion") or {}
-        return cls(
-            width=int(data["width"]),
-            height=int(data["height"]),
-            fx=float(data["fx"]),
-            fy=float(data["fy"]),
-            cx=float(data["cx"]),
-            cy=float(data["cy"]),
-            model=distortion.get("model", "none"),
-            coeffs=tuple(distortion.get("coeffs", (0.0,) * 5)),
-        )
+        raises KeyError, TypeError or ValueError on a malformed dict, whatever its values."""
+        distortion = (data.get("distortion") or {}) if isinstance(data, dict) else None
+        if not isinstance(distortion, dict):
+            msg = "intrinsics and their distortion must be dicts"
+            raise TypeError(msg)
+        try:
+            return cls(
+                width=int(data["width"]),
+                height=int(data["height"]),
+                fx=float(data["fx"]),
+                fy=float(data["fy"]),
+                cx=float(data["cx"]),
+                cy=float(data["cy"]),
+                model=str(distortion.get("model", "none")),
+                coeffs=tuple(distortion.get("coeffs", (0.0,) * 5)),
+            )
+        except OverflowError as err:  # int(inf)
+            msg = f"intrinsics out of range ({err})"
+            raise ValueError(msg) from err
 
     def to_dict(self) -> dict[str, Any]:
         return {

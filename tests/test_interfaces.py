@@ -1,11 +1,11 @@
-"""The estimated lights as values: frozen vectors, and the dicts the JSON output is made of."""
+"""Value types: frozen vectors, and the dicts the JSON output is made of and read back from."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lightest.interfaces import Light, LightEstimate
+from lightest.interfaces import Intrinsics, Light, LightEstimate
 
 
 def _light(**changes) -> Light:
@@ -54,3 +54,39 @@ def test_an_estimate_lists_its_lights_as_dicts() -> None:
         "held": False,
     }
     assert isinstance(estimate.lights, tuple)
+
+
+CAMERA = Intrinsics(160, 120, 150.0, 151.0, 79.5, 59.5, "brown_conrady", (0.1, 0, 0, 0, 0.2))
+
+
+def test_intrinsics_round_trip_their_dict() -> None:
+    assert Intrinsics.from_dict(CAMERA.to_dict()) == CAMERA
+    assert Intrinsics.from_dict(CAMERA.to_dict() | {"distortion": None}).model == "none"
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        {"distortion": "x"},
+        {"distortion": ["brown_conrady"]},
+        {"distortion": {"model": ["none"], "coeffs": [0] * 5}},
+        {"distortion": {"model": "none", "coeffs": 3}},
+        {"distortion": {"model": "none", "coeffs": [0, 0, 0]}},
+        {"distortion": {"model": "none", "coeffs": "abcde"}},
+        {"width": "x"},
+        {"width": None},
+        {"width": float("inf")},
+        {"fx": 10**400},
+        {"fy": [1.0]},
+        {"cx": {}},
+    ],
+)
+def test_malformed_intrinsics_dicts_raise_value_errors(damage: dict) -> None:
+    with pytest.raises((KeyError, TypeError, ValueError)):
+        Intrinsics.from_dict(CAMERA.to_dict() | damage)
+
+
+@pytest.mark.parametrize("data", [[], "camera", None, {"width": 1}])
+def test_intrinsics_from_what_is_not_a_camera_dict(data: object) -> None:
+    with pytest.raises((KeyError, TypeError)):
+        Intrinsics.from_dict(data)  # type: ignore[arg-type]
