@@ -20,8 +20,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "Subscribe to lightest/<stream>/{camera,plane,lights,frame} (camera and plane also "
             "by query, for a late join), render the objects of --objects lit by each frame's "
             "lights with their shadows on the real plane, write DIR/composite_NNNNN.png and "
-            "publish lightest/<stream>/composite (JPEG). Malformed or oversized messages are "
-            "skipped with a warning. Runs until SIGINT/SIGTERM."
+            "publish lightest/<stream>/composite (JPEG). Every message is checked against its "
+            "JSON Schema; one that fails is dropped, with a warning per kind every few seconds. "
+            "Listens on loopback only, without multicast scouting. Runs until SIGINT/SIGTERM."
         ),
     )
     parser.add_argument("--stream", default="default", help="stream name (default: default)")
@@ -34,7 +35,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         metavar="ENDPOINT",
         action="append",
         default=[],
-        help="zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)",
+        help=(
+            "zenoh endpoint to connect to (repeatable; default: tcp/127.0.0.1:7447, where "
+            "lightest serve listens by default)"
+        ),
     )
     parser.add_argument(
         "--exposure",

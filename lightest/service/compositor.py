@@ -6,7 +6,9 @@ queried at start, and again while unknown, for a late join), pairs each JPEG fra
 lights message of the same frame number, renders the composite (:mod:`lightest.composite`),
 writes ``DIR/composite_NNNNN.png`` and publishes it as JPEG on ``lightest/<stream>/composite``.
 Zenoh callbacks only queue the raw payloads; decoding and OpenGL run on the calling thread.
-Malformed or oversized messages are logged and dropped.
+Every message is read by its JSON Schema (:mod:`lightest.service.schemas`) before it touches
+any state; one that fails is dropped, with a warning per kind of message every few seconds.
+A frame of another size than the camera's makes the camera unknown, so it is asked for again.
 """
 
 from __future__ import annotations
@@ -29,10 +31,18 @@ import zenoh
 from lightest.composite import Compositor, Lighting, PointLight
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.ratio import save_png
-from lightest.service.messages import frame_attachment
+from lightest.recordings.codecs import ImageDecodeError, decode_image
+from lightest.service.messages import (
+    CAMERA_SCHEMA,
+    LIGHTS_SCHEMA,
+    PLANE_SCHEMA,
+    frame_attachment,
+)
+from lightest.service.schemas import MessageError, read_frame_attachment, read_message
+from lightest.service.serve import DEFAULT_CONFIG
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
     from pathlib import Path
 
     import numpy.typing as npt
@@ -41,19 +51,19 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-#: Largest accepted JSON message and JPEG frame (bytes); larger ones are dropped.
-MAX_JSON_BYTES = 256 * 1024
+#: Largest accepted JPEG frame (bytes); larger ones are dropped.
 MAX_FRAME_BYTES = 16 * 1024 * 1024
 #: Frames and lights messages kept while waiting for their partner (oldest dropped first).
 PENDING = 32
-#: Seconds between queries for camera and plane while either is unknown.
+#: Seconds between queries for camera and plane while either is unknown, and least seconds
+#: between two forgettings of the camera for frames of another size.
 QUERY_PERIOD_S = 1.0
+#: Seconds between two warnings about dropped messages of one kind.
+WARNING_PERIOD_S = 5.0
 #: JPEG quality of the published composite.
 JPEG_QUALITY = 90
 
-
-class MessageError(ValueError):
-    """A message that does not follow the contract (the warning says why)."""
+_JPEG_SOI = b"\xff\xd8"
 
 
 @dataclass(frozen=True)
@@ -65,84 +75,35 @@ class Message:
     attachment: bytes | None
 
 
-def _vector(value: Any, count: int, what: str) -> npt.NDArray[np.float64]:
-    array = np.asarray(value, dtype=np.float64)
-    if array.shape != (count,) or not np.isfinite(array).all():
-        msg = f"{what} must be {count} finite numbers"
-        raise MessageError(msg)
-    return array
-
-
-def _json(payload: bytes, schema: str) -> dict[str, Any]:
-    if len(payload) > MAX_JSON_BYTES:
-        msg = f"{len(payload)} bytes (more than {MAX_JSON_BYTES})"
-        raise MessageError(msg)
-    try:
-        data = json.loads(payload)
-    except ValueError as err:
-        msg = f"not JSON ({err})"
-        raise MessageError(msg) from err
-    if not isinstance(data, dict) or data.get("schema") != schema:
-        msg = f"not a {schema} message"
-        raise MessageError(msg)
-    return data
-
-
 def parse_camera(payload: bytes) -> Intrinsics:
     """Intrinsics of a ``lightest/camera/1`` message."""
-    data = _json(payload, "lightest/camera/1")
-    try:
-        intrinsics = Intrinsics.from_dict(data)
-    except (KeyError, TypeError, ValueError) as err:
-        msg = f"bad camera fields ({err!r})"
-        raise MessageError(msg) from err
-    if not (0 < intrinsics.width <= 8192 and 0 < intrinsics.height <= 8192):
-        msg = f"image size {intrinsics.width}x{intrinsics.height} out of range"
-        raise MessageError(msg)
-    return intrinsics
+    return Intrinsics.from_dict(read_message(payload, CAMERA_SCHEMA))
 
 
 def parse_plane(payload: bytes) -> Extrinsics:
     """The plane -> camera transform of a ``lightest/plane/1`` message."""
-    data = _json(payload, "lightest/plane/1")
-    try:
-        frame = data["plane_to_camera"]
-        rotation = np.asarray(frame["rotation"], dtype=np.float64)
-        translation = _vector(frame["translation"], 3, "plane_to_camera.translation")
-    except (KeyError, TypeError, ValueError) as err:
-        msg = f"bad plane fields ({err!r})"
-        raise MessageError(msg) from err
-    if rotation.shape != (3, 3) or not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-4):
-        msg = "plane_to_camera.rotation is not a 3x3 rotation"
+    frame = read_message(payload, PLANE_SCHEMA)["plane_to_camera"]
+    rotation = np.array(frame["rotation"], dtype=np.float64)
+    if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-4):
+        msg = "plane_to_camera.rotation is not a rotation"
         raise MessageError(msg)
-    return Extrinsics(rotation, translation)
+    return Extrinsics(rotation, np.array(frame["translation"], dtype=np.float64))
 
 
 def parse_lights(payload: bytes) -> tuple[int, Lighting]:
     """Frame number and lighting of a ``lightest/lights/1`` message."""
-    data = _json(payload, "lightest/lights/1")
-    try:
-        frame = data["frame"]
-        ambient = float(data["ambient"])
-        ambient_color = _vector(data.get("ambient_color", [1, 1, 1]), 3, "ambient_color")
-        lights = tuple(
-            PointLight(
-                _vector(light["position"], 3, "position"),
-                float(light["intensity"]),
-                _vector(light.get("color", [1, 1, 1]), 3, "color"),
-            )
-            for light in data["lights"]
+    data = read_message(payload, LIGHTS_SCHEMA)
+    lights = tuple(
+        PointLight(
+            np.array(light["position"], dtype=np.float64),
+            float(light["intensity"]),
+            np.array(light["color"], dtype=np.float64),
         )
-    except (KeyError, TypeError, ValueError) as err:
-        msg = f"bad lights fields ({err!r})"
-        raise MessageError(msg) from err
-    if not isinstance(frame, int) or isinstance(frame, bool) or frame < 0:
-        msg = "frame must be a non-negative integer"
-        raise MessageError(msg)
-    if not all(math.isfinite(x) for x in (ambient, *(light.intensity for light in lights))):
-        msg = "ambient and intensities must be finite"
-        raise MessageError(msg)
-    return frame, Lighting(lights, ambient, ambient_color)
+        for light in data["lights"]
+    )
+    ambient_color = np.array(data["ambient_color"], dtype=np.float64)
+    # int(): JSON Schema counts 3.0 as an integer.
+    return int(data["frame"]), Lighting(lights, float(data["ambient"]), ambient_color)
 
 
 def parse_frame(message: Message) -> tuple[int, float, npt.NDArray[np.uint8]]:
@@ -150,31 +111,81 @@ def parse_frame(message: Message) -> tuple[int, float, npt.NDArray[np.uint8]]:
     if len(message.payload) > MAX_FRAME_BYTES:
         msg = f"{len(message.payload)} bytes (more than {MAX_FRAME_BYTES})"
         raise MessageError(msg)
-    try:
-        meta = json.loads(message.attachment or b"")
-        frame, timestamp = meta["frame"], float(meta["timestamp"])
-    except (ValueError, TypeError, KeyError) as err:
-        msg = f"bad attachment ({err!r})"
-        raise MessageError(msg) from err
-    if not isinstance(frame, int) or isinstance(frame, bool) or frame < 0:
-        msg = "attachment frame must be a non-negative integer"
-        raise MessageError(msg)
-    bgr = cv2.imdecode(np.frombuffer(message.payload, dtype=np.uint8), cv2.IMREAD_COLOR)
-    if bgr is None:
+    meta = read_frame_attachment(message.attachment)
+    if not message.payload.startswith(_JPEG_SOI):
         msg = "payload is not a JPEG image"
         raise MessageError(msg)
-    return frame, timestamp, cast("npt.NDArray[np.uint8]", cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    try:
+        bgr = decode_image(np.frombuffer(message.payload, dtype=np.uint8), cv2.IMREAD_COLOR)
+    except ImageDecodeError as err:
+        raise MessageError(str(err)) from err
+    rgb = cast("npt.NDArray[np.uint8]", cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    return int(meta["frame"]), float(meta["timestamp"]), rgb
 
 
 def zenoh_config(connect: Sequence[str]) -> zenoh.Config:
-    """Peer on loopback; explicit endpoints (then no multicast scouting) when given."""
+    """Peer listening on loopback only, no multicast scouting, connected to ``connect`` (by
+    default where ``lightest serve`` listens by default)."""
     config = zenoh.Config()
     config.insert_json5("mode", '"peer"')
     config.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
+    config.insert_json5("scouting/multicast/enabled", "false")
     if connect:
         config.insert_json5("connect/endpoints", json.dumps(list(connect)))
-        config.insert_json5("scouting/multicast/enabled", "false")
+    else:
+        serve_default = zenoh.Config.from_file(str(DEFAULT_CONFIG))
+        config.insert_json5("connect/endpoints", serve_default.get_json("listen/endpoints"))
     return config
+
+
+@dataclass
+class _Drops:
+    since: float
+    count: int = 0
+    reason: str = ""
+
+
+class DropLog:
+    """Warnings about dropped messages, at most one per kind (e.g. ``lightest/s/lights``)
+    every ``period_s``: the first drop is logged at once, later ones as a count by
+    :meth:`flush`, so a flood of junk costs a line every few seconds. Thread-safe."""
+
+    def __init__(
+        self, period_s: float = WARNING_PERIOD_S, *, clock: Callable[[], float] = time.monotonic
+    ) -> None:
+        self.period_s = period_s
+        self.clock = clock
+        self._kinds: dict[str, _Drops] = {}
+        self._lock = threading.Lock()
+
+    def drop(self, kind: str, reason: str) -> None:
+        with self._lock:
+            drops = self._kinds.get(kind)
+            if drops is None:
+                self._kinds[kind] = _Drops(self.clock())
+                log.warning("dropped a %s message: %s", kind, reason)
+            else:
+                drops.count += 1
+                drops.reason = reason
+
+    def flush(self, *, final: bool = False) -> None:
+        """Log the count of each kind whose period is over (of every kind if ``final``)."""
+        with self._lock:
+            now = self.clock()
+            for kind, drops in list(self._kinds.items()):
+                if not final and now - drops.since < self.period_s:
+                    continue
+                if drops.count:
+                    log.warning(
+                        "dropped %d %s messages in %.1f s: %s",
+                        drops.count,
+                        kind,
+                        now - drops.since,
+                        drops.reason,
+                    )
+                    self._kinds[kind] = _Drops(now)
+                else:
+                    del self._kinds[kind]
 
 
 class LiveCompositor:
@@ -200,9 +211,12 @@ class LiveCompositor:
         self.frames: OrderedDict[int, tuple[float, npt.NDArray[np.uint8]]] = OrderedDict()
         self.lights: OrderedDict[int, Lighting] = OrderedDict()
         self.written = 0
+        #: Messages refused (they break their schema), and when the camera was last forgotten.
+        self.rejected = DropLog()
+        self.forgot_camera = -math.inf
 
     def handle(self, message: Message) -> None:
-        """Apply one message; a bad one is logged as a warning and changes nothing."""
+        """Apply one message; a bad one changes nothing and is counted in :attr:`rejected`."""
         try:
             if message.topic == "camera":
                 self._set_geometry(parse_camera(message.payload), self.plane)
@@ -214,10 +228,30 @@ class LiveCompositor:
                 self._render(frame)
             else:
                 frame, timestamp, image = parse_frame(message)
+                self._check_size(frame, image)
                 _keep(self.frames, frame, (timestamp, image))
                 self._render(frame)
         except MessageError as err:
-            log.warning("ignored %s/%s message: %s", self.prefix, message.topic, err)
+            self.rejected.drop(f"{self.prefix}/{message.topic}", str(err))
+
+    def _check_size(self, frame: int, image: npt.NDArray[np.uint8]) -> None:
+        """Forget a camera whose size ``image`` no longer has, so that it is asked for again
+        (a frame of another size right after that is dropped instead)."""
+        mismatch = self._mismatch(frame, image)
+        if mismatch is None:
+            return
+        if time.monotonic() - self.forgot_camera < QUERY_PERIOD_S:
+            raise MessageError(mismatch)
+        log.warning("%s: asking for %s/camera again", mismatch, self.prefix)
+        self.forgot_camera = time.monotonic()
+        self._set_geometry(None, self.plane)
+
+    def _mismatch(self, frame: int, image: npt.NDArray[np.uint8]) -> str | None:
+        """Why ``image`` does not fit the known camera, None if it does (or none is known)."""
+        if self.camera is None or image.shape[:2] == (self.camera.height, self.camera.width):
+            return None
+        (height, width), camera = image.shape[:2], self.camera
+        return f"frame {frame} is {width}x{height}, not the camera's {camera.width}x{camera.height}"
 
     def _set_geometry(self, camera: Intrinsics | None, plane: Extrinsics | None) -> None:
         if camera == self.camera and plane == self.plane:
@@ -236,10 +270,10 @@ class LiveCompositor:
             return
         timestamp, image = self.frames.pop(frame)
         lighting = self.lights.pop(frame)
-        intr = self.compositor.intrinsics
-        if image.shape[:2] != (intr.height, intr.width):
-            msg = f"frame {frame} is {image.shape[1]}x{image.shape[0]}, not the camera's size"
-            raise MessageError(msg)
+        mismatch = self._mismatch(frame, image)  # kept while no camera was known
+        if mismatch is not None:
+            self.rejected.drop(f"{self.prefix}/frame", mismatch)
+            return
         picture = self.compositor.render(image, lighting).image
         save_png(self.out / f"composite_{frame:05d}.png", picture)
         ok, jpeg = cv2.imencode(
@@ -285,6 +319,7 @@ def run_compositor(
     out.mkdir(parents=True, exist_ok=True)
     inbox: queue.Queue[Message] = queue.Queue(maxsize=4 * PENDING)
     prefix = f"lightest/{stream}"
+    behind = DropLog()
 
     def receive(topic: str) -> Any:
         def callback(sample: zenoh.Sample) -> None:
@@ -297,7 +332,7 @@ def run_compositor(
             try:
                 inbox.put_nowait(message)
             except queue.Full:  # never block zenoh: drop when rendering falls behind
-                log.warning("dropped a %s/%s message: the compositor is behind", prefix, topic)
+                behind.drop(f"{prefix}/{topic}", "the compositor is behind")
 
         return callback
 
@@ -310,12 +345,14 @@ def run_compositor(
         last_query = -math.inf
         try:
             while not stop.is_set():
+                for drops in (live.rejected, behind):
+                    drops.flush()
                 if (live.camera is None or live.plane is None) and (
                     time.monotonic() - last_query >= QUERY_PERIOD_S
                 ):
                     last_query = time.monotonic()
                     for topic in ("camera", "plane"):
-                        _query(session, f"{prefix}/{topic}", topic, inbox)
+                        _query(session, f"{prefix}/{topic}", topic, live)
                 try:
                     message = inbox.get(timeout=0.1)
                 except queue.Empty:
@@ -324,12 +361,15 @@ def run_compositor(
         finally:
             for subscriber in subscribers:
                 subscriber.undeclare()
+            for drops in (live.rejected, behind):
+                drops.flush(final=True)
             live.close()
     return live.written
 
 
-def _query(session: zenoh.Session, key: str, topic: str, inbox: queue.Queue[Message]) -> None:
-    """Ask the queryable for ``key`` (a late join) and queue the answer like a sample."""
+def _query(session: zenoh.Session, key: str, topic: str, live: LiveCompositor) -> None:
+    """Ask the queryable for ``key`` (a late join) and apply the answers like samples (not
+    through the inbox, which only this thread empties)."""
     for reply in session.get(key, timeout=0.5):
         if reply.ok is not None:
-            inbox.put(Message(topic, reply.ok.payload.to_bytes(), None))
+            live.handle(Message(topic, reply.ok.payload.to_bytes(), None))
