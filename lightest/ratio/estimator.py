@@ -235,7 +235,17 @@ class RatioEstimator:
 
     def __call__(self, color: npt.NDArray[np.uint8], *, dense: bool = False) -> RatioMap:
         """The ratio map of one (H, W, 3) uint8 RGB frame; ``dense``: matting-Laplacian fill."""
-        sample_delta = self.voted_ratios(color)
+        return self.map_of(self.voted_ratios(color), color, dense=dense)
+
+    def map_of(
+        self,
+        sample_delta: npt.NDArray[np.float32],
+        color: npt.NDArray[np.uint8],
+        *,
+        dense: bool = False,
+    ) -> RatioMap:
+        """The map of (N,) sample ratios of frame ``color``, by :meth:`to_map`; ``dense``:
+        their NaN filled by the matting Laplacian of ``color``."""
         if not dense:
             return self.to_map(sample_delta)
         filled = fill_samples(sample_delta, self, color)

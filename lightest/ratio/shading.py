@@ -12,7 +12,7 @@ block is voted on.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -25,6 +25,18 @@ if TYPE_CHECKING:
 
     from lightest.pooling import BlockPooling
     from lightest.ratio.estimator import RatioEstimator
+
+
+class _Levelled(NamedTuple):
+    """A frame's shading before it is scaled to the centre: (N, 3) linear and (N,) its
+    luminance, where it is ``known``, a subsample of the ``lit_samples`` (indices) and the
+    (N,) lit ``level``."""
+
+    shading_rgb: npt.NDArray[np.float32]
+    shading: npt.NDArray[np.float32]
+    known: npt.NDArray[np.bool_]
+    lit_samples: npt.NDArray[np.intp]
+    level: npt.NDArray[np.float32]
 
 
 @dataclass(frozen=True)
@@ -72,28 +84,10 @@ class ShadingSampler:
         self._matched = np.isfinite(pooling.mean(np.where(ratio.table.matched, 1.0, np.nan)))
 
     def __call__(self, color: npt.NDArray[np.uint8]) -> FrameRatios:
-        config = self.config
-        linear = self.ratio.sample_linear(color)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            shading_rgb = self.pooling.mean(linear / self.ratio.reference_linear)
-        shading = shading_rgb @ LUMINANCE_WEIGHTS.astype(np.float32)
-        known = self._matched & np.isfinite(shading) & (shading > 0)
-        fit = self._fit
-        votes = self.ratio.ratios(linear, self._fit_table).reshape(len(fit), -1)
-        fit_delta = finite_mean(votes)
-        lit = known[fit] & (fit_delta >= config.lit_ratio)
-        if lit.sum() < config.min_lit_samples:
-            delta = self.pooling.mean(self.ratio.ratios(linear))
+        delta, levelled = self._levelled(color)
+        if levelled is None:
             return FrameRatios(delta, None, None, np.ones(3, dtype=np.float32))
-        log_shading = np.log(np.where(known[fit], shading[fit], np.float32(1.0)))
-        level = np.exp(self._lit_level(log_shading, lit, known[fit], fit_delta))
-        if config.soft:
-            delta = np.where(known, np.minimum(shading / level, 1.0), np.nan).astype(np.float32)
-        else:
-            delta = fit_delta
-        # A regular subsample of the lit samples is as robust and several times cheaper.
-        step = max(1, int(lit.sum()) // config.lit_color_samples)
-        lit_samples = fit[np.flatnonzero(lit)[::step]]
+        shading_rgb, shading, known, lit_samples, level = levelled
         # Channels-major, so each channel's median is one partition of a contiguous row.
         lit_colors = np.ascontiguousarray(np.take(shading_rgb, lit_samples, axis=0).T)
         lit_colors /= level[lit_samples]
@@ -106,6 +100,39 @@ class ShadingSampler:
             shading_rgb[:, channel] *= factor
         shading_rgb[~known] = np.nan
         return FrameRatios(delta, shading, shading_rgb, lit_rgb)
+
+    def soft_ratio(self, color: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+        """(N,) float32 :attr:`FrameRatios.delta` of one frame alone: what a ratio map
+        shows, without the shading and colors the light solver also takes."""
+        return self._levelled(color)[0]
+
+    def _levelled(
+        self, color: npt.NDArray[np.uint8]
+    ) -> tuple[npt.NDArray[np.float32], _Levelled | None]:
+        """The frame's (N,) ratio, and what its shading is made of (None without a lit
+        level)."""
+        config = self.config
+        linear = self.ratio.sample_linear(color)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            shading_rgb = self.pooling.mean(linear / self.ratio.reference_linear)
+        shading = shading_rgb @ LUMINANCE_WEIGHTS.astype(np.float32)
+        known = self._matched & np.isfinite(shading) & (shading > 0)
+        fit = self._fit
+        votes = self.ratio.ratios(linear, self._fit_table).reshape(len(fit), -1)
+        fit_delta = finite_mean(votes)
+        lit = known[fit] & (fit_delta >= config.lit_ratio)
+        if lit.sum() < config.min_lit_samples:
+            return self.pooling.mean(self.ratio.ratios(linear)), None
+        log_shading = np.log(np.where(known[fit], shading[fit], np.float32(1.0)))
+        level = np.exp(self._lit_level(log_shading, lit, known[fit], fit_delta))
+        if config.soft:
+            delta = np.where(known, np.minimum(shading / level, 1.0), np.nan).astype(np.float32)
+        else:
+            delta = fit_delta
+        # A regular subsample of the lit samples is as robust and several times cheaper.
+        step = max(1, int(lit.sum()) // config.lit_color_samples)
+        lit_samples = fit[np.flatnonzero(lit)[::step]]
+        return delta, _Levelled(shading_rgb, shading, known, lit_samples, level)
 
     def _lit_level(
         self,
