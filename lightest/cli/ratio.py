@@ -18,7 +18,15 @@ from lightest.cli.options import (
     writable_folder,
 )
 from lightest.geometry import GeometryError
-from lightest.ratio import VARIANTS, RatioConfig, RatioEstimator, ratio_image, save_npy, save_png
+from lightest.ratio import (
+    DEFAULT_MAP_VARIANT,
+    MAP_VARIANTS,
+    RatioConfig,
+    ratio_image,
+    ratio_maps,
+    save_npy,
+    save_png,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -49,9 +57,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     parser.add_argument(
         "--variant",
-        choices=VARIANTS,
-        default=RatioConfig.variant,
-        help="voting scheme (default: %(default)s)",
+        choices=tuple(MAP_VARIANTS),
+        default=DEFAULT_MAP_VARIANT,
+        help="which ratio the maps hold (default: %(default)s). "
+        + "; ".join(f"{name} = {text}" for name, text in MAP_VARIANTS.items()),
     )
     parser.add_argument(
         "--dense", action="store_true", help="fill unmatched pixels (matting Laplacian)"
@@ -63,12 +72,12 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def run(args: argparse.Namespace) -> int:
     writable_folder(args.out, "--out")
-    config = RatioConfig(variant=args.variant, eps_r=args.eps_r, eps_l=args.eps_l)
+    config = RatioConfig(eps_r=args.eps_r, eps_l=args.eps_l)
     # The reference frames get ratio maps too.
     with open_replay_of(args, estimated=False) as replay:
         scene, recording = replay.scene, replay.recording
         try:
-            estimator = RatioEstimator(scene.geometry, scene.reference, config=config)
+            maps = ratio_maps(scene.geometry, scene.reference, args.variant, config=config)
         except GeometryError as err:
             raise UsageError(f"{recording.path}: {err}") from err
         written = 0
@@ -81,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         )
         with OutputFolder(args.out, args.command_line) as out:
             for frame in frames:
-                ratio_map = estimator(frame.color, dense=args.dense)
+                ratio_map = maps(frame.color, dense=args.dense)
                 stem = f"ratio_{frame.index:05d}"
                 save_npy(out.file(f"{stem}.npy"), ratio_map.delta)
                 save_png(out.file(f"{stem}.png"), ratio_image(ratio_map))

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from lightest.cli import main
+from lightest.pipeline import open_replay
+from lightest.ratio import MAP_VARIANTS, RatioConfig, RatioEstimator, SoftRatioMaps
 from lightest.recordings import RecordingContent, StampedImage, write_recording
 from lightest.synth import PRESETS, Renderer, generate_scene, load_truth, source_info, write_synth
 
@@ -41,6 +43,57 @@ def test_writes_one_map_and_picture_per_frame(recording, tmp_path, capsys) -> No
         picture = cv2.imread(str(out / f"ratio_{index:05d}.png"))
         assert picture.shape == (*delta.shape, 3)
     assert "wrote 4 ratio maps" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def three_lights(tmp_path_factory):
+    """A 160x120 synth recording of three lights, the weakest of share 0.23 (frames 6-11:
+    the static segment)."""
+    out = tmp_path_factory.mktemp("three")
+    scene = generate_scene(PRESETS["default"].replace(scale=0.25, lights=3), 5)
+    return write_synth(out, scene, fmt="folder", progress=False)
+
+
+def _maps(recording, tmp_path, *variant: str) -> dict[int, np.ndarray]:
+    out = tmp_path / "-".join(["maps", *variant])
+    options = ["--variant", *variant] if variant else []
+    assert main(["ratio", str(recording), "--out", str(out), "--frames", "6:12", *options]) == 0
+    return {index: np.load(out / f"ratio_{index:05d}.npy") for index in range(6, 12)}
+
+
+def test_default_map_keeps_the_shadow_of_one_of_three_lights(three_lights, tmp_path) -> None:
+    truth = load_truth(three_lights.parent)
+    soft, paper = _maps(three_lights, tmp_path), _maps(three_lights, tmp_path, "paper")
+    with open_replay(three_lights, estimated=False) as replay:
+        scene, frames = replay.scene, list(replay.recording.frames(6, 12))
+    # What the library makes of the same frames: the soft map, and the paper's votes.
+    soft_maps = SoftRatioMaps(scene.geometry, scene.reference)
+    paper_maps = RatioEstimator(
+        scene.geometry, scene.reference, config=RatioConfig(variant="paper")
+    )
+    for frame in frames:
+        index = frame.index
+        np.testing.assert_array_equal(soft[index], soft_maps(frame.color).delta)
+        np.testing.assert_array_equal(paper[index], paper_maps(frame.color).delta)
+        shares = [light.intensity for light in truth.frames[index].lights]
+        weakest = int(np.argmin(shares))
+        assert shares[weakest] < 0.25
+        # Plane pixels in the weakest light's shadow alone, the other two shining.
+        seen = [truth.visibility(index, light) for light in range(len(shares))]
+        others = np.logical_and.reduce([v for light, v in enumerate(seen) if light != weakest])
+        partial = truth.plane_mask & ~seen[weakest] & others & np.isfinite(soft[index])
+        assert partial.sum() > 300
+        assert (soft[index][partial] < 0.9).mean() > 0.85
+        assert (paper[index][partial] == 1.0).mean() > 0.9
+
+
+def test_help_names_the_default_and_every_variant(capsys) -> None:
+    with pytest.raises(SystemExit):
+        main(["ratio", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "(default: soft)" in text
+    for variant in MAP_VARIANTS:
+        assert f"{variant} = " in text
 
 
 def test_dense_and_variants_run(recording, tmp_path) -> None:
