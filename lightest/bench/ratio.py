@@ -2,9 +2,10 @@
 
 Recordings are rendered at 640x480 with ``lightest synth``'s default preset (at 5 frames/s)
 into a temporary folder, read back through the ordinary recording and set-up path, and
-every non-reference frame's ratio map is scored against the rendered shadow mask, per
-variant and per strength of the auto-exposure wander (the exposure robustness is what the
-variants differ in).
+every non-reference frame's ratio map, of every variant, is scored against the rendered
+shadow mask: per recording for the default map, worst over each set for every variant, on
+the seeds the maps were tuned on and on validation seeds never tuned on (one to three
+lights, weak ones among them, soft shadows, strong exposure wander).
 """
 
 from __future__ import annotations
@@ -12,7 +13,6 @@ from __future__ import annotations
 import math
 import tempfile
 import time
-from collections import defaultdict
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple, ParamSpec, TypeVar
 
@@ -21,7 +21,7 @@ import numpy as np
 from lightest.bench.table import BenchRow
 from lightest.geometry import scene_geometry
 from lightest.pipeline import prepare_scene
-from lightest.ratio import VARIANTS, RatioConfig, RatioEstimator
+from lightest.ratio import DEFAULT_MAP_VARIANT, MAP_VARIANTS, ratio_maps
 from lightest.recordings import open_recording
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
@@ -39,11 +39,21 @@ T = TypeVar("T")
 
 
 class SynthCase(NamedTuple):
-    """One recording of the suite: ``lightest synth --seed --lights --exposure-jitter``."""
+    """One recording of the suite: ``lightest synth --seed --lights --exposure-jitter``, its
+    lamps' radii drawn from 0 to ``light_radius_m`` (0: point lights)."""
 
     seed: int
     lights: int
     exposure_jitter: float
+    light_radius_m: float = 0.0
+
+    def describe(self) -> str:
+        lamps = f", lamps 0-{100 * self.light_radius_m:g} cm" if self.light_radius_m else ""
+        plural = "s" if self.lights > 1 else ""
+        return (
+            f"seed {self.seed} ({self.lights} light{plural}, jitter {self.exposure_jitter:g}"
+            f"{lamps})"
+        )
 
 
 #: Scenes (seed, lights) rendered at every exposure wander: the seed fixes everything but
@@ -51,16 +61,29 @@ class SynthCase(NamedTuple):
 SCENES = ((0, 1), (1, 2), (2, 3))
 #: Gain within exp(+-jitter): 0.25 is the synth default, 1.0 allows a 7x swing.
 JITTERS = (0.25, 0.8, 1.0)
-CASES = tuple(SynthCase(seed, lights, jitter) for jitter in JITTERS for seed, lights in SCENES)
+#: The scenes the ratio maps were tuned on.
+TUNED = tuple(SynthCase(seed, lights, jitter) for jitter in JITTERS for seed, lights in SCENES)
+#: Seeds no option was ever tuned on, reported beside the tuned ones: one to three lights
+#: (with three, the weakest has a share of 0.19-0.23 of the irradiance, and the dimming
+#: segment takes a light down to 0.3 of its share), point lights and lamps of up to 3 cm
+#: (soft shadows), exposure wander from the default to the strongest of ``JITTERS``;
+#: the textures vary with the seed.
+VALIDATION = (
+    SynthCase(501, 1, 0.5, 0.03),
+    SynthCase(502, 2, 0.25),
+    SynthCase(503, 2, 1.0, 0.03),
+    SynthCase(504, 3, 0.25, 0.03),
+    SynthCase(505, 3, 0.8),
+    SynthCase(506, 3, 0.5, 0.03),
+)
+SETS = (("tuned seeds", TUNED), ("validation seeds", VALIDATION))
 #: The default preset's 32 frames at 5 frames/s span the exposure wander's 2-6 s periods
 #: (at 30 frames/s they see a sixth of it and the exposure barely moves).
 FPS = 5.0
 
-#: A plane pixel counts as shadowed below this ratio: 0.7 in linear light as tests/ratio
-#: use; the ``paper`` ratio is one of CIE L*, where linear 0.7 is about 0.85 at the plane's
-#: levels (L* 30-50).
-SHADOW_BELOW = {"paper": 0.85, "gain": 0.7, "ratio": 0.7}
-RATIO_SCALE = {"paper": "L*", "gain": "linear", "ratio": "linear"}
+#: Targets of issue 23: shadow pixels right at the best single threshold, AUC of "a lower
+#: ratio is shadow", plane pixels with a ratio (every frame), milliseconds a frame.
+ACCURACY_TARGET, AUC_TARGET, COVERAGE_TARGET, FRAME_MS_TARGET = 95.0, 0.97, 90.0, 5.0
 
 #: Timed calls per frame and variant; the fastest counts.
 FRAME_PASSES = 3
@@ -77,20 +100,24 @@ def plane_metrics(
     return share, math.degrees(math.acos(cosine))
 
 
-def shadow_scores(
-    delta: npt.NDArray[np.floating],
-    shadow: npt.NDArray[np.bool_],
-    truth_plane: npt.NDArray[np.bool_],
-    *,
-    below: float,
+def shadow_separation(
+    values: npt.NDArray[np.floating], shadow: npt.NDArray[np.bool_]
 ) -> tuple[float, float]:
-    """Share of classified truth plane pixels whose ``delta < below`` agrees with the truth
-    ``shadow``, and the share of truth plane pixels classified (finite ``delta``); all
-    (H, W). Correctness is NaN when nothing is classified."""
-    known = truth_plane & np.isfinite(delta)
-    count = int(known.sum())
-    correct = float(((delta < below) == shadow)[known].mean()) if count else math.nan
-    return correct, count / int(truth_plane.sum())
+    """How well ``values < t`` tells the ``shadow`` pixels, both (n,), finite values: the
+    share right at the best single threshold ``t``, and the AUC of "a lower value is shadow"
+    (the chance a shadow pixel is below a lit one, ties counting half; NaN without both)."""
+    # Per distinct value, in increasing order: its shadow and lit pixels.
+    distinct, index = np.unique(values, return_inverse=True)
+    in_shadow = np.bincount(index, weights=shadow, minlength=distinct.size)
+    lit = np.bincount(index, minlength=distinct.size) - in_shadow
+    shadow_below = np.concatenate([[0.0], np.cumsum(in_shadow)])
+    lit_below = np.concatenate([[0.0], np.cumsum(lit)])
+    # t at each distinct value, or above them all: the shadow below t, the lit above.
+    right = shadow_below + (lit_below[-1] - lit_below)
+    accuracy = float(right.max() / values.size) if values.size else math.nan
+    pairs = shadow_below[-1] * lit_below[-1]
+    below = float(lit @ (shadow_below[:-1] + in_shadow / 2))
+    return accuracy, below / pairs if pairs else math.nan
 
 
 def exposure_swing(exposures: npt.ArrayLike, reference: tuple[int, int]) -> float:
@@ -102,14 +129,22 @@ def exposure_swing(exposures: npt.ArrayLike, reference: tuple[int, int]) -> floa
     return float(max(relative.max(), 1 / relative.min()))
 
 
+class Scores(NamedTuple):
+    """One variant's figures on one recording: per frame, milliseconds and the share of
+    truth plane pixels with a ratio; over all frames, :func:`shadow_separation`."""
+
+    frame_ms: list[float]
+    covered: list[float]
+    accuracy: float
+    auc: float
+
+
 class Measured(NamedTuple):
-    """One recording's figures: seconds per set-up part, per-frame lists per variant."""
+    """One recording's figures: seconds per set-up part and :class:`Scores` per variant."""
 
     geometry_s: float
     setup_s: dict[str, float]
-    frame_ms: dict[str, list[float]]
-    correct: dict[str, list[float]]
-    covered: dict[str, list[float]]
+    scores: dict[str, Scores]
     plane_share: float
     normal_deg: float
     swing: float
@@ -125,8 +160,7 @@ def _timed(work: Callable[P, T], *args: P.args, **kwargs: P.kwargs) -> tuple[T, 
 def measure(path: Path) -> Measured:
     """Every figure of one synth recording at ``path`` (truth.json beside it)."""
     truth = load_truth(path.parent)
-    setup_s, frame_ms = {}, defaultdict(list)
-    correct, covered = defaultdict(list), defaultdict(list)
+    setup_s, scores = {}, {}
     with open_recording(path) as recording:
         setup = prepare_scene(recording)
         stop = truth.reference_frames[1]
@@ -134,49 +168,88 @@ def measure(path: Path) -> Measured:
         intrinsics = recording.color_intrinsics
     # Timed apart from prepare_scene, whose frame reading the recordings suite measures.
     geometry, geometry_s = _timed(scene_geometry, setup.depth, intrinsics)
-    for variant in VARIANTS:
-        estimator, setup_s[variant] = _timed(
-            RatioEstimator, geometry, setup.reference, config=RatioConfig(variant=variant)
-        )
-        estimator(colors[0])  # warm caches before timing
+    plane = truth.plane_mask
+    for variant in MAP_VARIANTS:
+        maps, setup_s[variant] = _timed(ratio_maps, geometry, setup.reference, variant)
+        maps(colors[0])  # warm caches before timing
+        frame_ms, covered, values, shadow = [], [], [], []
         for index, color in enumerate(colors, start=stop):
             # Best of a few: the machine is shared, and interference only ever adds time.
-            timings = [_timed(estimator, color) for _ in range(FRAME_PASSES)]
-            ratio_map = timings[0][0]
-            frame_ms[variant].append(1e3 * min(seconds for _, seconds in timings))
-            right, share = shadow_scores(
-                ratio_map.delta,
-                truth.shadow[index],
-                truth.plane_mask,
-                below=SHADOW_BELOW[variant],
-            )
-            correct[variant].append(right)
-            covered[variant].append(share)
-    plane_share, normal_deg = plane_metrics(geometry.plane, truth.plane_mask, truth.plane.normal)
+            timings = [_timed(maps, color) for _ in range(FRAME_PASSES)]
+            frame_ms.append(1e3 * min(seconds for _, seconds in timings))
+            delta = timings[0][0].delta[plane]
+            known = np.isfinite(delta)
+            covered.append(float(known.mean()))
+            values.append(delta[known])
+            shadow.append(truth.shadow[index][plane][known])
+        accuracy, auc = shadow_separation(np.concatenate(values), np.concatenate(shadow))
+        scores[variant] = Scores(frame_ms, covered, accuracy, auc)
+    plane_share, normal_deg = plane_metrics(geometry.plane, plane, truth.plane.normal)
     swing = exposure_swing([f.exposure for f in truth.frames], truth.reference_frames)
-    return Measured(geometry_s, setup_s, frame_ms, correct, covered, plane_share, normal_deg, swing)
+    return Measured(geometry_s, setup_s, scores, plane_share, normal_deg, swing)
 
 
-def run(*, cases: tuple[SynthCase, ...] = CASES) -> list[BenchRow]:
-    """Speed, plane and shadow-classification rows over ``cases`` (640x480 recordings)."""
-    measured: list[tuple[SynthCase, Measured]] = []
+def _record(tmp: Path, case: SynthCase) -> Measured:
+    """Render ``case`` at 640x480 into ``tmp`` and measure it."""
+    config = PRESETS["default"].replace(
+        lights=case.lights,
+        exposure_jitter=case.exposure_jitter,
+        light_radius_m=(0.0, case.light_radius_m),
+        fps=FPS,
+    )
+    name = f"seed{case.seed}-jitter{case.exposure_jitter}"
+    path = write_synth(tmp / name, generate_scene(config, case.seed), fmt="folder", progress=False)
+    return measure(path)
+
+
+def _score_rows(label: str, scores: list[Scores]) -> list[BenchRow]:
+    """The four issue-23 rows of ``label``: the worst of ``scores`` (one per recording) in
+    each, milliseconds as the median frame of the slowest recording."""
+    frames = sum(len(s.frame_ms) for s in scores)
+    return [
+        BenchRow(
+            SUITE,
+            f"{label}: shadow pixels right at the best threshold ({frames} frames)",
+            100 * min(s.accuracy for s in scores),
+            "%",
+            ACCURACY_TARGET,
+        ),
+        BenchRow(
+            SUITE,
+            f"{label}: AUC of lower ratio = shadow",
+            min(s.auc for s in scores),
+            "",
+            AUC_TARGET,
+        ),
+        BenchRow(
+            SUITE,
+            f"{label}: coverage of plane pixels, worst frame",
+            100 * min(min(s.covered) for s in scores),
+            "%",
+            COVERAGE_TARGET,
+        ),
+        BenchRow(
+            SUITE,
+            f"{label}: ratio map 640x480, median frame",
+            max(float(np.median(s.frame_ms)) for s in scores),
+            "ms",
+            FRAME_MS_TARGET,
+            higher_is_better=False,
+        ),
+    ]
+
+
+def run(*, sets: tuple[tuple[str, tuple[SynthCase, ...]], ...] = SETS) -> list[BenchRow]:
+    """Speed, plane and shadow rows over the recordings of ``sets`` (label, cases): per
+    recording for the default map, worst over each set for every variant."""
     with tempfile.TemporaryDirectory(prefix="lightest-bench-ratio-") as tmp:
-        for case in cases:
-            config = PRESETS["default"].replace(
-                lights=case.lights, exposure_jitter=case.exposure_jitter, fps=FPS
-            )
-            scene = generate_scene(config, case.seed)
-            path = write_synth(
-                Path(tmp) / f"seed{case.seed}-jitter{case.exposure_jitter}",
-                scene,
-                fmt="folder",
-                progress=False,
-            )
-            measured.append((case, measure(path)))
+        measured = [
+            (label, case, _record(Path(tmp), case)) for label, cases in sets for case in cases
+        ]
     n = len(measured)
     rows = []
-    for variant in VARIANTS:
-        setup = float(np.median([m.geometry_s + m.setup_s[variant] for _, m in measured]))
+    for variant in MAP_VARIANTS:
+        setup = float(np.median([m.geometry_s + m.setup_s[variant] for _, _, m in measured]))
         rows.append(
             BenchRow(
                 SUITE,
@@ -187,22 +260,11 @@ def run(*, cases: tuple[SynthCase, ...] = CASES) -> list[BenchRow]:
                 higher_is_better=False,
             )
         )
-        frames = np.concatenate([m.frame_ms[variant] for _, m in measured])
-        rows.append(
-            BenchRow(
-                SUITE,
-                f"{variant}: ratio map 640x480, median of {frames.size} frames",
-                float(np.median(frames)),
-                "ms",
-                5.0,
-                higher_is_better=False,
-            )
-        )
     rows.append(
         BenchRow(
             SUITE,
             f"main plane: truth plane pixels found, worst of {n}",
-            100 * min(m.plane_share for _, m in measured),
+            100 * min(m.plane_share for _, _, m in measured),
             "%",
             98.0,
         )
@@ -211,39 +273,29 @@ def run(*, cases: tuple[SynthCase, ...] = CASES) -> list[BenchRow]:
         BenchRow(
             SUITE,
             f"main plane: normal error, worst of {n}",
-            max(m.normal_deg for _, m in measured),
+            max(m.normal_deg for _, _, m in measured),
             "deg",
             1.0,
             higher_is_better=False,
         )
     )
-    for jitter in sorted({case.exposure_jitter for case in cases}):
-        group = [m for case, m in measured if case.exposure_jitter == jitter]
+    for label, cases in sets:
+        group = [(case, m) for set_label, case, m in measured if set_label == label]
         rows.append(
             BenchRow(
                 SUITE,
-                f"jitter {jitter:.2f}: widest exposure change from the reference",
-                max(m.swing for m in group),
+                f"{label}: widest exposure change from the reference",
+                max(m.swing for _, m in group),
                 "x",
             )
         )
-        for variant in VARIANTS:
-            correct = np.concatenate([m.correct[variant] for m in group])
-            covered = np.concatenate([m.covered[variant] for m in group])
-            below = f"<{SHADOW_BELOW[variant]:g} {RATIO_SCALE[variant]}"
-            label = f"{variant} ({below}), jitter {jitter:.2f}"
-            rows.append(
-                BenchRow(
-                    SUITE,
-                    f"{label}: shadow correct, mean of {correct.size} frames",
-                    100 * float(np.nanmean(correct)),
-                    "%",
-                    95.0,
-                )
+        for case, m in group:
+            rows += _score_rows(
+                f"{DEFAULT_MAP_VARIANT}, {label}, {case.describe()}",
+                [m.scores[DEFAULT_MAP_VARIANT]],
             )
-            rows.append(
-                BenchRow(
-                    SUITE, f"{label}: coverage, worst frame", 100 * float(covered.min()), "%", 90.0
-                )
+        for variant in MAP_VARIANTS:
+            rows += _score_rows(
+                f"{variant}, {label}, worst of {len(cases)}", [m.scores[variant] for _, m in group]
             )
     return rows

@@ -8,13 +8,16 @@ import numpy as np
 import pytest
 
 from lightest.bench.ratio import (
+    TUNED,
+    VALIDATION,
+    SynthCase,
     exposure_swing,
     measure,
     plane_metrics,
-    shadow_scores,
+    shadow_separation,
 )
 from lightest.geometry import Plane
-from lightest.ratio import VARIANTS
+from lightest.ratio import DEFAULT_MAP_VARIANT, MAP_VARIANTS
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 
@@ -39,19 +42,35 @@ def test_plane_metrics_of_a_known_error() -> None:
     assert angle == pytest.approx(2.0, abs=1e-9)
 
 
-def test_shadow_scores_count_agreement_and_coverage() -> None:
-    plane = np.ones((4, 4), dtype=bool)
-    plane[0] = False
-    shadow = np.zeros_like(plane)
-    shadow[1:3, :2] = True
-    delta = np.where(shadow, 0.4, 1.0).astype(np.float32)
-    delta[3, 3] = 0.2  # a lit pixel called shadowed
-    delta[1, 0] = np.nan  # unclassified
-    correct, coverage = shadow_scores(delta, shadow, plane, below=0.7)
-    assert correct == pytest.approx(10 / 11)
-    assert coverage == pytest.approx(11 / 12)
-    nothing = np.full_like(delta, np.nan)
-    assert math.isnan(shadow_scores(nothing, shadow, plane, below=0.7)[0])
+def test_shadow_separation_of_known_values() -> None:
+    values = np.array([0.2, 0.5, 0.5, 0.9, 1.0, 1.0], dtype=np.float32)
+    shadow = np.array([True, True, False, True, False, False])
+    accuracy, auc = shadow_separation(values, shadow)
+    assert accuracy == pytest.approx(5 / 6)  # shadow below 1.0: only the lit 0.5 is wrong
+    # Of the 9 shadow-lit pairs, 7 have the shadow below and one (0.5, 0.5) is a tie.
+    assert auc == pytest.approx(7.5 / 9)
+    order = np.argsort(values)
+    assert shadow_separation(values[order[::-1]], shadow[order[::-1]]) == (accuracy, auc)
+    assert shadow_separation(np.array([0.3, 0.4, 1.0]), np.array([True, True, False])) == (
+        1.0,
+        1.0,
+    )
+
+
+def test_shadow_separation_without_shadow_or_light() -> None:
+    ones = np.ones(4, dtype=np.float32)
+    accuracy, auc = shadow_separation(ones, np.zeros(4, dtype=bool))
+    assert accuracy == 1.0 and math.isnan(auc)
+    assert math.isnan(shadow_separation(ones[:0], np.zeros(0, dtype=bool))[0])
+
+
+def test_validation_seeds_are_apart_from_the_tuned() -> None:
+    assert not {c.seed for c in VALIDATION} & {c.seed for c in TUNED}
+    assert {c.lights for c in VALIDATION} == {1, 2, 3}
+    assert any(c.light_radius_m for c in VALIDATION) and not all(
+        c.light_radius_m for c in VALIDATION
+    )
+    assert SynthCase(7, 3, 0.5, 0.03).describe() == "seed 7 (3 lights, jitter 0.5, lamps 0-3 cm)"
 
 
 def test_exposure_swing_is_the_widest_factor_either_way() -> None:
@@ -70,7 +89,11 @@ def test_measure_scores_every_frame_against_the_truth(recording) -> None:
         exposure_swing([f.exposure for f in truth.frames], truth.reference_frames)
     )
     assert m.swing > 1.2
-    for variant in VARIANTS:
-        assert len(m.frame_ms[variant]) == len(m.correct[variant]) == frames
-        assert np.mean(m.correct[variant]) >= 0.9, variant  # 160x120: coarse shadow edges
-        assert min(m.covered[variant]) >= 0.9, variant
+    for variant in MAP_VARIANTS:
+        scores = m.scores[variant]
+        assert len(scores.frame_ms) == len(scores.covered) == frames
+        assert min(scores.covered) >= 0.9, variant
+        assert 0 <= scores.auc <= 1 and 0.5 <= scores.accuracy <= 1, variant
+    # 160x120: coarse shadow edges.
+    assert m.scores[DEFAULT_MAP_VARIANT].accuracy >= 0.93
+    assert m.scores[DEFAULT_MAP_VARIANT].auc >= 0.95
