@@ -24,6 +24,7 @@ import numpy as np
 import zenoh
 
 from lightest.bench.table import BenchRow
+from lightest.service.schemas import MessageError, parse_json
 from lightest.synth import PRESETS, generate_scene, write_synth
 
 if TYPE_CHECKING:
@@ -60,7 +61,12 @@ def subscribe(router: str, sessions: int, expect: int, out: str, timeout: float 
         def on_sample(sample: zenoh.Sample) -> None:
             received = time.time()
             # Only the first session parses: the others stand for clients, not for load here.
-            sent = json.loads(sample.payload.to_bytes())["published_at"] if index == 0 else 0.0
+            sent = 0.0
+            if index == 0:
+                try:
+                    sent = float(parse_json(sample.payload.to_bytes())["published_at"])
+                except (MessageError, KeyError, TypeError, ValueError):
+                    return  # not one of the service's messages
             with lock:
                 counts[index] += 1
                 if index == 0:

@@ -171,8 +171,8 @@ class _Channel:
         )
         #: Current payload per key, replaced whole (so zenoh's threads may read it any time).
         self.latest = {
-            keys.camera: json.dumps(camera).encode(),
-            keys.plane: json.dumps(plane_message).encode(),
+            keys.camera: json.dumps(camera, allow_nan=False).encode(),
+            keys.plane: json.dumps(plane_message, allow_nan=False).encode(),
         }
         self.queryables = [
             session.declare_queryable(key, self._answer(key), complete=True)
@@ -209,7 +209,8 @@ class _Channel:
     def publish(self, estimate: LightEstimate, frame: RGBDFrame | None) -> None:
         """Put the lights of ``estimate`` (then the JPEG of ``frame``, if given)."""
         message = lights_message(self.stream, estimate, self.plane, published_at=time.time())
-        payload = json.dumps(message).encode()
+        # Strict JSON, as every subscriber reads it (NaN would be refused there).
+        payload = json.dumps(message, allow_nan=False).encode()
         self.latest[self.keys.lights] = payload
         self.lights.put(payload)
         if frame is None:

@@ -342,7 +342,14 @@ class LightSolver:
                 else np.zeros(0)
             )
         out = tuple(
-            Light(x.id, x.position, shares[k + 1], colors[k + 1], kelvin[k + 1], r)
+            Light(
+                x.id,
+                x.position,
+                shares[k + 1],
+                colors[k + 1],
+                kelvin[k + 1],
+                float(np.clip(r, -1, 1)),
+            )
             for k, (x, r) in enumerate(zip(lights, correlations, strict=True))
             if reported[k]
         )
@@ -370,6 +377,8 @@ class LightSolver:
             colors = light_colors(channels, now.lit_rgb)
             kelvin = rgb_to_cct(colors)
             shares = color_shares(fit.values, colors)
+            # A source that lights nothing has no color to tell: white, no temperature.
+            colors = np.where(np.isfinite(colors), colors, 1.0)
         clock.lap("color")
         return shares, colors, kelvin, fit.values[1:] >= self.config.intensity.min_reported
 
