@@ -10,6 +10,12 @@ nearly identical maps' coefficients alike, so they leave the ratios, and the lig
 The other lights do not: their shadows overlap the maps unequally, so the coefficients are
 taken only where no other light casts a shadow, in both frames, and there the ratio is an
 affine function of this light's visibility, which Pearson's coefficient ignores.
+
+What they do not ignore is how the frame's lit level, exposure and compression reshape a
+soft shadow's penumbra from frame to frame: on a static light the gains wander by 0.01-0.04
+(sensor noise alone accounts for 0.0005), each wander a refit that moves the light. So a
+gain past ``margin`` is a move only when the same probe gained past it in the frame before
+(a light that moves keeps gaining the same way); past ``sure_margin``, at once.
 """
 
 from __future__ import annotations
@@ -37,11 +43,13 @@ class DriftConfig:
     baseline, that counts as a move; ``clearance`` (samples): how far from the edges of the
     other lights' shadows the coefficients are taken; ``min_correlation``: the light's own
     coefficient below which its probes say nothing (a light gone out leaves only noise,
-    whose ratios read as moves)."""
+    whose ratios read as moves). ``sure_margin``: a gain that is a move in one frame (one
+    past ``margin`` only is when the frame before gained toward the same probe)."""
 
     lateral: float = 0.08
     radial: float = 0.25
     margin: float = 0.015
+    sure_margin: float = 0.05
     clearance: int = 4
     min_correlation: float = 0.15
 
@@ -95,15 +103,26 @@ def make_probes(
     return Probes(offsets, pixels, shadows[:, pixels], _only(delta, others_lit))
 
 
+class Drift(NamedTuple):
+    """A frame's reading of a light's probes: ``toward`` the probe it moved toward (None:
+    it stays put); ``suspect``: the probe that gained past the margin, for the next frame."""
+
+    toward: int | None
+    suspect: int | None
+
+
 def moved(
     probes: Probes,
     delta: npt.ArrayLike,
     others_lit: npt.NDArray[np.bool_] | None = None,
     config: DriftConfig | None = None,
-) -> int | None:
-    """Index of the probe that gained most on the light's own map since the fit, if it
-    gained more than ``config.margin``; None while the light stays put. ``others_lit``
-    (N,): where no other light of this frame casts a shadow."""
+    *,
+    suspect: int | None = None,
+) -> Drift:
+    """Which probe, if any, the light moved toward since the fit: the one that gained most
+    on the light's own map, by more than ``config.sure_margin``, or by more than
+    ``config.margin`` where it was the frame before's ``suspect`` too. ``others_lit`` (N,):
+    where no other light of this frame casts a shadow."""
     config = DriftConfig() if config is None else config
     delta = np.asarray(delta, dtype=np.float32)
     # Both frames are compared on the pixels known in both, and lit by the others in this one.
@@ -112,10 +131,14 @@ def moved(
         known &= others_lit
     coefficients = _coefficients(probes, delta, known)
     if coefficients[0] < config.min_correlation:
-        return None
+        return Drift(None, None)
     gain = _gains(coefficients) - _gains(_coefficients(probes, probes.delta, known))
     best = int(np.argmax(gain))
-    return best if gain[best] > config.margin else None
+    if gain[best] <= config.margin:
+        return Drift(None, None)
+    if gain[best] > config.sure_margin or best == suspect:
+        return Drift(best, None)
+    return Drift(None, best)
 
 
 def _only(delta: npt.ArrayLike, pixels: npt.NDArray[np.bool_] | None) -> npt.NDArray[np.float32]:

@@ -558,8 +558,12 @@ class LightSolver:
             if light.probes is None or not light.settled:
                 continue
             lit = self._lit_by_others(state, chosen, k)
-            toward = moved(light.probes, delta, lit, self.config.drift)
+            toward, suspect = moved(
+                light.probes, delta, lit, self.config.drift, suspect=light.suspect
+            )
             if toward is None:
+                if suspect != light.suspect:
+                    changed.append(dataclasses.replace(light, suspect=suspect))
                 continue
             if self.grid is not None and self.config.align.enabled:
                 changed.append(
@@ -859,7 +863,7 @@ class LightSolver:
                 centre=self.centre,
                 config=self.config.drift,
             )
-            changed.append(dataclasses.replace(light, probes=probes))
+            changed.append(dataclasses.replace(light, probes=probes, suspect=None))
         return state.with_lights(changed), units
 
     def separated(self, state: SolverState, chosen: Sequence[int]) -> list[int]:

@@ -57,7 +57,9 @@ class TrackedLight:
     row that hardly moved it
     and ``velocity`` (3,) m per frame its last step, which the next one starts ahead by.
     ``anchor``: where its refinement ended, whose direction the joint fit holds it near.
-    ``probes``: maps around it that notice a move shorter than the grid resolves.
+    ``probes``: maps around it that notice a move shorter than the grid resolves;
+    ``suspect``: the probe that gained in the last frame, short of a move
+    (:class:`~lightest.solve.drift.Drift`).
     """
 
     id: int
@@ -69,6 +71,7 @@ class TrackedLight:
     candidate: int | None = None
     anchor: Array | None = None
     probes: Probes | None = None
+    suspect: int | None = None
     aligning: bool = False
     steps: int = 0
     still: int = 0
