@@ -43,6 +43,7 @@ demo: setup
 	$(VENV)/bin/lightest ratio recordings/default --out $(DEMO_OUT)/ratio --frames 6:32
 	$(VENV)/bin/lightest estimate recordings/default --out $(DEMO_OUT)/lights.jsonl --viz $(DEMO_OUT)/viz
 	$(VENV)/bin/lightest render recordings/default --objects recordings/default/scene.json --out $(DEMO_OUT)/composite
+	$(VENV)/bin/lightest -v serve recordings/default --stream demo --listen tcp/127.0.0.1:0
 	@echo "demo: ratio maps in $(DEMO_OUT)/ratio, lights in $(DEMO_OUT)/lights.jsonl, pictures in $(DEMO_OUT)/viz, virtual objects in $(DEMO_OUT)/composite"
 
 test: setup

@@ -208,7 +208,8 @@ class LiveEstimator:
     first frame after the start or a :meth:`reset` waits for the solver, so that the lights
     are known from it on. Each estimate's ``timing_ms`` has ``ratio``, the frame path's
     stages and ``wait`` (handing the frame to the solver, and waiting for it).
-    :attr:`solved_frame`: the frame whose solution the last estimate's lights come from.
+    :attr:`solved_frame`: the frame whose solution the last estimate's lights come from;
+    :attr:`waited`: whether the last estimate waited for the solver's whole solve.
     """
 
     def __init__(
@@ -223,12 +224,14 @@ class LiveEstimator:
         self._lights: list[TrackedLight] | None = None
         self._count = 0  # frames since the start or the last reset
         self.solved_frame = -1
+        self.waited = False
 
     def estimate(self, frame: RGBDFrame) -> LightEstimate:
         start = time.perf_counter()
         ratios = self.estimator.sample_ratios(frame.color)
         ratio_ms = 1e3 * (time.perf_counter() - start)
-        if self._lights is None:  # the start, a reset: what is in flight, then its own
+        self.waited = self._lights is None
+        if self.waited:  # the start, a reset: what is in flight, then its own
             self._take(self.background.wait())
             self._submit(ratios, frame, full=True)
             self._take(self.background.wait())

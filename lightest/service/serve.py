@@ -130,15 +130,24 @@ def serve(
             if options.wait_subscriber > 0:
                 channel.wait_subscriber(options.wait_subscriber, stop)
             channel.announce()
-            count, late = 0, []
+            count, late, frame_ms = 0, [], []
             for frame, due in _replay(replay, options, live.reset, stop):
                 estimate = live.estimate(frame)
                 channel.publish(estimate, frame if options.publish_frames else None)
                 count += 1
+                if not live.waited:
+                    frame_ms.append(estimate.timing_ms["total"])
                 if due is not None:
                     late.append(1e3 * (time.monotonic() - due))
             channel.close()
     log.info("served %d frames on %s", count, keys.lights)
+    if frame_ms:
+        log.info(
+            "a frame's lights took %.1f ms at the median, %.1f ms at p99 (but for the frames "
+            "that waited for their lights: the first, and the first after each wrap)",
+            np.median(frame_ms),
+            np.percentile(frame_ms, 99),
+        )
     if late:
         log.info(
             "lights put %.1f ms after their frame was due at the median, %.1f ms at p99",

@@ -92,6 +92,11 @@ def test_subscriber_receives_every_frame_valid(
     late = re.search(r"lights put ([\d.]+) ms after .* due at the median, ([\d.]+) ms at p99", err)
     assert late is not None, err
     assert 0 <= float(late[1]) <= float(late[2]) < 1e3 * len(_served_frames(short_recording))
+    # The frame path's own time, the frame that waited for its lights left out: well under
+    # the whole solve the first frame waits for (tenths of a second and more here).
+    took = re.search(r"lights took ([\d.]+) ms at the median, ([\d.]+) ms at p99", err)
+    assert took is not None, err
+    assert 0 < float(took[1]) <= float(took[2]) < 250
 
 
 def test_late_joiner_queries_then_sigterm(short_recording: Path, tmp_path: Path) -> None:
