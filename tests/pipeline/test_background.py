@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from typing import TYPE_CHECKING, Any
 
@@ -25,18 +26,25 @@ SCENE = PRESETS["easy"].replace(
 )
 
 
-@pytest.fixture(scope="module")
-def live(
-    tmp_path_factory: pytest.TempPathFactory,
-) -> Iterator[tuple[LiveEstimator, Path, list, Any]]:
-    """A live estimator of the scene, its recording, its frames and their intrinsics."""
-    root = tmp_path_factory.mktemp("background")
+@contextlib.contextmanager
+def _live_of(root: Path) -> Iterator[tuple[LiveEstimator, list, Any]]:
+    """A live estimator of the scene rendered into ``root``, its frames and intrinsics."""
     recording = write_synth(root, generate_scene(SCENE, 3), fmt="folder", progress=False)
     config = EstimatorConfig(cache_dir=root / "cache").with_budget(6)
     with open_replay(recording) as replay:
         scene, frames = replay.scene, list(replay.frames(depth=False))
         intrinsics = replay.recording.color_intrinsics
     with open_live(scene, intrinsics, config) as live:
+        yield live, frames, intrinsics
+
+
+@pytest.fixture(scope="module")
+def live(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> Iterator[tuple[LiveEstimator, Path, list, Any]]:
+    """A live estimator of the scene, its recording, its frames and their intrinsics."""
+    root = tmp_path_factory.mktemp("background")
+    with _live_of(root) as (live, frames, intrinsics):
         yield live, root, frames, intrinsics
 
 
@@ -110,12 +118,7 @@ def test_a_failing_solver_is_an_error_here(live: tuple) -> None:
 
 
 def test_a_solver_that_dies_is_an_error_here(tmp_path: Path) -> None:
-    recording = write_synth(tmp_path, generate_scene(SCENE, 3), fmt="folder", progress=False)
-    config = EstimatorConfig(cache_dir=tmp_path / "cache").with_budget(6)
-    with open_replay(recording) as replay:
-        scene, frames = replay.scene, list(replay.frames(depth=False))
-        intrinsics = replay.recording.color_intrinsics
-    with open_live(scene, intrinsics, config) as live:
+    with _live_of(tmp_path) as (live, frames, _):
         live.estimate(frames[0])
         live.background._process.kill()
         with pytest.raises(BackgroundError, match=r"the solver process died \(exit code -9\)"):
