@@ -78,15 +78,20 @@ class BackgroundSolver:
         context = multiprocessing.get_context("spawn")
         self._conn, child = context.Pipe()
         self._process = context.Process(
-            target=_serve_solver,
-            args=(child, scene, intrinsics, config or EstimatorConfig()),
-            name="lightest-solver",
-            daemon=True,
+            target=_serve_solver, args=(child,), name="lightest-solver", daemon=True
         )
         self._process.start()
         child.close()
         self._epoch = 0
         self.busy = False
+        # The scene (megabytes) goes once the child runs: handed to a child that died while
+        # it started (a main module without a __main__ guard), it would fill a pipe that
+        # nothing reads, and the caller would wait for ever.
+        self._receive()
+        try:
+            self._conn.send((scene, intrinsics, config or EstimatorConfig()))
+        except BrokenPipeError:
+            self._died()
         self._receive()  # the child's set-up is done (or its error raised here)
 
     def submit(
@@ -138,8 +143,8 @@ class BackgroundSolver:
         self._conn.close()
 
     def _receive(self) -> Any:
-        """What the child sent next (None once it is set up, then a :class:`Solved` a
-        frame)."""
+        """What the child sent next (None once it runs, again once it is set up, then a
+        :class:`Solved` a frame)."""
         # A child that dies before it took its end of the pipe leaves that end open (in the
         # resource sharer that hands it over), so its death is watched for: the pipe would
         # never end.
@@ -166,12 +171,13 @@ class BackgroundSolver:
         self.close()
 
 
-def _serve_solver(
-    conn: Connection, scene: SceneSetup, intrinsics: Intrinsics, config: EstimatorConfig
-) -> None:
-    """The child: answer ``step`` requests with the solver's lights until ``stop``."""
+def _serve_solver(conn: Connection) -> None:
+    """The child: take the scene, then answer ``step`` requests with the solver's lights
+    until ``stop``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    conn.send(("running", None))
     try:
+        scene, intrinsics, config = conn.recv()
         with LightEstimator(scene, intrinsics, config=config) as estimator:
             solver = estimator.solver
             waited = solver

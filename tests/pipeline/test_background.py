@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import subprocess
+import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -123,3 +125,28 @@ def test_a_solver_that_dies_is_an_error_here(tmp_path: Path) -> None:
         live.background._process.kill()
         with pytest.raises(BackgroundError, match=r"the solver process died \(exit code -9\)"):
             live.estimate(frames[1])
+
+
+def test_a_solver_that_dies_as_it_starts_is_an_error_here(tmp_path: Path) -> None:
+    # Spawned, the child runs the caller's main module again: one without a __main__ guard
+    # makes it fail before it takes the scene (multiprocessing's own error).
+    recording = write_synth(tmp_path, generate_scene(SCENE, 3), fmt="folder", progress=False)
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "import sys\nfrom pathlib import Path\n"
+        "from lightest.pipeline import EstimatorConfig, open_live, open_replay\n"
+        "with open_replay(sys.argv[1]) as replay:\n"
+        "    scene, intrinsics = replay.scene, replay.recording.color_intrinsics\n"
+        "config = EstimatorConfig(cache_dir=Path(sys.argv[2])).with_budget(6)\n"
+        "with open_live(scene, intrinsics, config):\n"
+        "    pass\n"
+    )
+    run = subprocess.run(
+        [sys.executable, str(script), str(recording), str(tmp_path / "cache")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert run.returncode == 1
+    assert "BackgroundError: the solver process died (exit code 1)" in run.stderr
