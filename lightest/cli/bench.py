@@ -11,7 +11,7 @@ if TYPE_CHECKING:
     import argparse
 
 #: Suites in pipeline order; each module has ``run() -> list[BenchRow]``.
-SUITES = ("recordings", "ratio", "lights", "motion", "service", "composite", "sun")
+SUITES = ("recordings", "ratio", "lights", "motion", "service", "soak", "composite", "sun")
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
