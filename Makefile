@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 SYSTEM_LIBS := libusb-1.0-0 libgomp1 libegl1 libegl-mesa0 libgl1-mesa-dri libgles2
 DEMO_OUT ?= out/demo
 
-.PHONY: setup system venv demo test bench lint format clean
+.PHONY: setup system venv demo test bench lint format certs clean
 
 # pyrealsense2 2.54 (the last SDK writing ROS1 .bag) cannot share a venv with 2.59: its own
 # venv, used by the tests that check our .bag writer against librealsense's playback.
@@ -59,6 +59,14 @@ lint: setup
 format: setup
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
+
+# The secure profile's local CA, certificates and configs (README "Secure profile"), once:
+# lightest certs never overwrites them.
+CERTS ?= certs
+certs: $(CERTS)/ca.pem
+
+$(CERTS)/ca.pem: | $(STAMP)
+	$(PY) -m lightest certs $(CERTS)
 
 clean:
 	rm -rf $(VENV) $(RS254_VENV) out .pytest_cache

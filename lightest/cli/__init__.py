@@ -25,7 +25,18 @@ if TYPE_CHECKING:
 __all__ = ["limit_threads", "main"]
 
 #: Subcommand modules; each has ``add_parser(subparsers)`` and ``run(args) -> int``.
-COMMANDS = ("info", "synth", "ratio", "estimate", "serve", "render", "composite", "bench", "sun")
+COMMANDS = (
+    "info",
+    "synth",
+    "ratio",
+    "estimate",
+    "serve",
+    "render",
+    "composite",
+    "certs",
+    "bench",
+    "sun",
+)
 
 
 class UsageError(Exception):

@@ -22,7 +22,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "lights with their shadows on the real plane, write DIR/composite_NNNNN.png and "
             "publish lightest/<stream>/composite (JPEG). Every message is checked against its "
             "JSON Schema; one that fails is dropped, with a warning per kind every few seconds. "
-            "Listens on loopback only, without multicast scouting. Runs until SIGINT/SIGTERM."
+            "By default a zenoh peer listening on loopback only, without multicast scouting; "
+            "--config FILE for another (the secure profile: lightest certs). Runs until "
+            "SIGINT/SIGTERM."
         ),
     )
     parser.add_argument("--stream", default="default", help="stream name (default: default)")
@@ -37,8 +39,14 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         default=[],
         help=(
             "zenoh endpoint to connect to (repeatable; default: tcp/127.0.0.1:7447, where "
-            "lightest serve listens by default)"
+            "lightest serve listens by default, or the --config file's endpoints)"
         ),
+    )
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        type=Path,
+        help="zenoh JSON5 config, such as the client.json5 of lightest certs",
     )
     parser.add_argument(
         "--exposure",
@@ -51,12 +59,23 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def run(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from lightest.cli import UsageError
     from lightest.service import run_compositor
 
     writable_folder(args.out, "--out")
     objects = load_scene(args.objects)
-    written = run_compositor(
-        args.stream, objects, args.out, connect=args.connect, exposure=args.exposure
-    )
+    try:
+        written = run_compositor(
+            args.stream,
+            objects,
+            args.out,
+            config=args.config,
+            connect=args.connect,
+            exposure=args.exposure,
+        )
+    except zenoh.ZError as err:
+        raise UsageError(f"zenoh: {err}") from err
     print(f"wrote {written} composites to {args.out}")
     return 0

@@ -39,7 +39,7 @@ from lightest.service.messages import (
     frame_attachment,
 )
 from lightest.service.schemas import MessageError, read_frame_attachment, read_message
-from lightest.service.serve import DEFAULT_CONFIG
+from lightest.service.serve import DEFAULT_CONFIG, load_config
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -123,9 +123,13 @@ def parse_frame(message: Message) -> tuple[int, float, npt.NDArray[np.uint8]]:
     return int(meta["frame"]), float(meta["timestamp"]), rgb
 
 
-def zenoh_config(connect: Sequence[str]) -> zenoh.Config:
-    """Peer listening on loopback only, no multicast scouting, connected to ``connect`` (by
-    default where ``lightest serve`` listens by default)."""
+def zenoh_config(path: Path | None = None, *, connect: Sequence[str] = ()) -> zenoh.Config:
+    """The zenoh config of ``path`` (such as the secure profile's client config), connected to
+    ``connect`` when given; without ``path``, a peer listening on loopback only, no multicast
+    scouting, connected to ``connect`` (by default where ``lightest serve`` listens by
+    default). Raises ``zenoh.ZError`` on a bad file or endpoint."""
+    if path is not None:
+        return load_config(path, connect=connect)
     config = zenoh.Config()
     config.insert_json5("mode", '"peer"')
     config.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
@@ -307,11 +311,13 @@ def run_compositor(
     objects: Sequence[VirtualObject],
     out: Path,
     *,
+    config: Path | None = None,
     connect: Sequence[str] = (),
     exposure: float = 1.0,
     stop: threading.Event | None = None,
 ) -> int:
-    """Run until SIGINT/SIGTERM (or ``stop``); returns the number of composites written."""
+    """Run until SIGINT/SIGTERM (or ``stop``) on the zenoh config of :func:`zenoh_config`;
+    returns the number of composites written."""
     stop = stop or threading.Event()
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -336,7 +342,7 @@ def run_compositor(
 
         return callback
 
-    with zenoh.open(zenoh_config(connect)) as session:
+    with zenoh.open(zenoh_config(config, connect=connect)) as session:
         live = LiveCompositor(session, stream, objects, out, exposure=exposure)
         subscribers = [
             session.declare_subscriber(f"{prefix}/{topic}", receive(topic))

@@ -20,7 +20,7 @@ import zenoh
 
 
 def session_config(args: argparse.Namespace) -> zenoh.Config:
-    config = zenoh.Config()
+    config = zenoh.Config.from_file(str(args.config)) if args.config else zenoh.Config()
     config.insert_json5("mode", json.dumps(args.mode))
     config.insert_json5("connect/endpoints", json.dumps(args.connect))
     config.insert_json5("listen/endpoints", json.dumps(args.listen))
@@ -33,6 +33,7 @@ def main() -> int:
     parser.add_argument("--connect", nargs="+", required=True)
     parser.add_argument("--listen", nargs="*", default=[])
     parser.add_argument("--mode", default="peer")
+    parser.add_argument("--config", type=Path, help="zenoh config under the options above")
     parser.add_argument("--stream", default="*", help="stream name, or * for every stream")
     parser.add_argument("--schemas", type=Path, required=True)
     parser.add_argument("--out", type=Path, required=True)
@@ -123,9 +124,10 @@ def main() -> int:
                         )
                         report["replies"][str(sample.key_expr)] = message
         else:
+            # lights last: --wait-subscriber waits for it, then serve puts camera and plane.
             subscribers = [
                 session.declare_subscriber(f"lightest/{args.stream}/{name}", on_sample)
-                for name in ("lights", "camera", "plane")
+                for name in ("camera", "plane", "lights")
             ]
             if args.expect_frames:
                 subscribers.append(

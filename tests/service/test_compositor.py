@@ -25,8 +25,9 @@ from lightest.composite import load_scene
 from lightest.geometry import Plane
 from lightest.interfaces import Intrinsics
 from lightest.service import run_compositor
+from lightest.service.certs import make_certs
 from lightest.service.compositor import DropLog, zenoh_config
-from lightest.service.serve import DEFAULT_CONFIG
+from lightest.service.serve import DEFAULT_CONFIG, load_config
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
@@ -47,6 +48,11 @@ def _server(endpoint: str) -> zenoh.Session:
     config.insert_json5("listen/endpoints", json.dumps([endpoint]))
     config.insert_json5("scouting/multicast/enabled", "false")
     return zenoh.open(config)
+
+
+def _secure_server(certs: Path, endpoint: str) -> zenoh.Session:
+    """The estimator's session of the secure profile (``lightest certs``)."""
+    return zenoh.open(load_config(certs / "estimator.json5", listen=[endpoint]))
 
 
 def _messages(stream: str) -> dict[str, bytes]:
@@ -210,11 +216,16 @@ def test_live_compositor_renders_ignores_junk_and_resumes(tmp_path: Path) -> Non
 
 
 @contextlib.contextmanager
-def _in_process(tmp_path: Path) -> Iterator[tuple[zenoh.Session, Path]]:
+def _in_process(
+    tmp_path: Path, certs: Path | None = None
+) -> Iterator[tuple[zenoh.Session, Path, str]]:
     """A server session answering camera and plane queries, and ``run_compositor`` of stream
-    ``t`` connected to it on a thread of this process (its warnings reach caplog); on exit the
+    ``t`` connected to it on a thread of this process (its warnings reach caplog), with the
+    endpoint; with ``certs`` (of ``make_certs``), in the secure profile. On exit the
     compositor is stopped and must have ended without an exception."""
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    protocol = "tcp" if certs is None else "tls"
+    endpoint = f"{protocol}/127.0.0.1:{_free_port()}"
+    client = None if certs is None else certs / "client.json5"
     scene = tmp_path / "scene.json"
     scene.write_text(json.dumps(SCENE))
     out = tmp_path / "out"
@@ -223,12 +234,14 @@ def _in_process(tmp_path: Path) -> Iterator[tuple[zenoh.Session, Path]]:
 
     def run() -> None:
         try:
-            run_compositor("t", load_scene(scene), out, connect=[endpoint], stop=stop)
+            objects = load_scene(scene)
+            run_compositor("t", objects, out, config=client, connect=[endpoint], stop=stop)
         except BaseException as err:
             failures.append(err)
             raise
 
-    with _server(endpoint) as session:
+    server = _server(endpoint) if certs is None else _secure_server(certs, endpoint)
+    with server as session:
         for topic in messages:
             session.declare_queryable(
                 f"lightest/t/{topic}",
@@ -237,7 +250,7 @@ def _in_process(tmp_path: Path) -> Iterator[tuple[zenoh.Session, Path]]:
         thread = threading.Thread(target=run)
         thread.start()
         try:
-            yield session, out
+            yield session, out, endpoint
         finally:
             stop.set()
             thread.join(30)
@@ -358,7 +371,7 @@ def test_hostile_messages_are_dropped_with_bounded_warnings(
     junk, lights_frames, frame_frames = _hostile(jpeg)
     flood = 300
     with caplog.at_level(logging.WARNING, logger="lightest.service.compositor"):
-        with _in_process(tmp_path) as (session, out):
+        with _in_process(tmp_path) as (session, out, _):
             first = _feed_until(session, 0, out, jpeg, 1, time.monotonic() + 30)
             for _ in range(flood):  # faster than it reads: the inbox overflows too
                 _put(session, "lights", b"{not json", None)
@@ -381,13 +394,35 @@ def test_hostile_messages_are_dropped_with_bounded_warnings(
     assert all(len(line) < 400 for line in warnings), warnings
 
 
+def test_secure_compositor_never_sees_a_clients_forged_lights(tmp_path: Path) -> None:
+    """Issue 24 §5: in the secure profile a forged lights + frame pair from a peer with the
+    client certificate is not rendered (the estimator's access control drops it)."""
+    certs = tmp_path / "certs"
+    make_certs(certs)
+    jpeg = _jpeg()
+    with (
+        _in_process(tmp_path, certs) as (session, out, endpoint),
+        zenoh.open(load_config(certs / "client.json5", connect=[endpoint])) as forger,
+    ):
+        deadline = time.monotonic() + 30
+        frame = 0
+        while len(_rendered(out)) < 3 and time.monotonic() < deadline:
+            _publish(forger, "t", 99999, jpeg)
+            _publish(session, "t", frame, jpeg)
+            frame += 1
+            time.sleep(0.05)
+    rendered = _rendered(out)
+    assert len(rendered) >= 3
+    assert 99999 not in rendered
+
+
 def test_frames_of_another_size_make_the_camera_asked_for_again(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     jpeg = _jpeg()
     wrong = json.loads(_messages("t")["camera"]) | {"width": 320, "height": 240}
     with caplog.at_level(logging.WARNING, logger="lightest.service.compositor"):
-        with _in_process(tmp_path) as (session, out):
+        with _in_process(tmp_path) as (session, out, _):
             frame = _feed_until(session, 0, out, jpeg, 1, time.monotonic() + 30)
             _put(session, "camera", json.dumps(wrong).encode(), None)
             time.sleep(0.2)
@@ -424,7 +459,7 @@ def test_drop_log_writes_a_line_per_kind_and_period(caplog: pytest.LogCaptureFix
 def test_composite_defaults_to_the_local_serve_without_scouting() -> None:
     serve_listens = zenoh.Config.from_file(str(DEFAULT_CONFIG)).get_json("listen/endpoints")
     for connect, expected in [([], json.loads(serve_listens)), (["tcp/127.0.0.1:9"], None)]:
-        config = zenoh_config(connect)
+        config = zenoh_config(connect=connect)
         assert json.loads(config.get_json("connect/endpoints")) == (expected or connect)
         assert json.loads(config.get_json("listen/endpoints")) == ["tcp/127.0.0.1:0"]
         assert json.loads(config.get_json("scouting/multicast/enabled")) is False
