@@ -1,4 +1,10 @@
-"""Outdoor mode: per-frame shadow labels + sun direction at 640x480, and its accuracy."""
+"""Outdoor mode: per-frame shadow labels + sun direction at 640x480, and its accuracy.
+
+Two sets of recordings: the tuned seeds, the days the estimator was tuned on (a northern
+summer day), and the validation seeds, days drawn by :func:`varied_outdoor` (any latitude,
+season, heading, ground, clouds) that nothing is ever tuned on; both are held to the
+issue's targets.
+"""
 
 from __future__ import annotations
 
@@ -11,24 +17,66 @@ import numpy as np
 from lightest.bench.table import BenchRow
 from lightest.recordings import open_recording
 from lightest.sun import SunEstimator, SunPath, stack_pass
-from lightest.synth import OutdoorConfig, generate_outdoor, load_outdoor, load_truth, write_outdoor
+from lightest.synth import (
+    OutdoorConfig,
+    generate_outdoor,
+    load_outdoor,
+    load_truth,
+    varied_outdoor,
+    write_outdoor,
+)
 
 
 def _angle(a: np.ndarray | None, b: list[float]) -> float:
     return 180.0 if a is None else float(np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0))))
 
 
-#: Outdoor recordings of the suite: different scenes, sun paths and exposure sequences.
+#: Outdoor recordings tuned on: different scenes, sun paths and exposure sequences.
 SEEDS = (1, 2, 3)
+#: Outdoor recordings never tuned on, each a :func:`varied_outdoor` day.
+VALIDATION_SEEDS = (11, 12, 13)
 
 
-def run(*, frames: int = 19, seeds: tuple[int, ...] = SEEDS) -> list[BenchRow]:
-    """Per-frame cost and accuracy pooled over the frames of every recording, plus each
+def run(
+    *,
+    frames: int = 19,
+    seeds: tuple[int, ...] = SEEDS,
+    validation_seeds: tuple[int, ...] = VALIDATION_SEEDS,
+) -> list[BenchRow]:
+    """Per-frame cost and accuracy pooled over the frames of each set's recordings, plus each
     recording's own medians (unscored) so a bad scene is not hidden by the pool."""
+    tuned = [(seed, OutdoorConfig(frames=frames)) for seed in seeds]
+    validation = [(seed, varied_outdoor(seed, frames=frames)) for seed in validation_seeds]
     pooled: dict[str, list[float]] = {}
+    rows = _set_rows("tuned seeds", tuned, pooled) + _set_rows("validation seeds", validation)
+    return [
+        BenchRow(
+            "sun",
+            "labels + direction 640x480",
+            float(np.median(pooled["ms"])),
+            "ms/frame",
+            50.0,
+            False,
+        ),
+        BenchRow(
+            "sun", "label accuracy (labeled points)", float(np.mean(pooled["accuracy"])), "%", 95.0
+        ),
+        BenchRow("sun", "points labeled", float(np.mean(pooled["coverage"])), "%"),
+        *rows,
+    ]
+
+
+def _set_rows(
+    label: str,
+    recordings: list[tuple[int, OutdoorConfig]],
+    pooled: dict[str, list[float]] | None = None,
+) -> list[BenchRow]:
+    """The pooled accuracy rows of one set of recordings (``pooled`` gathers its errors),
+    then each recording's medians."""
+    pooled = {} if pooled is None else pooled
     rows = []
-    for seed in seeds:
-        errors = _measure(frames, seed)
+    for seed, config in recordings:
+        errors = _measure(config, seed)
         for name, values in errors.items():
             pooled.setdefault(name, []).extend(values)
         rows += [
@@ -40,34 +88,20 @@ def run(*, frames: int = 19, seeds: tuple[int, ...] = SEEDS) -> list[BenchRow]:
                 "sun", f"seed {seed}: time of day median error", _median(errors["minutes"]), "min"
             ),
         ]
-    known = pooled["coverage"]
+    ransac, path = pooled["ransac"], pooled["sun_path"]
     return [
+        BenchRow("sun", f"{label}: ransac median error", _median(ransac), "deg", 10.0, False),
+        BenchRow("sun", f"{label}: ransac p90 error", _p90(ransac), "deg", 25.0, False),
+        BenchRow("sun", f"{label}: sun path median error", _median(path), "deg", 5.0, False),
+        BenchRow("sun", f"{label}: sun path p90 error", _p90(path), "deg"),
         BenchRow(
             "sun",
-            "labels + direction 640x480",
-            float(np.median(pooled["ms"])),
-            "ms/frame",
-            50.0,
-            False,
-        ),
-        BenchRow(
-            "sun", "ransac median error", float(np.median(pooled["ransac"])), "deg", 10.0, False
-        ),
-        BenchRow(
-            "sun", "sun path median error", float(np.median(pooled["sun_path"])), "deg", 5.0, False
-        ),
-        BenchRow(
-            "sun",
-            "time of day median error",
+            f"{label}: time of day median error",
             _median(pooled["minutes"]),
             "min",
             20.0,
             False,
         ),
-        BenchRow(
-            "sun", "label accuracy (labeled points)", float(np.mean(pooled["accuracy"])), "%", 95.0
-        ),
-        BenchRow("sun", "points labeled", float(np.mean(known)), "%"),
         *rows,
     ]
 
@@ -77,10 +111,15 @@ def _median(values: list[float]) -> float:
     return float(np.median(values)) if values else 1e9
 
 
-def _measure(frames: int, seed: int) -> dict[str, list[float]]:
+def _p90(values: list[float]) -> float:
+    """90th percentile, or 1e9 as :func:`_median`."""
+    return float(np.percentile(values, 90)) if values else 1e9
+
+
+def _measure(config: OutdoorConfig, seed: int) -> dict[str, list[float]]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        write_outdoor(out, generate_outdoor(OutdoorConfig(frames=frames), seed), progress=False)
+        write_outdoor(out, generate_outdoor(config, seed), progress=False)
         truth, meta = load_truth(out), load_outdoor(out)
         with open_recording(out / "recording.db3") as recording:
             stack = stack_pass(recording.frames(), recording.color_intrinsics)

@@ -14,6 +14,7 @@ from lightest.synth.outdoor import (
     OutdoorConfig,
     generate_outdoor,
     load_outdoor,
+    varied_outdoor,
     write_outdoor,
 )
 from lightest.synth.render import Renderer
@@ -38,6 +39,7 @@ __all__ = [
     "load_outdoor",
     "load_truth",
     "source_info",
+    "varied_outdoor",
     "write_outdoor",
     "write_synth",
 ]

@@ -5,8 +5,11 @@ light so far away (10 km) that its rays are parallel to 1e-5, which lets the ord
 :class:`~lightest.synth.render.Renderer` cast its attached and cast shadows exactly. The sky
 is an ambient term whose share ``f = L_a / L_d`` grows as the sun sinks (after the CIE clear
 sky curve the paper quotes: 0.2 overhead, 0.5 at 20 degrees), and the auto-exposure wanders
-strongly from frame to frame. Objects: spheres, upright cylinders and a bumpy "statue" (a
-body sphere studded with smaller spheres, so its surface has bumps and creases).
+strongly from frame to frame; passing clouds weaken the sun in some frames. Objects:
+spheres, upright cylinders, boxes and a bumpy "statue" (a body sphere studded with smaller
+spheres, so its surface has bumps and creases) on the base scene's table or on grass, gravel
+or asphalt. :func:`varied_outdoor` draws a day per seed: any latitude, season and camera
+heading (the heading is drawn from the seed for every config).
 
 ``outdoor.json`` beside ``truth.json`` gives the place, the date, north and up in the color
 camera frame and, per frame, the UTC time and the unit vector towards the sun; sunlit pixels
@@ -19,7 +22,7 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass
-from datetime import UTC, date, datetime
+from datetime import UTC, date, datetime, timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -31,6 +34,7 @@ from lightest.synth.config import SceneConfig
 from lightest.synth.layout import SceneLight
 from lightest.synth.scene import generate_scene as generate_base
 from lightest.synth.shapes import Occluder
+from lightest.synth.textures import PlaneMaterial
 from lightest.synth.timeline import FrameState, LightState, Segment
 from lightest.synth.writer import write_synth
 
@@ -47,6 +51,12 @@ SUN_DISTANCE_M = 1.0e4
 #: Sunlight and skylight colors (linear RGB, green 1).
 SUN_COLOR = (1.0, 0.96, 0.88)
 SKY_COLOR = (0.8, 0.9, 1.15)
+#: Outdoor grounds (``OutdoorConfig.ground``): texture, linear albedo, tile (m), contrast.
+GROUNDS: dict[str, PlaneMaterial] = {
+    "grass": PlaneMaterial("grass", (0.22, 0.34, 0.12), 0.4, 0.45),
+    "gravel": PlaneMaterial("gravel", (0.42, 0.40, 0.37), 0.3, 0.4),
+    "asphalt": PlaneMaterial("gravel", (0.17, 0.17, 0.18), 0.25, 0.25),
+}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -61,12 +71,19 @@ class OutdoorConfig:
     frames: int = 37
     spheres: int = 2
     cylinders: int = 2
+    boxes: int = 0
     #: Bumps on the statue's body sphere.
     bumps: int = 9
     #: Auto-exposure wander: gain = exp(u), |u| <= exposure_jitter, on top of the metering.
     exposure_jitter: float = 0.8
     #: The recording's clock runs this far ahead of UTC (s): what the sun path corrects.
     clock_offset_s: float = 5400.0
+    #: Share of the frames under a passing cloud, where the sun keeps ``cloud_sun`` of its
+    #: irradiance (drawn per frame) and the sky is no brighter.
+    cloudy: float = 0.0
+    cloud_sun: tuple[float, float] = (0.3, 0.7)
+    #: A key of :data:`GROUNDS`, or None for the base scene's patched table.
+    ground: str | None = None
 
     def __post_init__(self) -> None:
         if self.frames < 1:
@@ -74,6 +91,9 @@ class OutdoorConfig:
             raise ValueError(msg)
         if not 0 <= self.hours[0] < self.hours[1] <= 24:
             msg = "hours must be 0 <= first < last <= 24"
+            raise ValueError(msg)
+        if self.ground is not None and self.ground not in GROUNDS:
+            msg = f"unknown ground {self.ground!r} (choose from {', '.join(GROUNDS)})"
             raise ValueError(msg)
 
     def base(self) -> SceneConfig:
@@ -99,6 +119,42 @@ class OutdoorConfig:
 
 #: ``lightest synth --preset outdoor``.
 OUTDOOR_PRESET = OutdoorConfig()
+#: Lowest sun elevation (degrees) of a :func:`varied_outdoor` frame: lower, the whole scene
+#: is in the objects' long shadows.
+MIN_ELEVATION_DEG = 12.0
+
+
+def varied_outdoor(seed: int, *, frames: int = 37, scale: float = 1.0) -> OutdoorConfig:
+    """A day drawn from ``seed``: latitude in [-55, 60], any day of 2024, the hours with the
+    sun above :data:`MIN_ELEVATION_DEG` (a 4-10 h stretch of them), a ground, object counts
+    and clouds; days whose sun stays low are drawn again."""
+    rng = np.random.default_rng([seed, 8])
+    while True:
+        latitude = float(rng.uniform(-55.0, 60.0))
+        longitude = float(rng.uniform(-180.0, 180.0))
+        day = date(2024, 1, 1) + timedelta(days=int(rng.integers(0, 366)))
+        midnight = datetime(day.year, day.month, day.day, tzinfo=UTC)
+        jd = day_samples(midnight, longitude, step_s=600.0)
+        hours = np.arange(len(jd)) / 6.0
+        up = hours[solar_position(jd, latitude, longitude).elevation >= MIN_ELEVATION_DEG]
+        if len(up) and up[-1] - up[0] >= 4.0:
+            break
+    span = float(rng.uniform(4.0, min(10.0, up[-1] - up[0])))
+    first = float(rng.uniform(up[0], up[-1] - span))
+    return OutdoorConfig(
+        scale=scale,
+        latitude=latitude,
+        longitude=longitude,
+        day=day,
+        hours=(first, first + span),
+        frames=frames,
+        spheres=int(rng.integers(0, 3)),
+        cylinders=int(rng.integers(0, 3)),
+        boxes=int(rng.integers(0, 3)),
+        bumps=int(rng.integers(5, 13)),
+        cloudy=float(rng.choice([0.0, 0.2, 0.4])),
+        ground=str(rng.choice(list(GROUNDS))),
+    )
 
 
 @dataclass(frozen=True)
@@ -163,10 +219,16 @@ def generate_outdoor(config: OutdoorConfig, seed: int) -> Outdoor:
     sun = sun_vector(position.elevation, position.azimuth) @ enu.T
     occluders = _objects(config, base, rng)
     times = unix_time(jd)
-    frames = _timeline(config, base, sun, position.elevation, times, rng)
+    # Its own stream, so clouds leave the rest of a seed's scene as it was.
+    clouds = np.random.default_rng([seed, 7])
+    under = clouds.random(config.frames) < config.cloudy
+    share = np.where(under, clouds.uniform(*config.cloud_sun, config.frames), 1.0)
+    frames = _timeline(config, base, sun, position.elevation, share, times, rng)
     light = SceneLight(0, plane.centre + SUN_DISTANCE_M * sun[0], 1.0, 1.0, SUN_COLOR, None)
+    material = base.material if config.ground is None else GROUNDS[config.ground]
     scene = dataclasses.replace(
         base,
+        material=material,
         occluders=occluders,
         lights=(light,),
         frames=frames,
@@ -176,7 +238,7 @@ def generate_outdoor(config: OutdoorConfig, seed: int) -> Outdoor:
 
 
 def _objects(config: OutdoorConfig, base: Scene, rng: np.random.Generator) -> tuple[Occluder, ...]:
-    """The statue in the middle, spheres and cylinders on a ring around it."""
+    """The statue in the middle, spheres, cylinders and boxes on a ring around it."""
     plane = base.plane
     up = plane.normal
     rotation = np.stack([plane.axes[0], plane.axes[1], up], axis=1)
@@ -193,7 +255,7 @@ def _objects(config: OutdoorConfig, base: Scene, rng: np.random.Generator) -> tu
     for direction, size in zip(local, rng.uniform(0.05, 0.08, config.bumps), strict=True):
         position = centre + body * (rotation @ direction)
         objects.append(Occluder("sphere", position, rotation, np.full(3, size), grey))
-    count = config.spheres + config.cylinders
+    count = config.spheres + config.cylinders + config.boxes
     angles = rng.uniform(0, 2 * math.pi) + 2 * math.pi * np.arange(count) / max(count, 1)
     for i, angle in enumerate(angles):
         uv = 0.36 * np.array([math.cos(angle), 0.75 * math.sin(angle)])
@@ -202,10 +264,13 @@ def _objects(config: OutdoorConfig, base: Scene, rng: np.random.Generator) -> tu
         if i < config.spheres:
             d = rng.uniform(0.16, 0.22)
             objects.append(Occluder("sphere", foot + up * d / 2, rotation, np.full(3, d), albedo))
-        else:
+        elif i < config.spheres + config.cylinders:
             d, height = rng.uniform(0.10, 0.14), rng.uniform(0.2, 0.3)
             size = np.array([d, d, height])
             objects.append(Occluder("cylinder", foot + up * height / 2, rotation, size, albedo))
+        else:
+            size = np.append(rng.uniform(0.08, 0.16, 2), rng.uniform(0.1, 0.25))
+            objects.append(Occluder("box", foot + up * size[2] / 2, rotation, size, albedo))
     return tuple(objects)
 
 
@@ -214,15 +279,17 @@ def _timeline(
     base: Scene,
     sun: Array,
     elevation: Array,
+    share: Array,
     times: Array,
     rng: np.random.Generator,
 ) -> tuple[FrameState, ...]:
-    """Per frame: sun irradiance on the ground, sky ambient, a metered and jittered exposure."""
+    """Per frame: sun irradiance on the ground (``share`` of it through clouds), sky ambient,
+    a metered and jittered exposure."""
     centre = base.plane.centre
     frames = []
     for i, direction in enumerate(sun):
         # Unit direct normal irradiance: the ground gets sin(elevation), the sky f of it.
-        ground = max(math.sin(math.radians(elevation[i])), 0.0)
+        ground = max(math.sin(math.radians(elevation[i])), 0.0) * float(share[i])
         ambient = float(sky_ratio(elevation[i]))
         metered = 0.45 / (ground + ambient)
         gain = math.exp(rng.uniform(-1.0, 1.0) * config.exposure_jitter)
