@@ -43,8 +43,10 @@ def run(
     seeds: tuple[int, ...] = SEEDS,
     validation_seeds: tuple[int, ...] = VALIDATION_SEEDS,
 ) -> list[BenchRow]:
-    """Per-frame cost and accuracy pooled over the frames of each set's recordings, plus each
-    recording's own medians (unscored) so a bad scene is not hidden by the pool."""
+    """Per-frame cost (the whole stack's estimate over its frames) and accuracy pooled over
+    the frames of each set's recordings, plus each recording's own medians (unscored) so a
+    bad scene is not hidden by the pool. "ransac" is RANSAC under the priors (sun above the
+    ground, one day's path through the stack); "per-frame ransac" the paper's alone."""
     tuned = [(seed, OutdoorConfig(frames=frames)) for seed in seeds]
     validation = [(seed, varied_outdoor(seed, frames=frames)) for seed in validation_seeds]
     pooled: dict[str, list[float]] = {}
@@ -90,6 +92,18 @@ def _set_rows(
         ]
     ransac, path = pooled["ransac"], pooled["sun_path"]
     return [
+        BenchRow(
+            "sun",
+            f"{label}: per-frame ransac (no priors) median error",
+            _median(pooled["frame_ransac"]),
+            "deg",
+        ),
+        BenchRow(
+            "sun",
+            f"{label}: per-frame ransac (no priors) p90 error",
+            _p90(pooled["frame_ransac"]),
+            "deg",
+        ),
         BenchRow("sun", f"{label}: ransac median error", _median(ransac), "deg", 10.0, False),
         BenchRow("sun", f"{label}: ransac p90 error", _p90(ransac), "deg", 25.0, False),
         BenchRow("sun", f"{label}: sun path median error", _median(path), "deg", 5.0, False),
@@ -126,15 +140,15 @@ def _measure(config: OutdoorConfig, seed: int) -> dict[str, list[float]]:
     path = SunPath.from_place(meta)
     estimator = SunEstimator(stack.points, stack.luminances, path=path)
     x, y = stack.points.pixels.T
-    errors: dict[str, list[float]] = {
-        name: [] for name in ("ms", "ransac", "sun_path", "minutes", "accuracy", "coverage")
-    }
-    for i, luminance in enumerate(stack.luminances):
-        start = time.perf_counter()
-        result = estimator.estimate(luminance)
-        errors["ms"].append(1000 * (time.perf_counter() - start))
+    names = ("ms", "frame_ransac", "ransac", "sun_path", "minutes", "accuracy", "coverage")
+    errors: dict[str, list[float]] = {name: [] for name in names}
+    start = time.perf_counter()
+    results = estimator.estimate_stack(stack.luminances, stack.timestamps)
+    errors["ms"].append(1000 * (time.perf_counter() - start) / len(results))
+    for i, result in enumerate(results):
         want = meta["frames"][i]
-        errors["ransac"].append(_angle(result.ransac.direction, want["sun_direction"]))
+        errors["frame_ransac"].append(_angle(result.ransac.direction, want["sun_direction"]))
+        errors["ransac"].append(_angle(result.constrained.direction, want["sun_direction"]))
         errors["sun_path"].append(_angle(result.best.direction, want["sun_direction"]))
         if result.time is not None:
             errors["minutes"].append(abs(result.time - want["unix_time"]) / 60)

@@ -50,8 +50,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         description=(
             "Label every scene point sunlit or shadowed in each frame by ratio-of-ratios votes "
             "(robust to auto-exposure), find attached-shadow boundaries and estimate the "
-            "direction towards the sun (color camera optical frame) by RANSAC, or along the "
-            "day's sun path with --lat/--lon/--date/--north, which also gives the time of day. "
+            "direction towards the sun (color camera optical frame) by RANSAC with the sun above "
+            "the ground and on one day's path through the stack (frame_sun_direction: the "
+            "frame's RANSAC alone), or along the day's sun path with --lat/--lon/--date/--north "
+            "at one clock offset for the stack, which also gives the time of day. "
             "With --shadows or --viz the labels are also made dense (matting Laplacian at the "
             "label grid, following the frame's color edges) and each line gains "
             "shadow_fraction, the soft share of the scene points in shadow. The output paths "
@@ -155,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
         stack = stack_pass(recording.frames(), recording.color_intrinsics)
         path = _sun_path(args, stack.depth, recording.color_intrinsics)
         estimator = SunEstimator(stack.points, stack.luminances, path=path)
-        results = [estimator.estimate(row) for row in stack.luminances]
+        results = estimator.estimate_stack(stack.luminances, stack.timestamps)
         fractions: list[float | None] = [None] * len(results)
         if args.shadows or args.viz:
             with contextlib.ExitStack() as folders:
@@ -210,15 +212,20 @@ def _record(
     record: dict[str, object] = {
         "frame": index,
         "timestamp": stamp,
-        "sun_direction": None if best.direction is None else [float(v) for v in best.direction],
+        "sun_direction": _listed(best.direction),
         "inliers": best.inliers,
         "method": "sun_path" if best is result.path else "ransac",
+        "frame_sun_direction": _listed(result.ransac.direction),
     }
     if shadow_fraction is not None:
         record["shadow_fraction"] = shadow_fraction
     if result.time is not None:
         record["estimated_time_utc"] = datetime.fromtimestamp(result.time, UTC).isoformat()
     return record
+
+
+def _listed(direction: np.ndarray | None) -> list[float] | None:
+    return None if direction is None else [float(v) for v in direction]
 
 
 def _draw(

@@ -35,6 +35,9 @@ class DirectionConfig:
     tolerance_deg: float = 10.0
     bin_deg: float = 6.0
     seed: int = 0
+    #: With the ground's normal known, hypotheses with the sun lower than this above the
+    #: ground (degrees) are rejected: the sun of a sunlit frame is never below it.
+    min_elevation_deg: float = 2.0
 
 
 class SunEstimate(NamedTuple):
@@ -76,8 +79,11 @@ def _refine(direction: Array, normals: Array) -> Array:
     return refined if refined @ direction > 0 else -refined
 
 
-def ransac_direction(boundary: Boundary, *, config: DirectionConfig | None = None) -> SunEstimate:
-    """Sun direction by RANSAC over pairs of boundary normals."""
+def ransac_direction(
+    boundary: Boundary, *, config: DirectionConfig | None = None, up: Array | None = None
+) -> SunEstimate:
+    """Sun direction by RANSAC over pairs of boundary normals; with ``up`` (the ground's
+    unit normal) only hypotheses above the ground count (``min_elevation_deg``)."""
     config = config or DirectionConfig()
     m = len(boundary.index)
     none = SunEstimate(None, 0, np.zeros(m, dtype=bool))
@@ -92,6 +98,11 @@ def ransac_direction(boundary: Boundary, *, config: DirectionConfig | None = Non
         return none
     hypotheses = cross[keep] / norm[keep, None]
     hypotheses = np.concatenate([hypotheses, -hypotheses])
+    floor = math.sin(math.radians(config.min_elevation_deg))
+    if up is not None:
+        hypotheses = hypotheses[hypotheses @ up > floor]
+        if len(hypotheses) == 0:
+            return none
     bins = normal_bins(boundary.normals, config.bin_deg)
     counts, inliers = inlier_counts(hypotheses, boundary, bins, config.tolerance_deg)
     best = int(np.argmax(counts))
@@ -99,7 +110,8 @@ def ransac_direction(boundary: Boundary, *, config: DirectionConfig | None = Non
     if mask.sum() >= 3:
         refined = _refine(direction, boundary.normals[mask])
         new_counts, new_inliers = inlier_counts(refined[None], boundary, bins, config.tolerance_deg)
-        if new_counts[0] >= count:
+        above = up is None or refined @ up > floor
+        if above and new_counts[0] >= count:
             direction, count, mask = refined, int(new_counts[0]), new_inliers[0]
     return SunEstimate(direction, count, mask)
 

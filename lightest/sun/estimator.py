@@ -1,4 +1,6 @@
-"""Outdoor stacks end to end: one pass for the static part, then labels and sun per frame."""
+"""Outdoor stacks end to end: one pass for the static part, then labels and sun per frame,
+then the sun across the stack (:meth:`SunEstimator.estimate_stack`): one day's path through
+the frames' directions, which keeps a frame with little attached shadow from wandering."""
 
 from __future__ import annotations
 
@@ -13,6 +15,9 @@ from lightest.solar import day_samples, enu_basis, solar_position, sun_vector, u
 from lightest.sun.boundary import BoundaryConfig, BoundaryFinder
 from lightest.sun.direction import (
     DirectionConfig,
+    SunEstimate,
+    inlier_counts,
+    normal_bins,
     ransac_direction,
     sun_path_direction,
 )
@@ -23,6 +28,7 @@ from lightest.sun.labels import (
     grid_stride,
     scene_points,
 )
+from lightest.sun.track import fit_day_circle, ground_up
 
 if TYPE_CHECKING:
     from collections.abc import Iterable, Mapping
@@ -31,7 +37,6 @@ if TYPE_CHECKING:
 
     from lightest.interfaces import Intrinsics, RGBDFrame
     from lightest.sun.boundary import Boundary
-    from lightest.sun.direction import SunEstimate
     from lightest.sun.labels import ScenePoints
 
     Array = npt.NDArray[np.float64]
@@ -86,8 +91,10 @@ class SunPath:
 
 
 class FrameSun(NamedTuple):
-    """One frame's result: (N,) ``score`` and ``labels``, the boundary, the RANSAC estimate,
-    the sun-path estimate (None without a path) and its Unix time (None likewise)."""
+    """One frame's result: (N,) ``score`` and ``labels``, the boundary, the paper's RANSAC
+    estimate, the sun-path estimate (None without a path) and its Unix time (None likewise),
+    RANSAC with the sun above the ground (``grounded``) and the stack's day path at the
+    frame (``steady``, from :meth:`SunEstimator.estimate_stack` only)."""
 
     score: npt.NDArray[np.float32]
     labels: npt.NDArray[np.int8]
@@ -95,14 +102,22 @@ class FrameSun(NamedTuple):
     ransac: SunEstimate
     path: SunEstimate | None
     time: float | None
+    grounded: SunEstimate | None = None
+    steady: SunEstimate | None = None
+
+    @property
+    def constrained(self) -> SunEstimate:
+        """The RANSAC estimate under the most priors this result has."""
+        for estimate in (self.steady, self.grounded):
+            if estimate is not None and estimate.direction is not None:
+                return estimate
+        return self.ransac
 
     @property
     def best(self) -> SunEstimate:
-        return (
-            self.path
-            if self.path is not None and self.path.direction is not None
-            else (self.ransac)
-        )
+        if self.path is not None and self.path.direction is not None:
+            return self.path
+        return self.constrained
 
 
 class StackPass(NamedTuple):
@@ -153,6 +168,8 @@ class SunEstimator:
         self.boundaries = BoundaryFinder(points, config=config.boundary)
         self.path = path
         self._candidates = path.candidates() if path is not None else None
+        #: The ground's normal, camera frame: the sun is above it.
+        self.up = path.enu[:, 2] if path is not None else ground_up(points)
 
     def estimate(self, luminance: npt.NDArray[np.float32]) -> FrameSun:
         """Labels and sun direction of one frame from its (N,) point luminances."""
@@ -162,9 +179,77 @@ class SunEstimator:
             shading = luminance / self.labeler.mean
         boundary = self.boundaries.find(labels, shading)
         ransac = ransac_direction(boundary, config=self.config.direction)
+        grounded = ransac_direction(boundary, config=self.config.direction, up=self.up)
         path, time = None, None
         if self._candidates is not None:
             directions, times = self._candidates
             path = sun_path_direction(boundary, directions, config=self.config.direction)
             time = float(times[path.choice]) if path.direction is not None else None
-        return FrameSun(score, labels, boundary, ransac, path, time)
+        return FrameSun(score, labels, boundary, ransac, path, time, grounded)
+
+    def estimate_stack(
+        self, luminances: npt.NDArray[np.float32], timestamps: Array | list[float]
+    ) -> list[FrameSun]:
+        """Every frame of (F, N) ``luminances`` at ``timestamps`` (s, the recording's clock,
+        any offset from UTC), then the sun as one day's motion: the day circle through the
+        grounded directions gives each frame's ``steady`` one; with a sun path, one clock
+        offset for all frames picks each frame's sun-path candidate."""
+        stamps = np.asarray(timestamps, dtype=np.float64)
+        results = [self.estimate(row) for row in luminances]
+        found = [i for i, r in enumerate(results) if r.constrained.direction is not None]
+        circle = None
+        if found:
+            directions = np.array([results[i].constrained.direction for i in found])
+            circle = fit_day_circle(directions, stamps[found], up=self.up)
+        if circle is not None:
+            on_circle = circle.at(stamps)
+            results = [
+                r._replace(steady=self._scored(r.boundary, d))
+                for r, d in zip(results, on_circle, strict=True)
+            ]
+        if self._candidates is not None:
+            results = self._joint_path(results, stamps)
+        return results
+
+    def _scored(self, boundary: Boundary, direction: Array) -> SunEstimate:
+        """``direction`` as an estimate of ``boundary``: its distinct-bin inliers."""
+        bins = normal_bins(boundary.normals, self.config.direction.bin_deg)
+        counts, mask = inlier_counts(
+            direction[None], boundary, bins, self.config.direction.tolerance_deg
+        )
+        return SunEstimate(direction, int(counts[0]), mask[0])
+
+    def _joint_path(self, results: list[FrameSun], stamps: Array) -> list[FrameSun]:
+        """One clock offset for the whole stack: the sun-path index of frame 0 whose shifts
+        by the frames' clock differences collect the most inliers (each frame's counts
+        relative to its best), the middle of the best run of them."""
+        assert self.path is not None and self._candidates is not None
+        directions, times = self._candidates
+        shift = np.rint((stamps - stamps[0]) / self.path.step_s).astype(np.intp)
+        config = self.config.direction
+        c = len(directions)
+        score = np.zeros(c)
+        for result, k in zip(results, shift, strict=True):
+            if len(result.boundary.index) == 0:
+                continue
+            bins = normal_bins(result.boundary.normals, config.bin_deg)
+            counts, _ = inlier_counts(directions, result.boundary, bins, config.tolerance_deg)
+            if counts.max() == 0:
+                continue
+            # Index c0 + k of frame k's candidates; out of the day counts nothing.
+            valid = np.arange(c) + k
+            inside = (valid >= 0) & (valid < c)
+            score[inside] += counts[valid[inside]] / counts.max()
+        top = np.flatnonzero(score == score.max())
+        first = int(top[len(top) // 2])
+        out = []
+        for result, k in zip(results, shift, strict=True):
+            index = first + int(k)
+            if not 0 <= index < c:
+                out.append(result)
+                continue
+            estimate = self._scored(result.boundary, directions[index])
+            out.append(
+                result._replace(path=estimate._replace(choice=index), time=float(times[index]))
+            )
+        return out

@@ -1,0 +1,82 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from lightest.sun.boundary import Boundary
+from lightest.sun.direction import DirectionConfig, ransac_direction
+from lightest.sun.labels import ScenePoints
+from lightest.sun.track import SUN_RATE, DayCircle, fit_day_circle, ground_up
+
+
+def _degrees(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
+
+
+def test_day_circle_is_recovered_through_outliers() -> None:
+    rng = np.random.default_rng(3)
+    # A sun-like path: the axis 17 degrees of declination from the start (below 23.44).
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    side = np.cross(axis, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    start = math.cos(math.radians(73)) * axis + math.sin(math.radians(73)) * side
+    times = 1.7e9 + np.linspace(0, 9 * 3600, 30)
+    truth = DayCircle(axis, start, times[0], np.ones(30, dtype=bool)).at(times)
+    assert _degrees(truth[:1], truth[-1:])[0] > 90  # 135 degrees of hour angle
+    noisy = truth + rng.normal(0, 0.003, truth.shape)
+    noisy /= np.linalg.norm(noisy, axis=1, keepdims=True)
+    outliers = rng.choice(30, 5, replace=False)
+    for k in outliers:
+        turn = np.cross(noisy[k], rng.normal(size=3))
+        noisy[k] = Rotation.from_rotvec(math.radians(60) * turn / np.linalg.norm(turn)).apply(
+            noisy[k]
+        )
+    circle = fit_day_circle(noisy, times)
+    assert circle is not None
+    assert _degrees(circle.at(times), truth).max() < 1.0  # measured 0.2
+    assert set(np.flatnonzero(~circle.inliers)) == set(outliers)
+    # The fitted path turns at the sun's rate about its axis.
+    a, b = circle.at(times[:2])
+    pa, pb = a - (a @ circle.axis) * circle.axis, b - (b @ circle.axis) * circle.axis
+    turn = math.atan2(circle.axis @ np.cross(pa, pb), pa @ pb)
+    assert math.isclose(turn, SUN_RATE * (times[1] - times[0]), rel_tol=1e-6)
+
+
+def test_few_frames_give_no_circle() -> None:
+    assert fit_day_circle(np.eye(3)[:2], np.array([0.0, 3600.0])) is None
+
+
+def _points(normals: np.ndarray) -> ScenePoints:
+    n = len(normals)
+    index = np.arange(n)
+    return ScenePoints(1, (1, n), index, np.zeros((n, 2), int), np.zeros((n, 3)), normals)
+
+
+def test_ground_up_is_the_dominant_normal() -> None:
+    rng = np.random.default_rng(0)
+    up = np.array([0.0, -0.8, -0.6])
+    ground = up + rng.normal(0, 0.02, (300, 3))
+    objects = rng.normal(size=(120, 3))
+    normals = np.concatenate([ground, objects])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    assert _degrees(ground_up(_points(normals))[None], up[None])[0] < 1.0
+
+
+def test_above_ground_prior_rejects_a_sun_below_the_ground() -> None:
+    # An attached boundary whose normals are all orthogonal to a sun under the ground (-z):
+    # the paper's RANSAC takes that sun; with the ground's normal (+z) it is rejected.
+    below = np.array([0.0, 0.6, -0.8])
+    basis = np.linalg.svd(below[None])[2][1:]
+    angles = np.linspace(0.2, 2.8, 12)
+    normals = np.cos(angles)[:, None] * basis[0] + np.sin(angles)[:, None] * basis[1]
+    # Boundary vectors and normal turns point the sun's way, as across an attached edge.
+    towards = np.tile(below, (12, 1))
+    boundary = Boundary(np.arange(12), towards, normals, 0.1 * towards)
+    config = DirectionConfig(bin_deg=2.0)
+    paper = ransac_direction(boundary, config=config)
+    assert paper.direction is not None and paper.direction @ below > 0.99
+    grounded = ransac_direction(boundary, config=config, up=np.array([0.0, 0.0, 1.0]))
+    assert grounded.direction is None or grounded.direction[2] > 0
+    assert grounded.inliers < paper.inliers
