@@ -154,6 +154,7 @@ def _measure(config: OutdoorConfig, seed: int) -> dict[str, list[float]]:
             errors["minutes"].append(abs(result.time - want["unix_time"]) / 60)
         known = result.labels != 0
         lit = truth.visibility(i, 0)[y, x]
-        errors["accuracy"].append(100 * np.mean((result.labels[known] == 1) == lit[known]))
+        if known.any():  # a cloudy frame may label nothing
+            errors["accuracy"].append(100 * np.mean((result.labels[known] == 1) == lit[known]))
         errors["coverage"].append(100 * np.mean(known))
     return errors

@@ -73,7 +73,7 @@ def fit_day_circle(
     *,
     up: Array | None = None,
     tolerance_deg: float = 12.0,
-    pairs: int = 300,
+    pairs: int = 120,
     seed: int = 0,
 ) -> DayCircle | None:
     """The rotation at :data:`SUN_RATE` that best explains (F, 3) unit ``directions`` at (F,)
