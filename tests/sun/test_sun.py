@@ -171,3 +171,28 @@ def test_cli_lines_follow_the_contract(outdoor: Path, tmp_path: Path, constraine
         if constrained:
             datetime.fromisoformat(line["estimated_time_utc"])
     assert not list(tmp_path.glob(".sun.jsonl.*"))  # the temporary file was renamed
+
+
+def test_the_stack_keeps_the_sun_on_one_day_path(outdoor: Path) -> None:
+    _, meta, stack, estimator = _setup(outdoor)
+    results = estimator.estimate_stack(stack.luminances, stack.timestamps)
+    frame = _angles([r.ransac for r in results], meta)
+    constrained = _angles([r.constrained for r in results], meta)
+    path = _angles([r.best for r in results], meta)
+    minutes = [
+        abs(r.time - f["unix_time"]) / 60 for r, f in zip(results, meta["frames"], strict=True)
+    ]
+    print(
+        f"per frame {np.median(frame):.1f}/{np.percentile(frame, 90):.1f}, constrained "
+        f"{np.median(constrained):.1f}/{np.percentile(constrained, 90):.1f}, sun path "
+        f"{np.median(path):.1f} deg, time {np.median(minutes):.1f} min"
+    )
+    assert all(r.steady is not None for r in results)
+    assert np.median(constrained) <= 10.0  # measured 3.1 (5.3 per frame)
+    assert np.percentile(constrained, 90) <= 25.0  # measured 3.3
+    assert np.percentile(constrained, 90) < np.percentile(frame, 90)  # 8.7 per frame
+    assert np.median(path) <= 5.0  # measured 2.8
+    assert np.median(minutes) <= 20.0  # measured 12
+    # One clock offset for the stack: the estimated times keep the frames' spacing.
+    offsets = np.array([r.time for r in results]) - np.array(stack.timestamps)
+    assert np.ptp(offsets) <= estimator.path.step_s
