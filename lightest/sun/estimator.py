@@ -107,11 +107,11 @@ class FrameSun(NamedTuple):
 
     @property
     def constrained(self) -> SunEstimate:
-        """The RANSAC estimate under the most priors this result has."""
-        for estimate in (self.steady, self.grounded):
-            if estimate is not None and estimate.direction is not None:
-                return estimate
-        return self.ransac
+        """The RANSAC estimate under the most priors this result has: on the day's path,
+        else above the ground (whose direction is None where only suns below it fit)."""
+        if self.steady is not None and self.steady.direction is not None:
+            return self.steady
+        return self.ransac if self.grounded is None else self.grounded
 
     @property
     def best(self) -> SunEstimate:
@@ -196,11 +196,15 @@ class SunEstimator:
         offset for all frames picks each frame's sun-path candidate."""
         stamps = np.asarray(timestamps, dtype=np.float64)
         results = [self.estimate(row) for row in luminances]
-        found = [i for i, r in enumerate(results) if r.constrained.direction is not None]
+        found = [
+            (i, r.grounded.direction)
+            for i, r in enumerate(results)
+            if r.grounded is not None and r.grounded.direction is not None
+        ]
         circle = None
         if found:
-            directions = np.array([results[i].constrained.direction for i in found])
-            circle = fit_day_circle(directions, stamps[found], up=self.up)
+            index, directions = zip(*found, strict=True)
+            circle = fit_day_circle(np.array(directions), stamps[list(index)], up=self.up)
         if circle is not None:
             on_circle = circle.at(stamps)
             results = [
@@ -222,7 +226,7 @@ class SunEstimator:
     def _joint_path(self, results: list[FrameSun], stamps: Array) -> list[FrameSun]:
         """One clock offset for the whole stack: the sun-path index of frame 0 whose shifts
         by the frames' clock differences collect the most inliers (each frame's counts
-        relative to its best), the middle of the best run of them."""
+        relative to its best); of equal ones the middle."""
         assert self.path is not None and self._candidates is not None
         directions, times = self._candidates
         shift = np.rint((stamps - stamps[0]) / self.path.step_s).astype(np.intp)
@@ -236,7 +240,7 @@ class SunEstimator:
             counts, _ = inlier_counts(directions, result.boundary, bins, config.tolerance_deg)
             if counts.max() == 0:
                 continue
-            # Index c0 + k of frame k's candidates; out of the day counts nothing.
+            # A frame k steps after frame 0 takes candidate c0 + k; past the day, nothing.
             valid = np.arange(c) + k
             inside = (valid >= 0) & (valid < c)
             score[inside] += counts[valid[inside]] / counts.max()
