@@ -165,6 +165,9 @@ def test_cli_lines_follow_the_contract(outdoor: Path, tmp_path: Path, constraine
     for line in lines:
         assert {"frame", "timestamp", "sun_direction", "inliers", "method"} <= line.keys()
         assert isinstance(line["inliers"], int)
+        # The paper's RANSAC of the frame alone, beside the constrained sun_direction.
+        frame = line["frame_sun_direction"]
+        assert frame is None or np.linalg.norm(frame) == pytest.approx(1.0, abs=1e-6)
     for line in found:
         assert np.linalg.norm(line["sun_direction"]) == pytest.approx(1.0, abs=1e-6)
         assert line["method"] == ("sun_path" if constrained else "ransac")
