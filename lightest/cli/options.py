@@ -14,6 +14,7 @@ from lightest.cli import UsageError
 from lightest.pipeline import open_replay
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
     from pathlib import Path
     from types import TracebackType
 
@@ -120,10 +121,11 @@ def writable_file(path: Path, option: str) -> None:
     under one that does (the writer creates them). The stale temporaries of ``path`` that
     killed runs left are removed. Raises :class:`~lightest.cli.UsageError` naming the option,
     the path and the problem."""
-    if path.is_dir():
-        _unusable(option, path, "is a folder, expected a file")
-    _check_writable(path.parent, option, path)
-    remove_stale(path.parent, path.name)
+    with _unusable_on_os_error(option, path):
+        if path.is_dir():
+            _unusable(option, path, "is a folder, expected a file")
+        _check_writable(path.parent, option, path)
+        remove_stale(path.parent, path.name)
 
 
 def writable_folder(path: Path | None, option: str) -> None:
@@ -131,10 +133,20 @@ def writable_folder(path: Path | None, option: str) -> None:
     the stale temporaries inside it are removed."""
     if path is None:
         return
-    if path.exists() and not path.is_dir():
-        _unusable(option, path, "is a file, expected a folder")
-    _check_writable(path, option, path)
-    remove_stale(path)
+    with _unusable_on_os_error(option, path):
+        if path.exists() and not path.is_dir():
+            _unusable(option, path, "is a file, expected a folder")
+        _check_writable(path, option, path)
+        remove_stale(path)
+
+
+@contextlib.contextmanager
+def _unusable_on_os_error(option: str, path: Path) -> Iterator[None]:
+    """A path the system refuses to look at (a name too long, a loop of links) is unusable."""
+    try:
+        yield
+    except OSError as err:
+        _unusable(option, path, err.strerror or str(err))
 
 
 def _check_writable(folder: Path, option: str, path: Path) -> None:

@@ -34,6 +34,7 @@ def _bad_paths(tmp: Path) -> dict[str, tuple[Path, str]]:
         "under_file": (tmp / "a_file" / "deeper" / "x", "a_file is a file, not a folder"),
         "proc": (Path("/proc/lightest-test/x"), "cannot create files in /proc"),
         "sys": (Path("/sys/lightest-test"), "cannot create files in /sys"),
+        "long_name": (tmp / ("n" * 300) / "x", "File name too long"),
     }
 
 
@@ -59,7 +60,7 @@ OUTPUTS = {
 }
 
 
-@pytest.mark.parametrize("kind", ["folder_or_file", "under_file", "proc", "sys"])
+@pytest.mark.parametrize("kind", ["folder_or_file", "under_file", "proc", "sys", "long_name"])
 @pytest.mark.parametrize("output", OUTPUTS)
 def test_unusable_output_is_one_line_exit_2_before_any_work(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], output: str, kind: str
