@@ -54,6 +54,11 @@ def test_bad_recording_is_one_line_exit_2(tmp_path: Path, make, problem: str) ->
         (("estimate", "recordings/default"), "--out"),
         (("estimate", "x.db3", "--out", "y", "--budget", "two"), "--budget"),
         (("frobnicate",), "frobnicate"),
+        # Zenoh raised these as tracebacks once the set-up was done (lightest.fuzz found them).
+        (("serve", "x.db3", "--stream", "a/b"), "--stream"),
+        (("serve", "x.db3", "--listen", "udp/"), "--listen"),
+        (("composite", "--objects", "s.json", "--out", "o", "--stream", "$*"), "--stream"),
+        (("composite", "--objects", "s.json", "--out", "o", "--connect", "junk"), "--connect"),
     ],
 )
 def test_argument_errors_are_one_line_exit_2(args: tuple[str, ...], problem: str) -> None:

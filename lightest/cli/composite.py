@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lightest.cli.options import CREATED, writable_folder
+from lightest.cli.options import CREATED, stream_name, writable_folder, zenoh_endpoint
 from lightest.composite import load_scene
 
 if TYPE_CHECKING:
@@ -25,7 +25,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "Listens on loopback only, without multicast scouting. Runs until SIGINT/SIGTERM."
         ),
     )
-    parser.add_argument("--stream", default="default", help="stream name (default: default)")
+    parser.add_argument(
+        "--stream", type=stream_name, default="default", help="stream name (default: default)"
+    )
     parser.add_argument("--objects", metavar="JSON", required=True, type=Path, help="scene.json")
     parser.add_argument(
         "--out", metavar="DIR", required=True, type=Path, help="output folder (" + CREATED + ")"
@@ -35,6 +37,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         metavar="ENDPOINT",
         action="append",
         default=[],
+        type=zenoh_endpoint,
         help=(
             "zenoh endpoint to connect to (repeatable; default: tcp/127.0.0.1:7447, where "
             "lightest serve listens by default)"

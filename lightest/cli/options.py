@@ -115,6 +115,31 @@ def open_replay_of(
     )
 
 
+def stream_name(text: str) -> str:
+    """A stream name the zenoh keys take (:func:`lightest.service.stream_keys`); argparse
+    reports errors, before a zenoh session sees the keys."""
+    from lightest.service import stream_keys
+
+    try:
+        stream_keys(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
+    return text
+
+
+def zenoh_endpoint(text: str) -> str:
+    """An endpoint zenoh parses (``<protocol>/<address>``); argparse reports errors, which
+    zenoh would only raise once the set-up is done."""
+    import zenoh
+
+    try:
+        zenoh.Config().insert_json5("connect/endpoints", json.dumps([text]))
+    except zenoh.ZError as err:
+        msg = f"expected a zenoh endpoint <protocol>/<address> (tcp/127.0.0.1:7447), got {text!r}"
+        raise argparse.ArgumentTypeError(msg) from err
+    return text
+
+
 def writable_file(path: Path, option: str) -> None:
     """Check, before any work, that a run can write its output file ``path`` (given as
     ``option``): not a folder, in a folder that takes new files or, where folders are missing,

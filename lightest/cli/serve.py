@@ -9,7 +9,9 @@ from lightest.cli.options import (
     CREATED,
     add_budget_argument,
     add_recording_arguments,
+    stream_name,
     writable_folder,
+    zenoh_endpoint,
 )
 from lightest.pipeline import LIVE_BUDGET
 
@@ -33,7 +35,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     add_recording_arguments(parser, topics=False)
     parser.add_argument(
-        "--stream", default="default", help="stream name in the keys (default: %(default)s)"
+        "--stream",
+        type=stream_name,
+        default="default",
+        help="stream name in the keys (default: %(default)s)",
     )
     pace = parser.add_mutually_exclusive_group()
     pace.add_argument(
@@ -57,6 +62,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         nargs="+",
         action="extend",
         default=[],
+        type=zenoh_endpoint,
         metavar="ENDPOINT",
         help="zenoh listen endpoints",
     )
@@ -65,6 +71,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         nargs="+",
         action="extend",
         default=[],
+        type=zenoh_endpoint,
         metavar="ENDPOINT",
         help="zenoh peers or routers",
     )
@@ -108,12 +115,8 @@ def run(args: argparse.Namespace) -> int:
     import zenoh
 
     from lightest.cli import UsageError
-    from lightest.service import ServeOptions, load_config, serve, stream_keys
+    from lightest.service import ServeOptions, load_config, serve
 
-    try:
-        stream_keys(args.stream)
-    except ValueError as err:
-        raise UsageError(f"--stream: {err}") from err
     if args.wait_subscriber < 0:
         msg = "--wait-subscriber must be >= 0"
         raise UsageError(msg)
