@@ -171,3 +171,17 @@ def test_sun_refuses_a_day_whose_month_is_unclear(tmp_path: Path) -> None:
     result = _lightest("sun", "x.bag", "--out", str(tmp_path / "s.jsonl"), "--date", "01/02/2026")
     assert result.returncode == 2
     assert "--date" in result.stderr and "2026-06-21" in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [("--lights", "99999999999999999999"), ("--light-radius", "-1"), ("--scale", "nan")],
+)
+def test_synth_says_which_option_is_out_of_range(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str
+) -> None:
+    from lightest.cli import main
+
+    assert main(["synth", "--out", str(tmp_path / "s"), f"{option}={value}"]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"lightest synth: error: {option} must ")

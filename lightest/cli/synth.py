@@ -16,6 +16,16 @@ if TYPE_CHECKING:
     from lightest.synth import SceneConfig
 
 _SEGMENT_OPTIONS = ("reference", "static", "move", "switch", "dim")
+#: The options that set the SceneConfig fields its errors name.
+_FIELD_OPTIONS = {
+    "scale": "--scale",
+    "lights": "--lights",
+    "occluders": "--occluders",
+    "reference_frames": "--reference-frames",
+    "segment lengths": "--static/move/switch/dim-frames",
+    "exposure_jitter": "--exposure-jitter",
+    "light_radius_m": "--light-radius",
+}
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -141,7 +151,18 @@ def config_from_args(args: argparse.Namespace) -> SceneConfig:
     try:
         return PRESETS[args.preset].replace(**{k: v for k, v in changes.items() if v is not None})
     except ValueError as err:
-        raise UsageError(str(err)) from err
+        raise UsageError(_in_options(str(err))) from err
+
+
+def _in_options(message: str) -> str:
+    """A SceneConfig error in the words of the options (``lights must be 1-8`` as
+    ``--lights must be 1-8``), so that it says which option to change."""
+    field, sep, rest = message.partition(" must ")
+    if sep and field in _FIELD_OPTIONS:
+        return f"{_FIELD_OPTIONS[field]} must {rest}"
+    if message == "the recording needs at least one frame":
+        return "--reference/static/move/switch/dim-frames: " + message
+    return message
 
 
 def run(args: argparse.Namespace) -> int:
