@@ -32,11 +32,12 @@ def test_help_lists_subcommands() -> None:
         (lambda tmp: _write(tmp / "empty.db3", b""), "not a recording"),
         (lambda tmp: _write(tmp / "trunc.bag", b"#ROSBAG V2.0\n\x04\x00"), "bag"),
         (lambda tmp: (tmp / "folder").mkdir() or tmp / "folder", "folder is not a recording"),
+        (lambda tmp: tmp / ("r" * 300), "cannot be looked up (File name too long)"),
     ],
 )
 def test_bad_recording_is_one_line_exit_2(tmp_path: Path, make, problem: str) -> None:
     path = make(tmp_path)
-    before = path.read_bytes() if path.is_file() else None
+    before = path.read_bytes() if os.path.isfile(path) else None  # False on a name too long
     result = _lightest("info", str(path))
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
@@ -185,3 +186,16 @@ def test_synth_says_which_option_is_out_of_range(
     assert main(["synth", "--out", str(tmp_path / "s"), f"{option}={value}"]) == 2
     (line,) = capsys.readouterr().err.splitlines()
     assert line.startswith(f"lightest synth: error: {option} must ")
+
+
+def test_a_reference_the_system_cannot_look_up_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from lightest.cli import main
+
+    recording = Path(__file__).resolve().parents[1] / "recordings" / "default" / "recording.db3"
+    args = ["ratio", str(recording), "--out", str(tmp_path / "r"), "--reference", "r" * 300]
+    assert main(args) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("lightest ratio: error: --reference rrr")
+    assert line.endswith("File name too long")

@@ -7,6 +7,7 @@ import argparse
 import contextlib
 import json
 import tempfile
+from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from lightest.atomic import remove_stale, write_atomic
@@ -15,7 +16,6 @@ from lightest.pipeline import open_replay
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
-    from pathlib import Path
     from types import TracebackType
 
     from lightest.pipeline import Replay
@@ -103,6 +103,10 @@ def open_replay_of(
 ) -> contextlib.AbstractContextManager[Replay]:
     """:func:`~lightest.pipeline.open_replay` of what :func:`add_recording_arguments` parsed
     (and ``--geometry-frames`` where the command has it)."""
+    if args.reference is not None:
+        # The set-up asks is_file() of it, which raises on a name too long.
+        with _unusable_on_os_error("--reference", Path(args.reference)):
+            Path(args.reference).exists()
     return open_replay(
         args.recording,
         estimated=estimated,

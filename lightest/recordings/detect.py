@@ -18,9 +18,13 @@ LIBREALSENSE_PREFIX = "/device_0/"
 def detect_format(path: Path) -> str:
     """One of ``librealsense-ros1``, ``librealsense-ros2``, ``ros1``, ``ros2``, ``tum``,
     ``redwood``."""
-    if not path.exists():
+    try:
+        exists, folder = path.exists(), path.is_dir()
+    except OSError as err:  # a name too long, a loop of links: not just missing
+        raise RecordingError(path, f"cannot be looked up ({err.strerror})") from err
+    if not exists:
         raise RecordingError(path, "no such file or directory")
-    if path.is_dir():
+    if folder:
         return _detect_folder(path)
     try:
         with path.open("rb") as stream:
