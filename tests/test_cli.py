@@ -60,6 +60,16 @@ def test_bad_recording_is_one_line_exit_2(tmp_path: Path, make, problem: str) ->
         (("serve", "x.db3", "--listen", "udp/"), "--listen"),
         (("composite", "--objects", "s.json", "--out", "o", "--stream", "$*"), "--stream"),
         (("composite", "--objects", "s.json", "--out", "o", "--connect", "junk"), "--connect"),
+        # NaN and infinities passed the range checks (lightest.fuzz: a render of NaN exposure
+        # exited 0, a composite of one waited for a stream).
+        (("render", "x.db3", "--objects", "s", "--out", "o", "--exposure", "nan"), "--exposure"),
+        (("composite", "--objects", "s", "--out", "o", "--exposure=-1"), "--exposure"),
+        (("serve", "x.db3", "--wait-subscriber", "nan"), "--wait-subscriber"),
+        (("sun", "x.db3", "--out", "o", "--lat", "91"), "--lat"),
+        (("ratio", "x.db3", "--out", "o", "--eps-r", "inf"), "--eps-r"),
+        (("synth", "--out", "o", "--exposure-jitter", "inf"), "--exposure-jitter"),
+        (("synth", "--out", "o", "--light-radius=-1"), "--light-radius"),
+        (("synth", "--out", "o", "--scale", "1e308"), "--scale"),
     ],
 )
 def test_argument_errors_are_one_line_exit_2(args: tuple[str, ...], problem: str) -> None:
@@ -176,7 +186,7 @@ def test_sun_refuses_a_day_whose_month_is_unclear(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     ("option", "value"),
-    [("--lights", "99999999999999999999"), ("--light-radius", "-1"), ("--scale", "nan")],
+    [("--lights", "99999999999999999999"), ("--occluders", "9")],
 )
 def test_synth_says_which_option_is_out_of_range(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str

@@ -5,7 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lightest.cli.options import CREATED, stream_name, writable_folder, zenoh_endpoint
+from lightest.cli.options import (
+    CREATED,
+    finite_number,
+    stream_name,
+    writable_folder,
+    zenoh_endpoint,
+)
 from lightest.composite import load_scene
 
 if TYPE_CHECKING:
@@ -45,7 +51,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     parser.add_argument(
         "--exposure",
-        type=float,
+        type=finite_number(0, open_low=True),
         default=1.0,
         metavar="X",
         help="linear value of a white virtual surface under the full light (default: 1)",

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
@@ -15,7 +16,7 @@ from lightest.cli import UsageError
 from lightest.pipeline import open_replay
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator
+    from collections.abc import Callable, Iterator
     from types import TracebackType
 
     from lightest.pipeline import Replay
@@ -77,6 +78,28 @@ def positive_count(text: str) -> int:
         msg = f"expected a whole number >= 1, got {text!r}"
         raise argparse.ArgumentTypeError(msg)
     return units
+
+
+def finite_number(
+    low: float = -math.inf, high: float = math.inf, *, open_low: bool = False
+) -> Callable[[str], float]:
+    """An argparse type: a finite number in ``[low, high]`` (``(low, high]`` with
+    ``open_low``). NaN would pass any range check made later (every comparison with it is
+    false) and reach the arithmetic, as would an infinity."""
+    bounds = f"{'(' if open_low else '['}{low:g}, {high:g}]"
+    wanted = "a finite number" + ("" if low == -math.inf and high == math.inf else f" in {bounds}")
+
+    def number(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (low <= value <= high) or (open_low and value == low) or math.isinf(value):
+            msg = f"expected {wanted}, got {text!r}"
+            raise argparse.ArgumentTypeError(msg)
+        return value
+
+    return number
 
 
 #: What ``--budget`` means where each frame's solution waits for it (``lightest estimate``).

@@ -13,6 +13,7 @@ from lightest.cli.options import (
     MANIFESTED,
     OutputFolder,
     add_recording_arguments,
+    finite_number,
     frame_range,
     open_replay_of,
     writable_folder,
@@ -65,8 +66,12 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     parser.add_argument(
         "--dense", action="store_true", help="fill unmatched pixels (matting Laplacian)"
     )
-    parser.add_argument("--eps-r", type=float, default=RatioConfig.eps_r, help="CIELAB match")
-    parser.add_argument("--eps-l", type=float, default=RatioConfig.eps_l, help="L* vote margin")
+    parser.add_argument(
+        "--eps-r", type=finite_number(0), default=RatioConfig.eps_r, help="CIELAB match"
+    )
+    parser.add_argument(
+        "--eps-l", type=finite_number(0), default=RatioConfig.eps_l, help="L* vote margin"
+    )
     parser.set_defaults(run=run)
 
 

@@ -13,6 +13,7 @@ from lightest.cli.options import (
     MANIFESTED,
     OutputFolder,
     add_recording_arguments,
+    finite_number,
     open_replay_of,
     writable_folder,
 )
@@ -47,7 +48,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     parser.add_argument(
         "--exposure",
-        type=float,
+        type=finite_number(0, open_low=True),
         default=1.0,
         metavar="X",
         help="linear value of a white virtual surface under the full light (default: 1)",

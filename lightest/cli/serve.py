@@ -9,6 +9,7 @@ from lightest.cli.options import (
     CREATED,
     add_budget_argument,
     add_recording_arguments,
+    finite_number,
     stream_name,
     writable_folder,
     zenoh_endpoint,
@@ -86,7 +87,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     parser.add_argument(
         "--wait-subscriber",
-        type=float,
+        type=finite_number(0),
         default=0.0,
         metavar="S",
         help="wait up to S seconds for a lights subscriber before the first frame",
@@ -117,9 +118,6 @@ def run(args: argparse.Namespace) -> int:
     from lightest.cli import UsageError
     from lightest.service import ServeOptions, load_config, serve
 
-    if args.wait_subscriber < 0:
-        msg = "--wait-subscriber must be >= 0"
-        raise UsageError(msg)
     writable_folder(args.cache, "--cache")
     options = ServeOptions(
         reference_frames=args.reference_frames,

@@ -17,6 +17,7 @@ from lightest.cli.options import (
     CREATED,
     MANIFESTED,
     OutputFolder,
+    finite_number,
     writable_file,
     writable_folder,
 )
@@ -66,8 +67,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         type=Path,
         help="JSON lines output (" + CREATED + ")",
     )
-    parser.add_argument("--lat", type=float, metavar="D", help="latitude (degrees north)")
-    parser.add_argument("--lon", type=float, metavar="D", help="longitude (degrees east)")
+    parser.add_argument(
+        "--lat", type=finite_number(-90, 90), metavar="D", help="latitude (degrees north)"
+    )
+    parser.add_argument("--lon", type=finite_number(), metavar="D", help="longitude (degrees east)")
     parser.add_argument(
         "--date",
         type=_day,

@@ -8,24 +8,19 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from lightest.cli import UsageError
-from lightest.cli.options import CREATED, writable_folder
+from lightest.cli.options import CREATED, finite_number, writable_folder
 from lightest.recordings import RECORDING_NAMES, WRITE_FORMATS
 from lightest.synth import PRESETS, generate_scene, write_synth
 
 if TYPE_CHECKING:
     from lightest.synth import SceneConfig
 
+#: The largest --scale: frames of 2560x1920.
+MAX_SCALE = 4.0
 _SEGMENT_OPTIONS = ("reference", "static", "move", "switch", "dim")
-#: The options that set the SceneConfig fields its errors name.
-_FIELD_OPTIONS = {
-    "scale": "--scale",
-    "lights": "--lights",
-    "occluders": "--occluders",
-    "reference_frames": "--reference-frames",
-    "segment lengths": "--static/move/switch/dim-frames",
-    "exposure_jitter": "--exposure-jitter",
-    "light_radius_m": "--light-radius",
-}
+#: The options that set the SceneConfig fields its errors name, where the option's own type
+#: does not check the range.
+_FIELD_OPTIONS = {"lights": "--lights", "occluders": "--occluders"}
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -80,14 +75,14 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     parser.add_argument("--occluders", type=_count, metavar="N", help="occluders (0-8)")
     parser.add_argument(
         "--light-radius",
-        type=float,
+        type=finite_number(0),
         metavar="M",
         help="every light a spherical lamp of radius M metres, casting soft shadows "
         "(default 0: point lights; the soft preset draws 0-0.03 per light)",
     )
     parser.add_argument(
         "--exposure-jitter",
-        type=float,
+        type=finite_number(0),
         metavar="X",
         help="auto-exposure wander: gain within exp(+-X) (0: fixed exposure; default 0.25)",
     )
@@ -101,7 +96,11 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     color.add_argument("--white", dest="tint", action="store_false", help="white lights")
     parser.add_argument(
-        "--scale", type=float, metavar="F", help="shrink both cameras by F (e.g. 0.5 for tests)"
+        "--scale",
+        # Above a few times the R200's size the frames take the memory (and 1e308 overflowed).
+        type=finite_number(0, MAX_SCALE, open_low=True),
+        metavar="F",
+        help=f"shrink both cameras by F (e.g. 0.5 for tests; at most {MAX_SCALE:g})",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument(
