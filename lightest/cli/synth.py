@@ -60,7 +60,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         default="png",
         help="color compression of the db3 format (default: png, lossless; jpeg is ~10x smaller)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="scene seed (default: 0)")
+    parser.add_argument("--seed", type=_count, default=0, help="scene seed (default: 0)")
     parser.add_argument(
         "--preset",
         choices=tuple(PRESETS),
