@@ -210,3 +210,18 @@ def test_a_reference_the_system_cannot_look_up_is_one_line_exit_2(
     (line,) = capsys.readouterr().err.splitlines()
     assert line.startswith("lightest ratio: error: --reference rrr")
     assert line.endswith("File name too long")
+
+
+def test_a_zenoh_failure_is_one_line_naming_the_endpoints_and_config(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from lightest.cli import main
+
+    config = tmp_path / "bad.json5"
+    config.write_text("{\n")  # zenoh's syntax error spans several lines
+    args = ["serve", "x.db3", "--listen", "tcp/127.0.0.1:0", "--config", str(config)]
+    assert main(args) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(
+        f"lightest serve: error: zenoh (--listen tcp/127.0.0.1:0, --config {config}): "
+    )

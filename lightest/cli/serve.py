@@ -117,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
 
     from lightest.cli import UsageError
     from lightest.service import ServeOptions, load_config, serve
+    from lightest.service.serve import DEFAULT_CONFIG
 
     writable_folder(args.cache, "--cache")
     options = ServeOptions(
@@ -134,4 +135,10 @@ def run(args: argparse.Namespace) -> int:
         conf = load_config(args.config, listen=args.listen, connect=args.connect)
         return serve(conf, args.stream, args.recording, options=options)
     except zenoh.ZError as err:
-        raise UsageError(f"zenoh: {err}") from err
+        # Zenoh names neither the option nor the endpoint it could not resolve or bind, and
+        # shows a config file's syntax error over several lines.
+        given = [f"--listen {' '.join(args.listen)}"] if args.listen else []
+        given += [f"--connect {' '.join(args.connect)}"] if args.connect else []
+        given.append(f"--config {args.config or DEFAULT_CONFIG}")
+        detail = " ".join(str(err).split())
+        raise UsageError(f"zenoh ({', '.join(given)}): {detail}") from err
