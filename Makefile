@@ -48,6 +48,17 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q
 
+# Hostile inputs at length (python -m lightest.fuzz; `make test` runs 90 of seed 24): damaged
+# recordings of every format, bad argument values and output paths through every command, a
+# table of tried/behaved/defects per command and each defect's reproducer (seed, variant).
+FUZZ_VARIANTS ?= 3000
+FUZZ_SEED ?= 1
+FUZZ_JOBS ?= 2
+
+.PHONY: fuzz
+fuzz: setup
+	$(PY) -m lightest.fuzz --variants $(FUZZ_VARIANTS) --seed $(FUZZ_SEED) --jobs $(FUZZ_JOBS)
+
 bench: setup
 	$(VENV)/bin/lightest bench
 
