@@ -48,7 +48,7 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q
 
-# Hostile inputs at length (python -m lightest.fuzz; `make test` runs 90 of seed 24): damaged
+# Hostile inputs at length (python -m lightest.fuzz; `make test` runs 100 of seed 24): damaged
 # recordings of every format, bad argument values and output paths through every command, a
 # table of tried/behaved/defects per command and each defect's reproducer (seed, variant).
 FUZZ_VARIANTS ?= 3000

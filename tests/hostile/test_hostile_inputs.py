@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 
 #: The suite's seed, and as many variants as run in about three minutes on two cores.
 SEED = 24
-VARIANTS = 90
+VARIANTS = 100
 
 
 def test_every_hostile_variant_copes_or_refuses_in_one_line(tmp_path: Path) -> None:
