@@ -70,6 +70,7 @@ def test_bad_recording_is_one_line_exit_2(tmp_path: Path, make, problem: str) ->
         (("synth", "--out", "o", "--exposure-jitter", "inf"), "--exposure-jitter"),
         (("synth", "--out", "o", "--light-radius=-1"), "--light-radius"),
         (("synth", "--out", "o", "--scale", "1e308"), "--scale"),
+        (("synth", "--out", "o", "--scale", "1e-320"), "--scale"),
         (("synth", "--out", "o", "--seed=-1"), "--seed"),
     ],
 )

@@ -15,8 +15,9 @@ from lightest.synth import PRESETS, generate_scene, write_synth
 if TYPE_CHECKING:
     from lightest.synth import SceneConfig
 
-#: The largest --scale: frames of 2560x1920.
-MAX_SCALE = 4.0
+#: The --scale range: frames of 6x5 to 2560x1920 pixels (below it the layout finds no room
+#: for the occluders, above it the frames take the memory).
+SCALES = (0.01, 4.0)
 _SEGMENT_OPTIONS = ("reference", "static", "move", "switch", "dim")
 #: The options that set the SceneConfig fields its errors name, where the option's own type
 #: does not check the range.
@@ -97,10 +98,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     color.add_argument("--white", dest="tint", action="store_false", help="white lights")
     parser.add_argument(
         "--scale",
-        # Above a few times the R200's size the frames take the memory (and 1e308 overflowed).
-        type=finite_number(0, MAX_SCALE, open_low=True),
+        type=finite_number(*SCALES),
         metavar="F",
-        help=f"shrink both cameras by F (e.g. 0.5 for tests; at most {MAX_SCALE:g})",
+        help=f"shrink both cameras by F (e.g. 0.5 for tests; {SCALES[0]:g}-{SCALES[1]:g})",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument(
