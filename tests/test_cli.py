@@ -32,11 +32,12 @@ def test_help_lists_subcommands() -> None:
         (lambda tmp: _write(tmp / "empty.db3", b""), "not a recording"),
         (lambda tmp: _write(tmp / "trunc.bag", b"#ROSBAG V2.0\n\x04\x00"), "bag"),
         (lambda tmp: (tmp / "folder").mkdir() or tmp / "folder", "folder is not a recording"),
+        (lambda tmp: tmp / ("r" * 300), "cannot be looked up (File name too long)"),
     ],
 )
 def test_bad_recording_is_one_line_exit_2(tmp_path: Path, make, problem: str) -> None:
     path = make(tmp_path)
-    before = path.read_bytes() if path.is_file() else None
+    before = path.read_bytes() if os.path.isfile(path) else None  # False on a name too long
     result = _lightest("info", str(path))
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
@@ -54,6 +55,23 @@ def test_bad_recording_is_one_line_exit_2(tmp_path: Path, make, problem: str) ->
         (("estimate", "recordings/default"), "--out"),
         (("estimate", "x.db3", "--out", "y", "--budget", "two"), "--budget"),
         (("frobnicate",), "frobnicate"),
+        # Zenoh raised these as tracebacks once the set-up was done (lightest.fuzz found them).
+        (("serve", "x.db3", "--stream", "a/b"), "--stream"),
+        (("serve", "x.db3", "--listen", "udp/"), "--listen"),
+        (("composite", "--objects", "s.json", "--out", "o", "--stream", "$*"), "--stream"),
+        (("composite", "--objects", "s.json", "--out", "o", "--connect", "junk"), "--connect"),
+        # NaN and infinities passed the range checks (lightest.fuzz: a render of NaN exposure
+        # exited 0, a composite of one waited for a stream).
+        (("render", "x.db3", "--objects", "s", "--out", "o", "--exposure", "nan"), "--exposure"),
+        (("composite", "--objects", "s", "--out", "o", "--exposure=-1"), "--exposure"),
+        (("serve", "x.db3", "--wait-subscriber", "nan"), "--wait-subscriber"),
+        (("sun", "x.db3", "--out", "o", "--lat", "91"), "--lat"),
+        (("ratio", "x.db3", "--out", "o", "--eps-r", "inf"), "--eps-r"),
+        (("synth", "--out", "o", "--exposure-jitter", "inf"), "--exposure-jitter"),
+        (("synth", "--out", "o", "--light-radius=-1"), "--light-radius"),
+        (("synth", "--out", "o", "--scale", "1e308"), "--scale"),
+        (("synth", "--out", "o", "--scale", "1e-320"), "--scale"),
+        (("synth", "--out", "o", "--seed=-1"), "--seed"),
     ],
 )
 def test_argument_errors_are_one_line_exit_2(args: tuple[str, ...], problem: str) -> None:
@@ -166,3 +184,45 @@ def test_sun_refuses_a_day_whose_month_is_unclear(tmp_path: Path) -> None:
     result = _lightest("sun", "x.bag", "--out", str(tmp_path / "s.jsonl"), "--date", "01/02/2026")
     assert result.returncode == 2
     assert "--date" in result.stderr and "2026-06-21" in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [("--lights", "99999999999999999999"), ("--occluders", "9")],
+)
+def test_synth_says_which_option_is_out_of_range(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str
+) -> None:
+    from lightest.cli import main
+
+    assert main(["synth", "--out", str(tmp_path / "s"), f"{option}={value}"]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"lightest synth: error: {option} must ")
+
+
+def test_a_reference_the_system_cannot_look_up_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from lightest.cli import main
+
+    recording = Path(__file__).resolve().parents[1] / "recordings" / "default" / "recording.db3"
+    args = ["ratio", str(recording), "--out", str(tmp_path / "r"), "--reference", "r" * 300]
+    assert main(args) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("lightest ratio: error: --reference rrr")
+    assert line.endswith("File name too long")
+
+
+def test_a_zenoh_failure_is_one_line_naming_the_endpoints_and_config(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from lightest.cli import main
+
+    config = tmp_path / "bad.json5"
+    config.write_text("{\n")  # zenoh's syntax error spans several lines
+    args = ["serve", "x.db3", "--listen", "tcp/127.0.0.1:0", "--config", str(config)]
+    assert main(args) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(
+        f"lightest serve: error: zenoh (--listen tcp/127.0.0.1:0, --config {config}): "
+    )

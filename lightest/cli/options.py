@@ -6,7 +6,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import tempfile
+from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from lightest.atomic import remove_stale, write_atomic
@@ -14,7 +16,7 @@ from lightest.cli import UsageError
 from lightest.pipeline import open_replay
 
 if TYPE_CHECKING:
-    from pathlib import Path
+    from collections.abc import Callable, Iterator
     from types import TracebackType
 
     from lightest.pipeline import Replay
@@ -78,6 +80,28 @@ def positive_count(text: str) -> int:
     return units
 
 
+def finite_number(
+    low: float = -math.inf, high: float = math.inf, *, open_low: bool = False
+) -> Callable[[str], float]:
+    """An argparse type: a finite number in ``[low, high]`` (``(low, high]`` with
+    ``open_low``). NaN would pass any range check made later (every comparison with it is
+    false) and reach the arithmetic, as would an infinity."""
+    bounds = f"{'(' if open_low else '['}{low:g}, {high:g}]"
+    wanted = "a finite number" + ("" if low == -math.inf and high == math.inf else f" in {bounds}")
+
+    def number(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (low <= value <= high) or (open_low and value == low) or math.isinf(value):
+            msg = f"expected {wanted}, got {text!r}"
+            raise argparse.ArgumentTypeError(msg)
+        return value
+
+    return number
+
+
 #: What ``--budget`` means where each frame's solution waits for it (``lightest estimate``).
 PER_FRAME_BUDGET = (
     "refinement work per frame, in units of about one search round (3 ms on a 2-core CPU "
@@ -102,6 +126,10 @@ def open_replay_of(
 ) -> contextlib.AbstractContextManager[Replay]:
     """:func:`~lightest.pipeline.open_replay` of what :func:`add_recording_arguments` parsed
     (and ``--geometry-frames`` where the command has it)."""
+    if args.reference is not None:
+        # The set-up asks is_file() of it, which raises on a name too long.
+        with _unusable_on_os_error("--reference", Path(args.reference)):
+            Path(args.reference).exists()
     return open_replay(
         args.recording,
         estimated=estimated,
@@ -114,16 +142,42 @@ def open_replay_of(
     )
 
 
+def stream_name(text: str) -> str:
+    """A stream name the zenoh keys take (:func:`lightest.service.stream_keys`); argparse
+    reports errors, before a zenoh session sees the keys."""
+    from lightest.service import stream_keys
+
+    try:
+        stream_keys(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
+    return text
+
+
+def zenoh_endpoint(text: str) -> str:
+    """An endpoint zenoh parses (``<protocol>/<address>``); argparse reports errors, which
+    zenoh would only raise once the set-up is done."""
+    import zenoh
+
+    try:
+        zenoh.Config().insert_json5("connect/endpoints", json.dumps([text]))
+    except zenoh.ZError as err:
+        msg = f"expected a zenoh endpoint <protocol>/<address> (tcp/127.0.0.1:7447), got {text!r}"
+        raise argparse.ArgumentTypeError(msg) from err
+    return text
+
+
 def writable_file(path: Path, option: str) -> None:
     """Check, before any work, that a run can write its output file ``path`` (given as
     ``option``): not a folder, in a folder that takes new files or, where folders are missing,
     under one that does (the writer creates them). The stale temporaries of ``path`` that
     killed runs left are removed. Raises :class:`~lightest.cli.UsageError` naming the option,
     the path and the problem."""
-    if path.is_dir():
-        _unusable(option, path, "is a folder, expected a file")
-    _check_writable(path.parent, option, path)
-    remove_stale(path.parent, path.name)
+    with _unusable_on_os_error(option, path):
+        if path.is_dir():
+            _unusable(option, path, "is a folder, expected a file")
+        _check_writable(path.parent, option, path)
+        remove_stale(path.parent, path.name)
 
 
 def writable_folder(path: Path | None, option: str) -> None:
@@ -131,10 +185,20 @@ def writable_folder(path: Path | None, option: str) -> None:
     the stale temporaries inside it are removed."""
     if path is None:
         return
-    if path.exists() and not path.is_dir():
-        _unusable(option, path, "is a file, expected a folder")
-    _check_writable(path, option, path)
-    remove_stale(path)
+    with _unusable_on_os_error(option, path):
+        if path.exists() and not path.is_dir():
+            _unusable(option, path, "is a file, expected a folder")
+        _check_writable(path, option, path)
+        remove_stale(path)
+
+
+@contextlib.contextmanager
+def _unusable_on_os_error(option: str, path: Path) -> Iterator[None]:
+    """A path the system refuses to look at (a name too long, a loop of links) is unusable."""
+    try:
+        yield
+    except OSError as err:
+        _unusable(option, path, err.strerror or str(err))
 
 
 def _check_writable(folder: Path, option: str, path: Path) -> None:

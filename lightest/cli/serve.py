@@ -9,7 +9,10 @@ from lightest.cli.options import (
     CREATED,
     add_budget_argument,
     add_recording_arguments,
+    finite_number,
+    stream_name,
     writable_folder,
+    zenoh_endpoint,
 )
 from lightest.pipeline import LIVE_BUDGET
 
@@ -33,7 +36,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     add_recording_arguments(parser, topics=False)
     parser.add_argument(
-        "--stream", default="default", help="stream name in the keys (default: %(default)s)"
+        "--stream",
+        type=stream_name,
+        default="default",
+        help="stream name in the keys (default: %(default)s)",
     )
     pace = parser.add_mutually_exclusive_group()
     pace.add_argument(
@@ -57,6 +63,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         nargs="+",
         action="extend",
         default=[],
+        type=zenoh_endpoint,
         metavar="ENDPOINT",
         help="zenoh listen endpoints",
     )
@@ -65,6 +72,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         nargs="+",
         action="extend",
         default=[],
+        type=zenoh_endpoint,
         metavar="ENDPOINT",
         help="zenoh peers or routers",
     )
@@ -79,7 +87,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     parser.add_argument(
         "--wait-subscriber",
-        type=float,
+        type=finite_number(0),
         default=0.0,
         metavar="S",
         help="wait up to S seconds for a lights subscriber before the first frame",
@@ -108,15 +116,9 @@ def run(args: argparse.Namespace) -> int:
     import zenoh
 
     from lightest.cli import UsageError
-    from lightest.service import ServeOptions, load_config, serve, stream_keys
+    from lightest.service import ServeOptions, load_config, serve
+    from lightest.service.serve import DEFAULT_CONFIG
 
-    try:
-        stream_keys(args.stream)
-    except ValueError as err:
-        raise UsageError(f"--stream: {err}") from err
-    if args.wait_subscriber < 0:
-        msg = "--wait-subscriber must be >= 0"
-        raise UsageError(msg)
     writable_folder(args.cache, "--cache")
     options = ServeOptions(
         reference_frames=args.reference_frames,
@@ -133,4 +135,10 @@ def run(args: argparse.Namespace) -> int:
         conf = load_config(args.config, listen=args.listen, connect=args.connect)
         return serve(conf, args.stream, args.recording, options=options)
     except zenoh.ZError as err:
-        raise UsageError(f"zenoh: {err}") from err
+        # Zenoh names neither the option nor the endpoint it could not resolve or bind, and
+        # shows a config file's syntax error over several lines.
+        given = [f"--listen {' '.join(args.listen)}"] if args.listen else []
+        given += [f"--connect {' '.join(args.connect)}"] if args.connect else []
+        given.append(f"--config {args.config or DEFAULT_CONFIG}")
+        detail = " ".join(str(err).split())
+        raise UsageError(f"zenoh ({', '.join(given)}): {detail}") from err

@@ -8,14 +8,20 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from lightest.cli import UsageError
-from lightest.cli.options import CREATED, writable_folder
+from lightest.cli.options import CREATED, finite_number, writable_folder
 from lightest.recordings import RECORDING_NAMES, WRITE_FORMATS
 from lightest.synth import PRESETS, generate_scene, write_synth
 
 if TYPE_CHECKING:
     from lightest.synth import SceneConfig
 
+#: The --scale range: frames of 6x5 to 2560x1920 pixels (below it the layout finds no room
+#: for the occluders, above it the frames take the memory).
+SCALES = (0.01, 4.0)
 _SEGMENT_OPTIONS = ("reference", "static", "move", "switch", "dim")
+#: The options that set the SceneConfig fields its errors name, where the option's own type
+#: does not check the range.
+_FIELD_OPTIONS = {"lights": "--lights", "occluders": "--occluders"}
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -55,7 +61,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         default="png",
         help="color compression of the db3 format (default: png, lossless; jpeg is ~10x smaller)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="scene seed (default: 0)")
+    parser.add_argument("--seed", type=_count, default=0, help="scene seed (default: 0)")
     parser.add_argument(
         "--preset",
         choices=tuple(PRESETS),
@@ -70,14 +76,14 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     parser.add_argument("--occluders", type=_count, metavar="N", help="occluders (0-8)")
     parser.add_argument(
         "--light-radius",
-        type=float,
+        type=finite_number(0),
         metavar="M",
         help="every light a spherical lamp of radius M metres, casting soft shadows "
         "(default 0: point lights; the soft preset draws 0-0.03 per light)",
     )
     parser.add_argument(
         "--exposure-jitter",
-        type=float,
+        type=finite_number(0),
         metavar="X",
         help="auto-exposure wander: gain within exp(+-X) (0: fixed exposure; default 0.25)",
     )
@@ -91,7 +97,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     color.add_argument("--white", dest="tint", action="store_false", help="white lights")
     parser.add_argument(
-        "--scale", type=float, metavar="F", help="shrink both cameras by F (e.g. 0.5 for tests)"
+        "--scale",
+        type=finite_number(*SCALES),
+        metavar="F",
+        help=f"shrink both cameras by F (e.g. 0.5 for tests; {SCALES[0]:g}-{SCALES[1]:g})",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument(
@@ -141,7 +150,18 @@ def config_from_args(args: argparse.Namespace) -> SceneConfig:
     try:
         return PRESETS[args.preset].replace(**{k: v for k, v in changes.items() if v is not None})
     except ValueError as err:
-        raise UsageError(str(err)) from err
+        raise UsageError(_in_options(str(err))) from err
+
+
+def _in_options(message: str) -> str:
+    """A SceneConfig error in the words of the options (``lights must be 1-8`` as
+    ``--lights must be 1-8``), so that it says which option to change."""
+    field, sep, rest = message.partition(" must ")
+    if sep and field in _FIELD_OPTIONS:
+        return f"{_FIELD_OPTIONS[field]} must {rest}"
+    if message == "the recording needs at least one frame":
+        return "--reference/static/move/switch/dim-frames: " + message
+    return message
 
 
 def run(args: argparse.Namespace) -> int:
