@@ -47,6 +47,22 @@ SCENE = PRESETS["easy"].replace(
 )
 
 
+def free_endpoint() -> str:
+    """A TCP endpoint on loopback that nothing listens on now."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{sock.getsockname()[1]}"
+
+
+def client_config(endpoint: str) -> zenoh.Config:
+    """A zenoh client of ``endpoint`` only: no multicast scouting."""
+    config = zenoh.Config()
+    config.insert_json5("mode", '"client"')
+    config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    return config
+
+
 def subscribe(router: str, sessions: int, expect: int, out: str, timeout: float = 60.0) -> None:
     """Child process: ``sessions`` client sessions on the lights of every stream; prints
     ``ready`` once all are subscribed, writes {"latency_ms": [...], "counts": [...],
@@ -79,11 +95,7 @@ def subscribe(router: str, sessions: int, expect: int, out: str, timeout: float 
 
     opened = []
     for index in range(sessions):
-        config = zenoh.Config()
-        config.insert_json5("mode", '"client"')
-        config.insert_json5("connect/endpoints", json.dumps([router]))
-        config.insert_json5("scouting/multicast/enabled", "false")
-        session = zenoh.open(config)
+        session = zenoh.open(client_config(router))
         opened.append((session, session.declare_subscriber("lightest/*/lights", handler(index))))
     print("ready", flush=True)
     done.wait(timeout)
@@ -110,9 +122,7 @@ def serve_once(root: Path, router: str, sessions: int, *, realtime: bool) -> dic
     if clients.stdout.readline().strip() != "ready":
         msg = "the subscriber process did not start"
         raise RuntimeError(msg)
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        listen = f"tcp/127.0.0.1:{sock.getsockname()[1]}"
+    listen = free_endpoint()
     server = [sys.executable, "-m", "lightest", "serve", str(root / "recording.db3")]
     server += ["--realtime" if realtime else "--as-fast-as-possible", "--wait-subscriber", "30"]
     server += ["--cache", str(root / "cache")]
@@ -131,9 +141,7 @@ def run() -> list[BenchRow]:
     with tempfile.TemporaryDirectory(prefix="lightest-bench-service-") as tmp:
         root = Path(tmp)
         write_synth(root, generate_scene(SCENE, 0), fmt="db3", progress=False)
-        with socket.socket() as sock:
-            sock.bind(("127.0.0.1", 0))
-            router = f"tcp/127.0.0.1:{sock.getsockname()[1]}"
+        router = free_endpoint()
         config = zenoh.Config()
         config.insert_json5("mode", '"router"')
         config.insert_json5("listen/endpoints", json.dumps([router]))

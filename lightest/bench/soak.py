@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -26,7 +25,7 @@ from pathlib import Path
 
 import zenoh
 
-from lightest.bench.service import SCENE
+from lightest.bench.service import SCENE, client_config, free_endpoint
 from lightest.bench.table import BenchRow
 from lightest.service.schemas import MessageError, parse_json
 from lightest.synth import generate_scene, write_synth
@@ -126,10 +125,7 @@ class _Keeper:
 def _client(endpoint: str, *, wait: float = 0.0) -> zenoh.Session:
     """A client session of ``endpoint``, tried for up to ``wait`` seconds (the service
     listens once its set-up is done)."""
-    config = zenoh.Config()
-    config.insert_json5("mode", '"client"')
-    config.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    config.insert_json5("scouting/multicast/enabled", "false")
+    config = client_config(endpoint)
     deadline = time.monotonic() + wait
     while True:
         try:
@@ -138,12 +134,6 @@ def _client(endpoint: str, *, wait: float = 0.0) -> zenoh.Session:
             if time.monotonic() > deadline:
                 raise
             time.sleep(0.5)
-
-
-def _free_endpoint() -> str:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{sock.getsockname()[1]}"
 
 
 def _stop(process: subprocess.Popen[bytes]) -> None:
@@ -161,7 +151,7 @@ def soak(root: Path, seconds: float) -> SoakReport:
     objects = root / "objects.json"
     box = {"shape": "box", "position": [0.0, 0.0], "size": [0.1, 0.1, 0.1], "albedo": [0.5] * 3}
     objects.write_text(json.dumps({"objects": [box]}), encoding="utf-8")
-    endpoint = _free_endpoint()
+    endpoint = free_endpoint()
     lightest = [sys.executable, "-m", "lightest"]
     serve = subprocess.Popen(
         [
