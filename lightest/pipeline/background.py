@@ -11,7 +11,10 @@ which a live service cannot wait for. :class:`LiveEstimator` splits the work in 
   free and hands back that frame's lights, which the frame path uses from then on.
 
 A light that moves keeps its old shadow for as long as the solver takes on the frame that
-shows the move; a light that goes out has a share near 0 at once and is not reported.
+shows the move, but not its old position: one moving steadily is carried on at its velocity
+(:mod:`lightest.solve.predict`), and one whose shadow jumped is found in its new direction
+(:mod:`lightest.solve.discover`). A light that goes out has a share near 0 at once and is
+not reported.
 Taking the newest frame when free (``lightest serve``), which frames the solver solves
 depends on the timing; on a fixed schedule (``lightest estimate --lag``) it does not, and a
 run repeats exactly.
@@ -27,15 +30,22 @@ import signal
 import time
 from typing import TYPE_CHECKING, Any, NamedTuple, NoReturn
 
+import numpy as np
+
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
+from lightest.solve.discover import DiscoverConfig
+from lightest.solve.predict import Answer, PredictConfig, predicted, steady, velocities
+from lightest.solve.state import TrackedLight
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
     from multiprocessing.connection import Connection
 
+    import numpy.typing as npt
+
     from lightest.interfaces import FrameRatios, Intrinsics, LightEstimate, RGBDFrame
     from lightest.pipeline.setup import SceneSetup
-    from lightest.solve.state import TrackedLight
+    from lightest.solve.discover import Discovery
 
 log = logging.getLogger(__name__)
 
@@ -55,11 +65,12 @@ class BackgroundError(RuntimeError):
 
 
 class Solved(NamedTuple):
-    """The solver's answer for one ``frame``: its ``lights`` with their maps
-    (:meth:`~lightest.solve.LightSolver.chosen`); ``epoch`` counts resets."""
+    """The solver's answer for one ``frame`` taken at ``timestamp``: its ``lights`` with
+    their maps (:meth:`~lightest.solve.LightSolver.chosen`); ``epoch`` counts resets."""
 
     epoch: int
     frame: int
+    timestamp: float
     lights: list[TrackedLight]
 
 
@@ -195,7 +206,7 @@ def _serve_solver(conn: Connection) -> None:
                     solver.state = waited.state
                 else:
                     solver.step(ratios, frame=frame, timestamp=timestamp)
-                conn.send(("solved", Solved(epoch, frame, solver.chosen())))
+                conn.send(("solved", Solved(epoch, frame, timestamp, solver.chosen())))
     except EOFError:  # the caller went away
         pass
     except Exception as err:  # reported to the caller, which raises it
@@ -212,14 +223,26 @@ class LiveEstimator:
     lights are used from L frames later on, waiting for them if need be, so a run is the
     same run to run and a frame's time says whether the solver kept up. Either way the
     first frame after the start or a :meth:`reset` waits for the solver, so that the lights
-    are known from it on. Each estimate's ``timing_ms`` has ``ratio``, the frame path's
-    stages and ``wait`` (handing the frame to the solver, and waiting for it).
+    are known from it on. A light that moved between the solver's last two answers is
+    reported where that velocity carries it by the frame's time (``predict``,
+    :mod:`lightest.solve.predict`): the answer is some frames old when it is used. With a
+    ``discovery``, a frame whose shadows moved is searched for a light that jumped
+    (:mod:`lightest.solve.discover`), which is reported in its new direction until the
+    solver answers for that frame. Each estimate's ``timing_ms`` has ``ratio``, the frame
+    path's stages, ``wait`` (handing the frame to the solver, and waiting for it) and
+    ``discover``.
     :attr:`solved_frame`: the frame whose solution the last estimate's lights come from;
     :attr:`waited`: whether the last estimate waited for the solver's whole solve.
     """
 
     def __init__(
-        self, estimator: LightEstimator, background: BackgroundSolver, *, lag: int | None = None
+        self,
+        estimator: LightEstimator,
+        background: BackgroundSolver,
+        *,
+        lag: int | None = None,
+        predict: PredictConfig | None = None,
+        discovery: Discovery | None = None,
     ) -> None:
         if lag is not None and lag < 1:
             msg = f"a lag of {lag} frames: it must be at least 1"
@@ -227,7 +250,15 @@ class LiveEstimator:
         self.estimator = estimator
         self.background = background
         self.lag = lag
+        self.predict = PredictConfig() if predict is None else predict
         self._lights: list[TrackedLight] | None = None
+        self._answer: Answer | None = None
+        self._velocity: dict[int, npt.NDArray[np.float64]] = {}  # between the last answers
+        self._steady: dict[int, npt.NDArray[np.float64]] = {}  # those carried on
+        self.discovery = discovery
+        # Lights that jumped, found here: by id, the frame they were found in and the light.
+        self._jumped: dict[int, tuple[int, TrackedLight]] = {}
+        self._blocks: npt.NDArray[np.float32] | None = None  # the last frame's, in blocks
         self._count = 0  # frames since the start or the last reset
         self.solved_frame = -1
         self.waited = False
@@ -249,11 +280,16 @@ class LiveEstimator:
             self._submit(ratios, frame)
         self._count += 1
         wait_ms = 1e3 * (time.perf_counter() - start) - ratio_ms
+        lights = self._current(frame.timestamp)
         solver = self.estimator.solver
-        estimate = solver.relight(
-            ratios, self._lights or [], frame=frame.index, timestamp=frame.timestamp
-        )
+        estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
+        found_at = time.perf_counter()
+        if self.discovery is not None and self._rediscovered(ratios, lights, frame.index):
+            lights = self._current(frame.timestamp)
+            estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
+        discover_ms = 1e3 * (time.perf_counter() - found_at)
         timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
+        timing["discover"] = discover_ms
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return dataclasses.replace(estimate, timing_ms=timing)
 
@@ -261,6 +297,9 @@ class LiveEstimator:
         """Forget the lights (a cut in the recording): the next frame waits for the solver."""
         self.background.reset()
         self._lights = None
+        self._answer = None
+        self._velocity, self._steady = {}, {}
+        self._jumped, self._blocks = {}, None
         self._count = 0
         self.solved_frame = -1
 
@@ -268,9 +307,49 @@ class LiveEstimator:
         self.background.submit(ratios, frame=frame.index, timestamp=frame.timestamp, full=full)
 
     def _take(self, solved: Solved | None) -> None:
-        if solved is not None:
-            self._lights = solved.lights
-            self.solved_frame = solved.frame
+        if solved is None:
+            return
+        answer = Answer.of(solved.timestamp, solved.lights)
+        if self._answer is not None:
+            velocity = velocities(self._answer, answer, self.predict)
+            self._velocity, self._steady = velocity, steady(self._velocity, velocity, self.predict)
+        self._lights, self._answer = solved.lights, answer
+        self.solved_frame = solved.frame
+        # A light found here stays found until the solver answers for a frame that shows
+        # its jump (its answer then has it, or knows better).
+        self._jumped = {
+            light_id: (seen, found)
+            for light_id, (seen, found) in self._jumped.items()
+            if solved.frame < seen
+        }
+
+    def _current(self, timestamp: float) -> list[TrackedLight]:
+        """The last answer's lights as of ``timestamp``: those moving carried on at their
+        velocities, those that jumped where the frame path found them."""
+        lights = self._lights or []
+        if self._steady and self._answer is not None:
+            elapsed = timestamp - self._answer.timestamp
+            lights = predicted(lights, self._steady, elapsed, self.predict)
+        return [self._jumped[x.id][1] if x.id in self._jumped else x for x in lights]
+
+    def _rediscovered(self, ratios: FrameRatios, lights: list[TrackedLight], frame: int) -> bool:
+        """Whether, the frame's shadows having moved since the last frame's, a light's map
+        explained them worse than a direction of the discovery's bank, which it was moved
+        to (:mod:`lightest.solve.discover`)."""
+        assert self.discovery is not None
+        ratio = self.discovery.blocks(ratios.delta)
+        before, self._blocks = self._blocks, ratio
+        render = self.estimator.solver.render
+        if before is None or render is None or not self.discovery.changed(ratio, before):
+            return False
+        found = self.discovery.moved(ratio, [x.visibility for x in lights])
+        if found is None:
+            return False
+        light = lights[found[0]]
+        position = self.discovery.position(found[1], light.fitted)
+        visibility = render(position[None])[0].astype(np.float32)
+        self._jumped[light.id] = (frame, TrackedLight(light.id, position, position, visibility))
+        return True
 
 
 @contextlib.contextmanager
@@ -280,12 +359,18 @@ def open_live(
     config: EstimatorConfig | None = None,
     *,
     lag: int | None = None,
+    predict: PredictConfig | None = None,
+    discover: DiscoverConfig | None = None,
 ) -> Iterator[LiveEstimator]:
     """A :class:`LiveEstimator` of ``scene``: the frame path's estimator first, so that the
     solver's, in its process, reads the shadow maps this one computed from the cache; both
-    closed on the way out."""
+    closed on the way out. ``predict`` and ``discover``: options of the frame path's
+    prediction and discovery (:mod:`lightest.solve.predict`, :mod:`lightest.solve.discover`;
+    default on)."""
+    discover = DiscoverConfig() if discover is None else discover
     with (
         LightEstimator(scene, intrinsics, config=config) as estimator,
         BackgroundSolver(scene, intrinsics, config) as background,
     ):
-        yield LiveEstimator(estimator, background, lag=lag)
+        discovery = estimator.discovery(discover) if discover.enabled else None
+        yield LiveEstimator(estimator, background, lag=lag, predict=predict, discovery=discovery)

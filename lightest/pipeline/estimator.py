@@ -38,6 +38,7 @@ from lightest.solve import (
     SolverConfig,
     sample_blocks,
 )
+from lightest.solve.discover import DirectionBank, DiscoverConfig, Discovery
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -208,6 +209,28 @@ class LightEstimator:
             grid=SampleGrid(self.pooling.mask),
             config=config,
         )
+
+    def discovery(self, config: DiscoverConfig | None = None) -> Discovery:
+        """The frame path's bank of directions (:mod:`lightest.solve.discover`), its shadows
+        rendered on the search level's samples when there is one (several times cheaper)
+        at the candidates' median distance."""
+        config = DiscoverConfig() if config is None else config
+        step = self.config.search_pool or 1
+        renderer = self.search_renderer or self.renderer
+        search = block_pooling(self.pooling.mask, step)
+        blocks = block_pooling(search.mask, max(1, config.block // step))
+        plane = self.scene.geometry.plane
+        centre = self.space.centre
+        radius = float(np.median(np.linalg.norm(self.bank.positions - centre, axis=1)))
+        bank = DirectionBank.build(
+            functools.partial(self._render, renderer=renderer),
+            blocks.mean,
+            (plane.normal, plane.offset),
+            centre,
+            radius,
+            config,
+        )
+        return Discovery(bank, lambda values: blocks.mean(search.mean(values)), config)
 
     def _render(
         self, positions: npt.NDArray[np.floating], *, renderer: ShadowRenderer | None = None
