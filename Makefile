@@ -73,11 +73,12 @@ format: setup
 	$(VENV)/bin/ruff check --fix .
 
 # The secure profile's local CA, certificates and configs (README "Secure profile"), once:
-# lightest certs never overwrites them.
+# lightest certs never overwrites them. The target is the newest identity's certificate, so
+# a folder made before the compositor had its own is refused by name rather than kept.
 CERTS ?= certs
-certs: $(CERTS)/ca.pem
+certs: $(CERTS)/compositor.pem
 
-$(CERTS)/ca.pem: | $(STAMP)
+$(CERTS)/compositor.pem: | $(STAMP)
 	$(PY) -m lightest certs $(CERTS)
 
 clean:

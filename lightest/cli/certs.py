@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lightest.service.certs import CLIENT_CN, DAYS, ESTIMATOR_CN
+from lightest.service.certs import CLIENT_CN, COMPOSITOR_CN, DAYS, ESTIMATOR_CN
 
 if TYPE_CHECKING:
     import argparse
@@ -18,14 +18,16 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         description=(
             "Write into DIR (created if missing) a local certificate authority (ca.pem, "
             f"ca.key), the estimator's certificate (estimator.pem/.key, CN {ESTIMATOR_CN}, "
-            "for localhost, 127.0.0.1, ::1 and each --host) and a client's (client.pem/.key, "
+            "for localhost, 127.0.0.1, ::1 and each --host), the compositor's "
+            f"(compositor.pem/.key, CN {COMPOSITOR_CN}) and a client's (client.pem/.key, "
             f"CN {CLIENT_CN}), valid {DAYS} days, keys readable by their owner only; and "
-            "estimator.json5 and client.json5, the secure profile's zenoh configs naming "
-            "them: lightest serve --config DIR/estimator.json5, lightest composite --config "
+            "estimator.json5, compositor.json5 and client.json5, the secure profile's zenoh "
+            "configs naming them: lightest serve --config DIR/estimator.json5, lightest "
+            "composite --config DIR/compositor.json5, other subscribers --config "
             "DIR/client.json5. Over TLS with client certificates, only the estimator's "
-            "identity may put on lightest/**; a client subscribes, queries and puts its "
-            "composites. Never overwrites: a DIR that holds any of these files is an error. "
-            "Needs the openssl command (OpenSSL 3)."
+            "identity may put on lightest/**, except lightest/*/composite, where only the "
+            "compositor's may; a client subscribes and queries. Never overwrites: a DIR that "
+            "holds any of these files is an error. Needs the openssl command (OpenSSL 3)."
         ),
     )
     parser.add_argument("dir", metavar="DIR", type=Path, help="output folder")
@@ -50,5 +52,5 @@ def run(args: argparse.Namespace) -> int:
         make_certs(args.dir, hosts=args.host)
     except CertsError as err:
         raise UsageError(str(err)) from err
-    print(f"wrote the CA, estimator and client certificates and configs to {args.dir}")
+    print(f"wrote the CA, estimator, compositor and client certificates and configs to {args.dir}")
     return 0

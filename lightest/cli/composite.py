@@ -55,7 +55,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "--config",
         metavar="FILE",
         type=Path,
-        help="zenoh JSON5 config, such as the client.json5 of lightest certs",
+        help="zenoh JSON5 config, such as the compositor.json5 of lightest certs",
     )
     parser.add_argument(
         "--exposure",

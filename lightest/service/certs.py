@@ -2,9 +2,10 @@
 
 The secure profile (``app/zenoh-secure-*.json5``) runs zenoh over TLS with client certificates
 and access control by certificate common name: only :data:`ESTIMATOR_CN` may put on
-``lightest/**``, :data:`CLIENT_CN` may subscribe, query and put its composites.
-:func:`make_certs` writes a CA, a certificate of each identity signed by it, and the two
-configs with the folder's absolute paths filled in. It calls the ``openssl`` command (OpenSSL
+``lightest/**`` but ``lightest/*/composite``, where only :data:`COMPOSITOR_CN` may (its
+pictures); :data:`CLIENT_CN` may subscribe and query only, so a client cannot forge either.
+:func:`make_certs` writes a CA, a certificate of each identity signed by it, and a config of
+each with the folder's absolute paths filled in. It calls the ``openssl`` command (OpenSSL
 3), so no Python crypto package is needed; the P-256 keys are written in a private temporary
 folder and moved into place readable by their owner only.
 """
@@ -24,10 +25,19 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-__all__ = ["CLIENT_CN", "ESTIMATOR_CN", "FILES", "TEMPLATES", "CertsError", "make_certs"]
+__all__ = [
+    "CLIENT_CN",
+    "COMPOSITOR_CN",
+    "ESTIMATOR_CN",
+    "FILES",
+    "TEMPLATES",
+    "CertsError",
+    "make_certs",
+]
 
 #: Common names the access control of ``zenoh-secure-estimator.json5`` knows.
 ESTIMATOR_CN = "lightest-estimator"
+COMPOSITOR_CN = "lightest-compositor"
 CLIENT_CN = "lightest-client"
 CA_CN = "lightest local CA"
 #: Validity of the certificates (days): they are for testing, made again in a second.
@@ -37,15 +47,18 @@ _APP = Path(__file__).resolve().parents[2] / "app"
 #: The configs written beside the certificates, from these templates of ``app/``.
 TEMPLATES = {
     "estimator.json5": _APP / "zenoh-secure-estimator.json5",
+    "compositor.json5": _APP / "zenoh-secure-compositor.json5",
     "client.json5": _APP / "zenoh-secure-client.json5",
 }
 #: Every file :func:`make_certs` writes.
 FILES = (
     "ca.key",
     "estimator.key",
+    "compositor.key",
     "client.key",
     "ca.pem",
     "estimator.pem",
+    "compositor.pem",
     "client.pem",
     *TEMPLATES,
 )
@@ -110,6 +123,7 @@ def _write(work: Path, folder: Path, openssl: str, san: str) -> None:
     # The estimator's certificate serves its listener and its --connect to another estimator.
     identities = {
         "estimator": (ESTIMATOR_CN, "serverAuth,clientAuth", san),
+        "compositor": (COMPOSITOR_CN, "clientAuth", f"DNS:{COMPOSITOR_CN}"),
         "client": (CLIENT_CN, "clientAuth", f"DNS:{CLIENT_CN}"),
     }
     for name, (common_name, usage, alt_names) in identities.items():

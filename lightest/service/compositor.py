@@ -124,7 +124,7 @@ def parse_frame(message: Message) -> tuple[int, float, npt.NDArray[np.uint8]]:
 
 
 def zenoh_config(path: Path | None = None, *, connect: Sequence[str] = ()) -> zenoh.Config:
-    """The zenoh config of ``path`` (such as the secure profile's client config), connected to
+    """The zenoh config of ``path`` (such as the secure profile's compositor config), connected to
     ``connect`` when given; without ``path``, a peer listening on loopback only, no multicast
     scouting, connected to ``connect`` (by default where ``lightest serve`` listens by
     default). Raises ``zenoh.ZError`` on a bad file or endpoint."""

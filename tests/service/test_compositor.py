@@ -225,7 +225,7 @@ def _in_process(
     compositor is stopped and must have ended without an exception."""
     protocol = "tcp" if certs is None else "tls"
     endpoint = f"{protocol}/127.0.0.1:{_free_port()}"
-    client = None if certs is None else certs / "client.json5"
+    client = None if certs is None else certs / "compositor.json5"
     scene = tmp_path / "scene.json"
     scene.write_text(json.dumps(SCENE))
     out = tmp_path / "out"
@@ -396,24 +396,37 @@ def test_hostile_messages_are_dropped_with_bounded_warnings(
 
 def test_secure_compositor_never_sees_a_clients_forged_lights(tmp_path: Path) -> None:
     """Issue 24 §5: in the secure profile a forged lights + frame pair from a peer with the
-    client certificate is not rendered (the estimator's access control drops it)."""
+    client certificate is not rendered, and its forged composite never reaches a client
+    subscriber, which does receive the compositor's (the estimator's access control)."""
     certs = tmp_path / "certs"
     make_certs(certs)
     jpeg = _jpeg()
+    composites: list[bytes] = []
     with (
         _in_process(tmp_path, certs) as (session, out, endpoint),
         zenoh.open(load_config(certs / "client.json5", connect=[endpoint])) as forger,
+        zenoh.open(load_config(certs / "client.json5", connect=[endpoint])) as viewer,
     ):
+        viewer.declare_subscriber(
+            "lightest/t/composite", lambda sample: composites.append(sample.payload.to_bytes())
+        )
         deadline = time.monotonic() + 30
         frame = 0
-        while len(_rendered(out)) < 3 and time.monotonic() < deadline:
+        while (len(_rendered(out)) < 3 or len(composites) < 3) and time.monotonic() < deadline:
             _publish(forger, "t", 99999, jpeg)
+            _put(forger, "composite", jpeg, None)
             _publish(session, "t", frame, jpeg)
             frame += 1
             time.sleep(0.05)
+        _put(forger, "composite", jpeg, None)
+        time.sleep(0.5)  # the forger's last composite has had time to arrive
     rendered = _rendered(out)
     assert len(rendered) >= 3
     assert 99999 not in rendered
+    assert len(composites) >= 3
+    # The compositor's pictures (its JPEG of the rendered box), never the forger's grey frame.
+    assert jpeg not in composites
+    assert all(payload.startswith(b"\xff\xd8") for payload in composites)
 
 
 def test_frames_of_another_size_make_the_camera_asked_for_again(

@@ -16,7 +16,14 @@ import pytest
 import zenoh
 
 from lightest.cli import main
-from lightest.service.certs import FILES, TEMPLATES, make_certs
+from lightest.service.certs import (
+    CLIENT_CN,
+    COMPOSITOR_CN,
+    ESTIMATOR_CN,
+    FILES,
+    TEMPLATES,
+    make_certs,
+)
 from lightest.service.serve import load_config
 
 if TYPE_CHECKING:
@@ -47,7 +54,8 @@ def _estimator(certs: Path, endpoint: str, *, acl: bool = True) -> zenoh.Session
 
 
 def _client(certs: Path, endpoint: str, role: str = "client") -> zenoh.Session:
-    """A session of ``role``'s config (``client``, or ``estimator``: a second estimator)."""
+    """A session of ``role``'s config (``client``, ``compositor``, or ``estimator``: a second
+    estimator)."""
     config = load_config(certs / f"{role}.json5", connect=[endpoint])
     if role == "estimator":
         config.insert_json5("listen/endpoints", "[]")
@@ -79,10 +87,24 @@ def test_certs_writes_keys_private_and_configs_of_its_folder(certs: Path) -> Non
         text = (certs / name).read_text()
         assert '"certs/' not in text
         assert f'"{certs}/ca.pem"' in text
-    config = load_config(certs / "client.json5")
-    assert json.loads(config.get_json("transport/link/tls/connect_certificate")) == str(
-        certs / "client.pem"
-    )
+    for role in ("compositor", "client"):
+        config = load_config(certs / f"{role}.json5")
+        tls = json.loads(config.get_json("transport/link/tls"))
+        assert tls["connect_certificate"] == str(certs / f"{role}.pem")
+        assert tls["connect_private_key"] == str(certs / f"{role}.key")
+    for role, common_name in [
+        ("estimator", ESTIMATOR_CN),
+        ("compositor", COMPOSITOR_CN),
+        ("client", CLIENT_CN),
+    ]:
+        pem = certs / f"{role}.pem"
+        subject = subprocess.run(
+            ["openssl", "x509", "-in", str(pem), "-noout", "-subject", "-nameopt", "RFC2253"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        assert subject.strip() == f"subject=CN={common_name}"
 
 
 def test_templates_name_the_folder_of_make_certs_and_deny_by_default() -> None:
@@ -167,10 +189,13 @@ def test_a_peer_without_our_certificate_cannot_connect(
 
 
 @pytest.mark.parametrize("acl", [True, False], ids=["access control", "control: none"])
-def test_a_client_cannot_put_lights_an_estimator_can(certs: Path, acl: bool) -> None:
-    """A client's lights never reach a subscriber, though its composites do (it is
-    connected); a second estimator's and the listening estimator's own lights do. Without
-    the access control the client's lights arrive: the test sees a forgery."""
+def test_only_the_estimators_put_lights_and_only_the_compositor_composites(
+    certs: Path, acl: bool
+) -> None:
+    """A client's lights and composites, the compositor's lights and a second estimator's
+    composites never reach a subscriber; the compositor's composites, a second estimator's
+    and the listening estimator's own lights do. Without the access control the forgeries
+    arrive: the test sees them."""
     endpoint = _endpoint()
     received: list[tuple[str, bytes]] = []
 
@@ -181,23 +206,29 @@ def test_a_client_cannot_put_lights_an_estimator_can(certs: Path, acl: bool) -> 
         _estimator(certs, endpoint, acl=acl) as estimator,
         _client(certs, endpoint) as subscriber,
         _client(certs, endpoint) as forger,
+        _client(certs, endpoint, role="compositor") as compositor,
         _client(certs, endpoint, role="estimator") as second,
     ):
         subscriber.declare_subscriber("lightest/s/**", keep)
+        puts = {
+            forger: [("lights", b"client"), ("composite", b"client")],
+            compositor: [("lights", b"compositor"), ("composite", b"compositor")],
+            second: [("lights", b"second"), ("composite", b"second")],
+            estimator: [("lights", b"first")],
+        }
 
         def put() -> None:
-            forger.put("lightest/s/lights", b"forged")
-            forger.put("lightest/s/composite", b"composite")
-            second.put("lightest/s/lights", b"second")
-            estimator.put("lightest/s/lights", b"first")
+            for session, messages in puts.items():
+                for topic, payload in messages:
+                    session.put(f"lightest/s/{topic}", payload)
 
-        expected = {("lightest/s/lights", b"first"), ("lightest/s/lights", b"second")}
-        expected.add(("lightest/s/composite", b"composite"))
-        assert _wait(lambda: expected <= set(received), put)
-        put()  # what the forger sent last, before its composite, has had time to arrive
+        sent = {(f"lightest/s/{t}", p) for messages in puts.values() for t, p in messages}
+        allowed = {("lightest/s/lights", b"first"), ("lightest/s/lights", b"second")}
+        allowed.add(("lightest/s/composite", b"compositor"))
+        assert _wait(lambda: (allowed if acl else sent) <= set(received), put)
+        put()  # what each sent last, the forgeries among it, has had time to arrive
         time.sleep(0.5)
-    forged = ("lightest/s/lights", b"forged") in received
-    assert forged is not acl
+    assert set(received) == (allowed if acl else sent)
 
 
 def test_a_client_subscribes_and_queries_but_answers_no_query(certs: Path) -> None:
