@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from lightest.synth.shapes import KINDS
+from lightest.synth.textures import PICTURES, TEXTURES
 
 #: Timeline segments, in recording order.
 SEGMENTS = ("reference", "static", "move", "switch", "dim")
@@ -37,10 +38,26 @@ class SceneConfig:
     pitch_deg: Range = (35.0, 60.0)
     roll_deg: float = 4.0
     plane_size_m: tuple[float, float] = (2.0, 1.6)
+    #: Brightness of the table's tint: the linear albedo of its brightest channel.
+    table_albedo: Range = (0.35, 0.6)
+    #: The table is its tint times a texture in [1 - contrast, 1].
+    table_contrast: Range = (0.3, 0.5)
+    #: Lowest channel of a drawn albedo (table, patches, occluders) over its highest, each
+    #: drawn in [hue_floor, 1]: 1 is grey, near 0 strongly saturated colours.
+    hue_floor: float = 0.55
+    #: What the table, its patches and the occluders are textured with: photographs of
+    #: :data:`~lightest.synth.textures.TEXTURES`, colour pictures of ``PICTURES``.
+    textures: tuple[str, ...] = TEXTURES
+    #: Printed pictures lying on the table (a photograph, a magazine page), [lo, hi] of them:
+    #: one of ``PICTURES`` at full contrast on white paper each.
+    prints: tuple[int, int] = (0, 0)
 
     occluders: int = 3
     occluder_kinds: tuple[str, ...] = KINDS
     occluder_size_m: Range = (0.05, 0.30)
+    #: Chance that a box or cylinder is thin and tall instead: a pole, a bottle, a book on
+    #: its edge (:data:`~lightest.synth.layout.THIN_M` wide, ``TALL_M`` high).
+    thin_occluders: float = 0.0
 
     lights: int = 2
     #: Distance (m) of each light from the plane centre.
@@ -52,6 +69,11 @@ class SceneConfig:
     #: drawn after everything else, so a seed gives the same scene, noise included, at any
     #: radius; at (0, 0) nothing is drawn and the recording is that of a point-light scene.
     light_radius_m: Range = (0.0, 0.0)
+    #: With two lights or more, one of them (drawn) takes this share of the lights'
+    #: irradiance at the plane centre, the others sharing the rest as they would have: a
+    #: weak light, whose shadows (where it alone is blocked) are faint. None: no light is
+    #: made weak. One light has the whole share.
+    weak_light: Range | None = None
     #: Smallest azimuth difference between two lights (degrees), so their shadows differ.
     light_separation_deg: float = 50.0
     #: Tinted lights take a color temperature in ``cct_k``; otherwise they are white.
@@ -124,6 +146,19 @@ class SceneConfig:
             "light_radius_m must be a range of radii >= 0": 0
             <= self.light_radius_m[0]
             <= self.light_radius_m[1],
+            "table_albedo must be a range within [0, 1]": 0
+            <= self.table_albedo[0]
+            <= self.table_albedo[1]
+            <= 1,
+            "table_contrast must be a range within [0, 1]": 0
+            <= self.table_contrast[0]
+            <= self.table_contrast[1]
+            <= 1,
+            "hue_floor must be in [0, 1]": 0 <= self.hue_floor <= 1,
+            "prints must be a range of counts >= 0": 0 <= self.prints[0] <= self.prints[1],
+            "thin_occluders must be in [0, 1]": 0 <= self.thin_occluders <= 1,
+            "weak_light must be a range of shares within (0, 1)": self.weak_light is None
+            or 0 < self.weak_light[0] <= self.weak_light[1] < 1,
         }
         for message, ok in checks.items():
             if not ok:
@@ -131,6 +166,9 @@ class SceneConfig:
         unknown = set(self.occluder_kinds) - set(KINDS)
         if unknown or not self.occluder_kinds:
             msg = f"occluder kinds must be among {', '.join(KINDS)}"
+            raise ValueError(msg)
+        if not self.textures or set(self.textures) - set(TEXTURES + PICTURES):
+            msg = f"textures must be among {', '.join(TEXTURES + PICTURES)}"
             raise ValueError(msg)
 
     @property
@@ -156,12 +194,30 @@ class SceneConfig:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """The fields as a JSON object; ``light_radius_m`` only for area lights, so the
-        truth of a point-light scene reads as it did before lights had a size."""
+        """The fields as a JSON object; ``light_radius_m`` only for area lights and the
+        fields of :data:`_VARIETY` only away from their defaults, so the truth of a scene
+        without them reads as it did before they were."""
         data = dataclasses.asdict(self)
         if not self.area_lights:
             del data["light_radius_m"]
+        for name in _VARIETY:
+            if getattr(self, name) == getattr(_PLAIN, name):
+                del data[name]
         return data
+
+
+#: The fields of the varied surfaces, occluders and lights (the varied preset), later than
+#: the shipped recordings.
+_VARIETY = (
+    "table_albedo",
+    "table_contrast",
+    "hue_floor",
+    "textures",
+    "prints",
+    "thin_occluders",
+    "weak_light",
+)
+_PLAIN = SceneConfig()
 
 
 # The embedded recordings/default: short enough to ship, every segment present.
@@ -181,4 +237,19 @@ PRESETS: dict[str, SceneConfig] = {
     # The default recording under lamps of 0-3 cm radius: soft shadows, penumbrae up to
     # about 2 cm wide on the table.
     "soft": _DEFAULT.replace(light_radius_m=(0.0, 0.03)),
+    # The soft recording as varied as the world: dark to bright, saturated and
+    # photograph-like surfaces, one to three printed pictures, five occluders, thin and tall
+    # ones among them, three lights, one of them weak (a share of 0.15-0.3).
+    "varied": _DEFAULT.replace(
+        light_radius_m=(0.0, 0.03),
+        table_albedo=(0.03, 0.7),
+        table_contrast=(0.3, 0.9),
+        hue_floor=0.05,
+        textures=TEXTURES + PICTURES,
+        prints=(1, 3),
+        occluders=5,
+        thin_occluders=0.4,
+        lights=3,
+        weak_light=(0.15, 0.3),
+    ),
 }

@@ -13,7 +13,7 @@ import numpy as np
 from lightest.color import cct_to_rgb
 from lightest.interfaces import Extrinsics, Intrinsics
 from lightest.synth.shapes import Occluder, ScenePlane
-from lightest.synth.textures import TEXTURES, Patch, PlaneMaterial
+from lightest.synth.textures import PICTURES, Patch, PlaneMaterial
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -118,16 +118,27 @@ def draw_plane(config: SceneConfig, rng: np.random.Generator) -> ScenePlane:
     )
 
 
-def _albedo(rng: np.random.Generator, lo: float, hi: float) -> tuple[float, float, float]:
-    """A random linear albedo: a brightness in [lo, hi] and a moderate hue."""
+#: Side (m) of a printed picture: from a photograph to a magazine page.
+PRINT_M = (0.1, 0.3)
+#: Width and height (m) of a thin and tall occluder.
+THIN_M = (0.01, 0.03)
+TALL_M = (0.25, 0.4)
+
+
+def _albedo(
+    rng: np.random.Generator, lo: float, hi: float, hue_floor: float
+) -> tuple[float, float, float]:
+    """A random linear albedo: a brightness in [lo, hi] and a hue whose channels are at
+    least ``hue_floor`` of the brightest."""
     level = rng.uniform(lo, hi)
-    hue = rng.uniform(0.55, 1.0, 3)
+    hue = rng.uniform(hue_floor, 1.0, 3)
     rgb = level * hue / hue.max()
     return (float(rgb[0]), float(rgb[1]), float(rgb[2]))
 
 
 def draw_material(config: SceneConfig, rng: np.random.Generator) -> PlaneMaterial:
     w, h = config.plane_size_m
+    floor = config.hue_floor
     patches = []
     for _ in range(int(rng.integers(2, 6))):
         textured = rng.random() < 0.4
@@ -136,8 +147,8 @@ def draw_material(config: SceneConfig, rng: np.random.Generator) -> PlaneMateria
                 centre=(float(rng.uniform(-0.45, 0.45) * w), float(rng.uniform(-0.4, 0.4) * h)),
                 size=(float(rng.uniform(0.1, 0.45)), float(rng.uniform(0.08, 0.35))),
                 angle=float(rng.uniform(0, math.pi)),
-                albedo=_albedo(rng, 0.12, 0.65),
-                texture=str(rng.choice(TEXTURES)) if textured else None,
+                albedo=_albedo(rng, 0.12, 0.65, floor),
+                texture=str(rng.choice(config.textures)) if textured else None,
                 tile_m=float(rng.uniform(0.2, 0.5)),
             )
         )
@@ -147,15 +158,34 @@ def draw_material(config: SceneConfig, rng: np.random.Generator) -> PlaneMateria
             centre=(0.0, float(rng.uniform(-0.3, 0.3) * h)),
             size=(2 * w, float(rng.uniform(0.03, 0.1))),
             angle=float(rng.uniform(-0.3, 0.3)),
-            albedo=_albedo(rng, 0.1, 0.6),
+            albedo=_albedo(rng, 0.1, 0.6, floor),
         )
     )
-    return PlaneMaterial(
-        texture=str(rng.choice(TEXTURES)),
-        albedo=_albedo(rng, 0.35, 0.6),
+    material = PlaneMaterial(
+        texture=str(rng.choice(config.textures)),
+        albedo=_albedo(rng, *config.table_albedo, floor),
         tile_m=float(rng.uniform(0.3, 0.6)),
-        contrast=float(rng.uniform(0.3, 0.5)),
+        contrast=float(rng.uniform(*config.table_contrast)),
         patches=tuple(patches),
+    )
+    if config.prints[1] == 0:  # nothing drawn: the scene is that of a table without prints
+        return material
+    prints = tuple(_print(rng) for _ in range(int(rng.integers(*config.prints, endpoint=True))))
+    return dataclasses.replace(material, patches=material.patches + prints)
+
+
+def _print(rng: np.random.Generator) -> Patch:
+    """A printed picture near the middle of the table (where the occluders stand): white
+    paper of 0.75-0.9 albedo, upright within 30 degrees, the picture spanning it once."""
+    size = rng.uniform(*PRINT_M, 2)
+    return Patch(
+        centre=(float(rng.uniform(-0.4, 0.4)), float(rng.uniform(-0.35, 0.35))),
+        size=(float(size[0]), float(size[1])),
+        angle=float(rng.uniform(-0.5, 0.5)),
+        albedo=(float(rng.uniform(0.75, 0.9)),) * 3,
+        texture=str(rng.choice(PICTURES)),
+        tile_m=float(size.max()),
+        contrast=1.0,
     )
 
 
@@ -163,7 +193,6 @@ def draw_occluders(
     config: SceneConfig, plane: ScenePlane, color: Intrinsics, rng: np.random.Generator
 ) -> tuple[Occluder, ...]:
     """Occluders standing on the plane, apart from each other, near the image centre."""
-    lo, hi = config.occluder_size_m
     placed: list[tuple[Array, float]] = []
     occluders: list[Occluder] = []
     up = plane.normal
@@ -171,7 +200,8 @@ def draw_occluders(
         for _attempt in range(2000):
             kind = str(rng.choice(config.occluder_kinds))
             uv = rng.uniform(-1, 1, 2) * (0.35, 0.3)
-            footprint, occluder = _solid(kind, plane.point(uv[None])[0], up, plane, lo, hi, rng)
+            base = plane.point(uv[None])[0]
+            footprint, occluder = _solid(kind, base, up, plane, config, rng)
             if all(np.hypot(*(uv - c)) > footprint + r + 0.03 for c, r in placed) and _in_view(
                 occluder, color
             ):
@@ -189,16 +219,25 @@ def _solid(
     base: Array,
     up: Array,
     plane: ScenePlane,
-    lo: float,
-    hi: float,
+    config: SceneConfig,
     rng: np.random.Generator,
 ) -> tuple[float, Occluder]:
     """An occluder of ``kind`` whose bottom touches the plane at ``base``; and its footprint
     radius on the plane."""
+    lo, hi = config.occluder_size_m
     yaw = rng.uniform(0, 2 * math.pi)
     x_axis = math.cos(yaw) * plane.axes[0] + math.sin(yaw) * plane.axes[1]
     rotation = np.stack([x_axis, np.cross(up, x_axis), up], axis=1)
-    if kind == "box":
+    # Drawn only when asked for, so that a scene without thin occluders is what it was.
+    thin = kind != "sphere" and config.thin_occluders > 0 and rng.random() < config.thin_occluders
+    if thin:
+        width, height = rng.uniform(*THIN_M), rng.uniform(*TALL_M)
+        # A cylinder is a pole; a box a board or a book on its edge, up to half as long as
+        # it is high.
+        depth = width if kind == "cylinder" else rng.uniform(width, height / 2)
+        size = np.array([width, depth, height])
+        footprint = float(np.hypot(width, depth) / 2)
+    elif kind == "box":
         size = rng.uniform(lo, hi, 3)
         footprint = float(np.hypot(size[0], size[1]) / 2)
     elif kind == "cylinder":
@@ -215,8 +254,8 @@ def _solid(
         base + up * size[2] / 2,
         rotation,
         size,
-        np.array(_albedo(rng, 0.15, 0.7)),
-        str(rng.choice(TEXTURES)) if textured else None,
+        np.array(_albedo(rng, 0.15, 0.7, config.hue_floor)),
+        str(rng.choice(config.textures)) if textured else None,
     )
     return footprint, occluder
 
@@ -257,6 +296,10 @@ def draw_lights(
 ) -> tuple[tuple[SceneLight, ...], float, tuple[float, float, float]]:
     ambient = float(rng.uniform(*config.ambient))
     weights = 1.0 + rng.random(config.lights)
+    if config.weak_light is not None and config.lights > 1:
+        weak = int(rng.integers(config.lights))
+        share = rng.uniform(*config.weak_light)
+        weights[weak] = share / (1 - share) * (weights.sum() - weights[weak])
     intensities = (1.0 - ambient) * weights / weights.sum()
     azimuths: list[float] = []
     separation = math.radians(config.light_separation_deg)
