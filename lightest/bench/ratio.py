@@ -4,8 +4,10 @@ Recordings are rendered at 640x480 with ``lightest synth``'s default preset (at 
 into a temporary folder, read back through the ordinary recording and set-up path, and
 every non-reference frame's ratio map, of every variant, is scored against the rendered
 shadow mask: per recording for the default map, worst over each set for every variant, on
-the seeds the maps were tuned on and on validation seeds never tuned on (one to three
-lights, weak ones among them, soft shadows, strong exposure wander).
+the seeds the maps were tuned on and on validation seeds never tuned on, drawn by the varied
+preset (dark, saturated and photograph-like surfaces with printed pictures, two to five
+occluders with thin and tall ones, one to three lights with a weak one, soft shadows,
+strong exposure wander).
 """
 
 from __future__ import annotations
@@ -39,20 +41,25 @@ T = TypeVar("T")
 
 
 class SynthCase(NamedTuple):
-    """One recording of the suite: ``lightest synth --seed --lights --exposure-jitter``, its
-    lamps' radii drawn from 0 to ``light_radius_m`` (0: point lights)."""
+    """One recording of the suite: ``lightest synth --preset --seed --lights --occluders
+    --exposure-jitter``, its lamps' radii drawn from 0 to ``light_radius_m`` (0: point
+    lights); ``occluders`` None keeps the preset's."""
 
     seed: int
     lights: int
     exposure_jitter: float
     light_radius_m: float = 0.0
+    preset: str = "default"
+    occluders: int | None = None
 
     def describe(self) -> str:
-        lamps = f", lamps 0-{100 * self.light_radius_m:g} cm" if self.light_radius_m else ""
+        preset = "" if self.preset == "default" else f"{self.preset}, "
         plural = "s" if self.lights > 1 else ""
+        occluders = "" if self.occluders is None else f", {self.occluders} occluders"
+        lamps = f", lamps 0-{100 * self.light_radius_m:g} cm" if self.light_radius_m else ""
         return (
-            f"seed {self.seed} ({self.lights} light{plural}, jitter {self.exposure_jitter:g}"
-            f"{lamps})"
+            f"seed {self.seed} ({preset}{self.lights} light{plural}{occluders}, "
+            f"jitter {self.exposure_jitter:g}{lamps})"
         )
 
 
@@ -63,18 +70,20 @@ SCENES = ((0, 1), (1, 2), (2, 3))
 JITTERS = (0.25, 0.8, 1.0)
 #: The scenes the ratio maps were tuned on.
 TUNED = tuple(SynthCase(seed, lights, jitter) for jitter in JITTERS for seed, lights in SCENES)
-#: Seeds no option was ever tuned on, reported beside the tuned ones: one to three lights
-#: (with three, the weakest has a share of 0.19-0.23 of the irradiance, and the dimming
-#: segment takes a light down to 0.3 of its share), point lights and lamps of up to 3 cm
-#: (soft shadows), exposure wander from the default to the strongest of ``JITTERS``;
-#: the textures vary with the seed.
+#: Seeds no option was ever tuned on, reported beside the tuned ones, scenes of the varied
+#: preset: surfaces from near black to bright, saturated, photograph-like, with printed
+#: pictures; two to five occluders, about four in ten boxes and cylinders thin and tall;
+#: one to three lights, with two or three one of them weak (a share of 0.15-0.3 of the
+#: lights' irradiance, down to 0.3 of that in the dimming segment, so shadows where it alone
+#: is blocked are faint); point lights and lamps of up to 3 cm (soft shadows); exposure
+#: wander from the default to the strongest of ``JITTERS``.
 VALIDATION = (
-    SynthCase(501, 1, 0.5, 0.03),
-    SynthCase(502, 2, 0.25),
-    SynthCase(503, 2, 1.0, 0.03),
-    SynthCase(504, 3, 0.25, 0.03),
-    SynthCase(505, 3, 0.8),
-    SynthCase(506, 3, 0.5, 0.03),
+    SynthCase(501, 1, 0.5, 0.03, "varied", occluders=5),
+    SynthCase(502, 2, 0.25, 0.0, "varied", occluders=4),
+    SynthCase(503, 2, 1.0, 0.03, "varied", occluders=5),
+    SynthCase(504, 3, 0.25, 0.03, "varied", occluders=3),
+    SynthCase(505, 3, 0.8, 0.0, "varied", occluders=5),
+    SynthCase(506, 3, 0.5, 0.03, "varied", occluders=2),
 )
 SETS = (("tuned seeds", TUNED), ("validation seeds", VALIDATION))
 #: The default preset's 32 frames at 5 frames/s span the exposure wander's 2-6 s periods
@@ -191,13 +200,15 @@ def measure(path: Path) -> Measured:
 
 def _record(tmp: Path, case: SynthCase) -> Measured:
     """Render ``case`` at 640x480 into ``tmp`` and measure it."""
-    config = PRESETS["default"].replace(
+    preset = PRESETS[case.preset]
+    config = preset.replace(
         lights=case.lights,
+        occluders=preset.occluders if case.occluders is None else case.occluders,
         exposure_jitter=case.exposure_jitter,
         light_radius_m=(0.0, case.light_radius_m),
         fps=FPS,
     )
-    name = f"seed{case.seed}-jitter{case.exposure_jitter}"
+    name = f"{case.preset}-seed{case.seed}-jitter{case.exposure_jitter}"
     path = write_synth(tmp / name, generate_scene(config, case.seed), fmt="folder", progress=False)
     return measure(path)
 

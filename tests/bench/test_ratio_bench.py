@@ -71,6 +71,13 @@ def test_validation_seeds_are_apart_from_the_tuned() -> None:
         c.light_radius_m for c in VALIDATION
     )
     assert SynthCase(7, 3, 0.5, 0.03).describe() == "seed 7 (3 lights, jitter 0.5, lamps 0-3 cm)"
+    # Issue 23: the validation scenes are as varied as the world, up to five occluders.
+    assert {c.preset for c in VALIDATION} == {"varied"} and {c.preset for c in TUNED} == {"default"}
+    assert max(c.occluders or 0 for c in VALIDATION) == 5
+    assert (
+        SynthCase(8, 1, 0.25, preset="varied", occluders=5).describe()
+        == "seed 8 (varied, 1 light, 5 occluders, jitter 0.25)"
+    )
 
 
 def test_exposure_swing_is_the_widest_factor_either_way() -> None:
