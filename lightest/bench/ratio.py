@@ -74,9 +74,9 @@ TUNED = tuple(SynthCase(seed, lights, jitter) for jitter in JITTERS for seed, li
 #: preset: surfaces from near black to bright, saturated, photograph-like, with printed
 #: pictures; two to five occluders, about four in ten boxes and cylinders thin and tall;
 #: one to three lights, with two or three one of them weak (a share of 0.15-0.3 of the
-#: lights' irradiance, down to 0.3 of that in the dimming segment, so shadows where it alone
-#: is blocked are faint); point lights and lamps of up to 3 cm (soft shadows); exposure
-#: wander from the default to the strongest of ``JITTERS``.
+#: lights' irradiance, and 0.3 of that where the dimming segment dims it, as in seeds 502
+#: and 505), so shadows where it alone is blocked are faint; point lights and lamps of up to
+#: 3 cm (soft shadows); exposure wander from the default to the strongest of ``JITTERS``.
 VALIDATION = (
     SynthCase(501, 1, 0.5, 0.03, "varied", occluders=5),
     SynthCase(502, 2, 0.25, 0.0, "varied", occluders=4),

@@ -72,7 +72,7 @@ class SceneConfig:
     #: With two lights or more, one of them (drawn) takes this share of the lights'
     #: irradiance at the plane centre, the others sharing the rest as they would have: a
     #: weak light, whose shadows (where it alone is blocked) are faint. None: no light is
-    #: made weak. One light has the whole share.
+    #: made weak; nor is a scene's only light, which has the whole share.
     weak_light: Range | None = None
     #: Smallest azimuth difference between two lights (degrees), so their shadows differ.
     light_separation_deg: float = 50.0

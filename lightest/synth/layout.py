@@ -176,7 +176,7 @@ def draw_material(config: SceneConfig, rng: np.random.Generator) -> PlaneMateria
 
 def _print(rng: np.random.Generator) -> Patch:
     """A printed picture near the middle of the table (where the occluders stand): white
-    paper of 0.75-0.9 albedo, upright within 30 degrees, the picture spanning it once."""
+    paper of 0.75-0.9 albedo, within 30 degrees of upright, the picture spanning it once."""
     size = rng.uniform(*PRINT_M, 2)
     return Patch(
         centre=(float(rng.uniform(-0.4, 0.4)), float(rng.uniform(-0.35, 0.35))),
