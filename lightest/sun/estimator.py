@@ -16,7 +16,7 @@ from lightest.sun.boundary import BoundaryConfig, BoundaryFinder
 from lightest.sun.direction import (
     DirectionConfig,
     SunEstimate,
-    inlier_counts,
+    inlier_support,
     normal_bins,
     ransac_direction,
     sun_path_direction,
@@ -218,15 +218,17 @@ class SunEstimator:
     def _scored(self, boundary: Boundary, direction: Array) -> SunEstimate:
         """``direction`` as an estimate of ``boundary``: its distinct-bin inliers."""
         bins = normal_bins(boundary.normals, self.config.direction.bin_deg)
-        counts, mask = inlier_counts(
+        scored = inlier_support(
             direction[None], boundary, bins, self.config.direction.tolerance_deg
         )
-        return SunEstimate(direction, int(counts[0]), mask[0])
+        return SunEstimate(
+            direction, int(scored.counts[0]), scored.masks[0], support=float(scored.support[0])
+        )
 
     def _joint_path(self, results: list[FrameSun], stamps: Array) -> list[FrameSun]:
         """One clock offset for the whole stack: the sun-path index of frame 0 whose shifts
-        by the frames' clock differences collect the most inliers (each frame's counts
-        relative to its best); of equal ones the middle."""
+        by the frames' clock differences collect the most support (each frame's relative to
+        its best); of equal ones the middle."""
         assert self.path is not None and self._candidates is not None
         directions, times = self._candidates
         shift = np.rint((stamps - stamps[0]) / self.path.step_s).astype(np.intp)
@@ -237,13 +239,15 @@ class SunEstimator:
             if len(result.boundary.index) == 0:
                 continue
             bins = normal_bins(result.boundary.normals, config.bin_deg)
-            counts, _ = inlier_counts(directions, result.boundary, bins, config.tolerance_deg)
-            if counts.max() == 0:
+            support = inlier_support(
+                directions, result.boundary, bins, config.tolerance_deg
+            ).support
+            if support.max() == 0:
                 continue
             # A frame k steps after frame 0 takes candidate c0 + k; past the day, nothing.
             valid = np.arange(c) + k
             inside = (valid >= 0) & (valid < c)
-            score[inside] += counts[valid[inside]] / counts.max()
+            score[inside] += support[valid[inside]] / support.max()
         top = np.flatnonzero(score == score.max())
         first = int(top[len(top) // 2])
         out = []

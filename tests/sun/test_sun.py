@@ -101,7 +101,7 @@ def test_sun_direction_and_time_of_day_are_accurate(outdoor: Path) -> None:
         f"median ransac {np.median(ransac):.1f}, sun path {np.median(path):.1f} deg, "
         f"time {np.median(minutes):.1f} min"
     )
-    assert np.median(ransac) <= 10.0  # measured 7.3 (59 before the fixes of issue 6)
+    assert np.median(ransac) <= 10.0  # measured 8.1 (59 before the fixes of issue 6)
     assert np.median(path) <= 5.0  # measured 3.4
     assert np.median(minutes) <= 20.0  # measured 15
     # Boundary points lie on the curved objects, not on the flat ground's cast-shadow edges.
@@ -191,11 +191,11 @@ def test_the_stack_keeps_the_sun_on_one_day_path(outdoor: Path) -> None:
         f"{np.median(path):.1f} deg, time {np.median(minutes):.1f} min"
     )
     assert all(r.steady is not None for r in results)
-    assert np.median(constrained) <= 10.0  # measured 3.1 (5.3 per frame)
-    assert np.percentile(constrained, 90) <= 25.0  # measured 3.3
-    assert np.percentile(constrained, 90) < np.percentile(frame, 90)  # 8.7 per frame
-    assert np.median(path) <= 5.0  # measured 2.8
-    assert np.median(minutes) <= 20.0  # measured 12
+    assert np.median(constrained) <= 10.0  # measured 4.0 (8.1 per frame)
+    assert np.percentile(constrained, 90) <= 25.0  # measured 4.2
+    assert np.percentile(constrained, 90) < np.percentile(frame, 90)  # 10.6 per frame
+    assert np.median(path) <= 5.0  # measured 1.8
+    assert np.median(minutes) <= 20.0  # measured 8
     # One clock offset for the stack: the estimated times keep the frames' spacing.
     offsets = np.array([r.time for r in results]) - np.array(stack.timestamps)
     assert np.ptp(offsets) <= estimator.path.step_s

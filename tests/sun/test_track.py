@@ -73,7 +73,7 @@ def test_above_ground_prior_rejects_a_sun_below_the_ground() -> None:
     normals = np.cos(angles)[:, None] * basis[0] + np.sin(angles)[:, None] * basis[1]
     # Boundary vectors and normal turns point the sun's way, as across an attached edge.
     towards = np.tile(below, (12, 1))
-    boundary = Boundary(np.arange(12), towards, normals, 0.1 * towards)
+    boundary = Boundary(np.arange(12), towards, normals, 0.1 * towards, np.ones(12))
     config = DirectionConfig(bin_deg=2.0)
     paper = ransac_direction(boundary, config=config)
     assert paper.direction is not None and paper.direction @ below > 0.99
