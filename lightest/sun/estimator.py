@@ -197,14 +197,16 @@ class SunEstimator:
         stamps = np.asarray(timestamps, dtype=np.float64)
         results = [self.estimate(row) for row in luminances]
         found = [
-            (i, r.grounded.direction)
+            (i, r.grounded.direction, r.grounded.support)
             for i, r in enumerate(results)
             if r.grounded is not None and r.grounded.direction is not None
         ]
         circle = None
         if found:
-            index, directions = zip(*found, strict=True)
-            circle = fit_day_circle(np.array(directions), stamps[list(index)], up=self.up)
+            index, directions, support = zip(*found, strict=True)
+            circle = fit_day_circle(
+                np.array(directions), stamps[list(index)], up=self.up, weights=np.array(support)
+            )
         if circle is not None:
             on_circle = circle.at(stamps)
             results = [

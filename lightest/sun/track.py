@@ -51,9 +51,12 @@ def _unit(v: Array) -> Array:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def _pair_axes(a: Array, b: Array, angle: float, samples: int = 720) -> Array:
+def _pair_axes(a: Array, b: Array, angle: float, slack: float, samples: int = 720) -> Array:
     """(K, 3) unit axes about which a positive rotation by ``angle`` takes ``a`` to ``b``:
-    they lie on the great circle equidistant from both, where the turn equals ``angle``."""
+    they lie on the great circle equidistant from both, where the turn equals ``angle``.
+    Where noise has put ``a`` and ``b`` farther apart than ``angle`` turns (a path near a
+    great circle, the sun of the tropics), the axis whose turn comes closest, if within
+    ``slack`` (radians)."""
     normal = _unit(a - b)
     u = _unit(np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0]))
     v = np.cross(normal, u)
@@ -64,6 +67,9 @@ def _pair_axes(a: Array, b: Array, angle: float, samples: int = 720) -> Array:
     turn = np.arctan2(np.einsum("ij,ij->i", axes, np.cross(pa, pb)), np.einsum("ij,ij->i", pa, pb))
     diff = np.angle(np.exp(1j * (turn - angle)))
     crossing = np.flatnonzero((np.sign(diff) != np.sign(np.roll(diff, -1))) & (np.abs(diff) < 1))
+    if len(crossing) == 0:
+        closest = int(np.argmin(np.abs(diff)))
+        crossing = np.array([closest] if abs(diff[closest]) < slack else [], dtype=np.intp)
     return axes[crossing]
 
 
@@ -72,6 +78,7 @@ def fit_day_circle(
     times: Array,
     *,
     up: Array | None = None,
+    weights: Array | None = None,
     tolerance_deg: float = 12.0,
     pairs: int = 120,
     seed: int = 0,
@@ -79,12 +86,14 @@ def fit_day_circle(
     """The rotation at :data:`SUN_RATE` that best explains (F, 3) unit ``directions`` at (F,)
     ``times`` (s): RANSAC over (up to ``pairs``) pairs of frames at least half an hour apart
     (inliers within ``tolerance_deg``; paths past the largest declination and, with ``up``,
-    those that take a fitted frame below the ground are rejected), then a soft-L1
+    those that take a fitted frame below the ground are rejected; a path scores the
+    ``weights`` of its inliers, each frame's trust, 1 each without), then a soft-L1
     least-squares over the inliers. None without three frames that agree."""
     times = np.asarray(times, dtype=np.float64)
     f = len(directions)
     if f < 3:
         return None
+    weights = np.ones(f) if weights is None else np.asarray(weights, dtype=np.float64)
     tolerance = math.cos(math.radians(tolerance_deg))
     time0 = float(times[0])
     first, second = np.triu_indices(f, 1)
@@ -93,9 +102,10 @@ def fit_day_circle(
     if len(candidates) > pairs:
         rng = np.random.default_rng(seed)
         candidates = candidates[rng.choice(len(candidates), pairs, replace=False)]
-    best: tuple[int, float, DayCircle] | None = None
+    best: tuple[float, float, DayCircle] | None = None
     for i, j in candidates:
-        for axis in _pair_axes(directions[i], directions[j], SUN_RATE * (times[j] - times[i])):
+        turn = SUN_RATE * (times[j] - times[i])
+        for axis in _pair_axes(directions[i], directions[j], turn, math.radians(tolerance_deg)):
             if abs(axis @ directions[i]) > MAX_DECLINATION_SIN:
                 continue
             start = Rotation.from_rotvec(SUN_RATE * (time0 - times[i]) * axis).apply(directions[i])
@@ -104,11 +114,11 @@ def fit_day_circle(
             if up is not None and (path @ up < 0).any():
                 continue
             agree = np.einsum("ij,ij->i", path, directions)
-            count = int((agree > tolerance).sum())
-            score = (count, float(agree[agree > tolerance].sum()))
-            if best is None or score > best[:2]:
+            inside = agree > tolerance
+            score = (float(weights[inside].sum()), float(agree[inside].sum()))
+            if inside.sum() >= 3 and (best is None or score > best[:2]):
                 best = (*score, circle)
-    if best is None or best[0] < 3:
+    if best is None:
         return None
     return _refine(best[2], directions, times, tolerance_deg, tolerance)
 

@@ -80,3 +80,40 @@ def test_above_ground_prior_rejects_a_sun_below_the_ground() -> None:
     grounded = ransac_direction(boundary, config=config, up=np.array([0.0, 0.0, 1.0]))
     assert grounded.direction is None or grounded.direction[2] > 0
     assert grounded.inliers < paper.inliers
+
+
+def _circle(axis: np.ndarray, declination_deg: float, times: np.ndarray) -> DayCircle:
+    """A sun path about unit ``axis`` with the given declination, starting at ``times[0]``."""
+    side = np.cross(axis, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    tilt = math.radians(90 - declination_deg)
+    start = math.cos(tilt) * axis + math.sin(tilt) * side
+    return DayCircle(axis, start, times[0], np.ones(len(times), dtype=bool))
+
+
+def test_trusted_frames_outweigh_more_frames_that_agree_on_another_path() -> None:
+    times = 1.7e9 + np.linspace(0, 6 * 3600, 10)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    truth = _circle(axis, 17, times).at(times)
+    # Six frames on the same path turned 50 degrees away (cast edges taken for the sun).
+    wrong = Rotation.from_rotvec([0.0, math.radians(50), 0.0]).apply(truth)
+    chosen = np.arange(10) % 5 < 2  # frames 0, 1, 5, 6: the trusted ones
+    directions = np.where(chosen[:, None], truth, wrong)
+    weights = np.where(chosen, 5.0, 1.0)
+    alike = fit_day_circle(directions, times)
+    assert alike is not None and _degrees(alike.at(times), wrong).max() < 1.0
+    trusted = fit_day_circle(directions, times, weights=weights)
+    assert trusted is not None and _degrees(trusted.at(times), truth).max() < 1.0
+    assert set(np.flatnonzero(trusted.inliers)) == set(np.flatnonzero(chosen))
+
+
+def test_a_tropical_path_is_fitted_where_noise_outruns_the_sun() -> None:
+    # The sun on the equator turns on a great circle, the farthest a rotation at its rate
+    # can take a direction; spread 2 % wider, no pair of frames has an exact axis.
+    times = 1.7e9 + np.linspace(0, 8 * 3600, 17)
+    axis = np.array([0.0, -0.6, 0.8])
+    truth = _circle(axis, 0, times)
+    wide = truth._replace(time0=times[0]).at(times[0] + 1.02 * (times - times[0]))
+    circle = fit_day_circle(wide, times)
+    assert circle is not None
+    assert _degrees(circle.at(times), truth.at(times)).max() < 3.0
