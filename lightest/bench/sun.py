@@ -46,7 +46,9 @@ def run(
     """Per-frame cost (the whole stack's estimate over its frames) and accuracy pooled over
     the frames of each set's recordings, plus each recording's own medians (unscored) so a
     bad scene is not hidden by the pool. "ransac" is RANSAC under the priors (sun above the
-    ground, one day's path through the stack); "per-frame ransac" the paper's alone."""
+    ground, one day's path through the stack); "per-frame ransac" the paper's alone, 180
+    degrees where a frame's boundary has too little support for a direction (the share of
+    frames with one is a row of its own)."""
     tuned = [(seed, OutdoorConfig(frames=frames)) for seed in seeds]
     validation = [(seed, varied_outdoor(seed, frames=frames)) for seed in validation_seeds]
     pooled: dict[str, list[float]] = {}
@@ -104,6 +106,12 @@ def _set_rows(
             _p90(pooled["frame_ransac"]),
             "deg",
         ),
+        BenchRow(
+            "sun",
+            f"{label}: per-frame ransac (no priors) frames with a direction",
+            100 * float(np.mean(pooled["frame_found"])),
+            "%",
+        ),
         BenchRow("sun", f"{label}: ransac median error", _median(ransac), "deg", 10.0, False),
         BenchRow("sun", f"{label}: ransac p90 error", _p90(ransac), "deg", 25.0, False),
         BenchRow("sun", f"{label}: sun path median error", _median(path), "deg", 5.0, False),
@@ -140,7 +148,16 @@ def _measure(config: OutdoorConfig, seed: int) -> dict[str, list[float]]:
     path = SunPath.from_place(meta)
     estimator = SunEstimator(stack.points, stack.luminances, path=path)
     x, y = stack.points.pixels.T
-    names = ("ms", "frame_ransac", "ransac", "sun_path", "minutes", "accuracy", "coverage")
+    names = (
+        "ms",
+        "frame_ransac",
+        "frame_found",
+        "ransac",
+        "sun_path",
+        "minutes",
+        "accuracy",
+        "coverage",
+    )
     errors: dict[str, list[float]] = {name: [] for name in names}
     start = time.perf_counter()
     results = estimator.estimate_stack(stack.luminances, stack.timestamps)
@@ -148,6 +165,7 @@ def _measure(config: OutdoorConfig, seed: int) -> dict[str, list[float]]:
     for i, result in enumerate(results):
         want = meta["frames"][i]
         errors["frame_ransac"].append(_angle(result.ransac.direction, want["sun_direction"]))
+        errors["frame_found"].append(float(result.ransac.direction is not None))
         errors["ransac"].append(_angle(result.constrained.direction, want["sun_direction"]))
         errors["sun_path"].append(_angle(result.best.direction, want["sun_direction"]))
         if result.time is not None:
