@@ -53,6 +53,9 @@ MAX_NEIGHBOURS = 48
 #: |B| in units of r at a point on an ideal straight edge through a uniform disc: half the
 #: neighbours across, their centroid 4 r / (3 pi) away. Strengths are relative to it.
 IDEAL_EDGE = 2.0 / (3.0 * math.pi)
+#: Twins looked at per point, the nearest normals first: a share of sunny ones needs no
+#: more, and the ground's thousands of equal normals would make an (N, N) table dense.
+MAX_TWINS = 256
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -135,18 +138,22 @@ class BoundaryFinder:
 
     def _twins(self, xyz: npt.NDArray[np.float64]) -> sparse.csr_array:
         """(N, N) 0/1 twins: for each curved point, the points beyond ``twin_spacings`` r
-        whose normals are within ``twin_deg`` (flat points, never boundary points, have
-        none)."""
+        among its :data:`MAX_TWINS` nearest normals within ``twin_deg`` (flat points, never
+        boundary points, have none)."""
         n = len(xyz)
         rows = np.flatnonzero(self.curved)
         chord = 2.0 * math.sin(math.radians(self.config.twin_deg) / 2.0)
-        balls = cKDTree(self.normals).query_ball_point(self.normals[rows], chord)
-        owner = np.repeat(rows, [len(ball) for ball in balls])
-        cols = np.fromiter((i for ball in balls for i in ball), dtype=np.intp, count=len(owner))
-        distance = np.linalg.norm(xyz[cols] - xyz[owner], axis=1)
-        far = distance > self.config.twin_spacings * self.radius
-        ones = np.ones(int(far.sum()))
-        return sparse.csr_array((ones, (owner[far], cols[far])), shape=(n, n))
+        k = min(MAX_TWINS, max(n, 1))
+        distance, cols = cKDTree(self.normals).query(
+            self.normals[rows], k=k, distance_upper_bound=chord
+        )
+        distance, cols = distance.reshape(len(rows), k), cols.reshape(len(rows), k)
+        owner = np.repeat(rows[:, None], k, axis=1)
+        safe = np.where(np.isfinite(distance), cols, 0)
+        apart = np.linalg.norm(xyz[safe] - xyz[owner], axis=2)
+        keep = np.isfinite(distance) & (apart > self.config.twin_spacings * self.radius)
+        ones = np.ones(int(keep.sum()))
+        return sparse.csr_array((ones, (owner[keep], cols[keep])), shape=(n, n))
 
     def _turn(
         self, cosine: npt.NDArray[np.float64], distance: npt.NDArray[np.float64]
