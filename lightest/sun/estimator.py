@@ -28,10 +28,10 @@ from lightest.sun.labels import (
     grid_stride,
     scene_points,
 )
-from lightest.sun.track import fit_day_circle, ground_up
+from lightest.sun.track import fit_day_circle, ground_up, settle_day_circle
 
 if TYPE_CHECKING:
-    from collections.abc import Iterable, Mapping
+    from collections.abc import Callable, Iterable, Mapping
 
     import numpy.typing as npt
 
@@ -192,8 +192,9 @@ class SunEstimator:
     ) -> list[FrameSun]:
         """Every frame of (F, N) ``luminances`` at ``timestamps`` (s, the recording's clock,
         any offset from UTC), then the sun as one day's motion: the day circle through the
-        grounded directions gives each frame's ``steady`` one; with a sun path, one clock
-        offset for all frames picks each frame's sun-path candidate."""
+        grounded directions, settled where the frames' boundaries support it best, gives
+        each frame's ``steady`` one; with a sun path, one clock offset for all frames picks
+        each frame's sun-path candidate."""
         stamps = np.asarray(timestamps, dtype=np.float64)
         results = [self.estimate(row) for row in luminances]
         found = [
@@ -208,6 +209,7 @@ class SunEstimator:
                 np.array(directions), stamps[list(index)], up=self.up, weights=np.array(support)
             )
         if circle is not None:
+            circle = settle_day_circle(circle, stamps, self._evidence(results))
             on_circle = circle.at(stamps)
             results = [
                 r._replace(steady=self._scored(r.boundary, d))
@@ -216,6 +218,29 @@ class SunEstimator:
         if self._candidates is not None:
             results = self._joint_path(results, stamps)
         return results
+
+    def _evidence(self, results: list[FrameSun]) -> Callable[[Array], Array]:
+        """The score of (K, F, 3) paths through the frames of ``results``: over the frames
+        whose RANSAC found support, each one's support at the path relative to that (at
+        most 1), none for a direction below the ground. Summed so, a frame's evidence
+        counts whether or not it sufficed for a direction of its own."""
+        config = self.config.direction
+        frames = [
+            (i, r.boundary, normal_bins(r.boundary.normals, config.bin_deg), r.ransac.support)
+            for i, r in enumerate(results)
+            if r.ransac.support > 0
+        ]
+
+        def score(paths: Array) -> Array:
+            total = np.zeros(len(paths))
+            for i, boundary, bins, best in frames:
+                directions = paths[:, i]
+                support = inlier_support(directions, boundary, bins, config.tolerance_deg)
+                above = directions @ self.up > 0
+                total += np.where(above, np.minimum(support.support / best, 1.0), 0.0)
+            return total
+
+        return score
 
     def _scored(self, boundary: Boundary, direction: Array) -> SunEstimate:
         """``direction`` as an estimate of ``boundary``: its distinct-bin inliers."""

@@ -6,7 +6,9 @@ small circle of the sphere, traversed at a known rate; no location is needed, on
 frames' clock differences, and the circle is never far from a great one: the declination
 is within the obliquity (23.44 degrees) of the equator. :func:`fit_day_circle` fits that
 rotation to per-frame directions with outliers (RANSAC over pairs of frames, then a robust
-least-squares), and :func:`ground_up` gives the ground's normal, above which the sun must be.
+least-squares), :func:`settle_day_circle` moves it to where a score of the frames' own
+evidence is highest, and :func:`ground_up` gives the ground's normal, above which the sun
+must be.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     import numpy.typing as npt
 
     from lightest.sun.labels import ScenePoints
@@ -160,6 +164,47 @@ def _residuals(x: Array, time0: float, directions: Array, times: Array) -> Array
     fitted = DayCircle(axis, start, time0, np.zeros(0, dtype=bool)).at(times)
     past = 10.0 * max(float(abs(axis @ start)) - MAX_DECLINATION_SIN, 0.0)
     return np.append((fitted - directions).ravel(), past)
+
+
+def settle_day_circle(
+    circle: DayCircle,
+    times: Array,
+    score: Callable[[Array], Array],
+    *,
+    steps_deg: tuple[float, ...] = (6.0, 3.0, 1.5),
+    samples: int = 100,
+    seed: int = 0,
+) -> DayCircle:
+    """``circle`` moved to where ``score`` of its (K, T, 3) directions at (T,) ``times``
+    ((K,) values, higher better) is highest: per step of ``steps_deg``, ``samples`` random
+    turns of about that size of the axis and, apart, of the start (paths past the largest
+    declination left out), the best taken where it beats the current path."""
+    rng = np.random.default_rng(seed)
+    times = np.asarray(times, dtype=np.float64)
+    axis, start = circle.axis[None], circle.start[None]
+    best = float(score(_paths(axis, start, circle.time0, times))[0])
+    for step in steps_deg:
+        spread = math.radians(step) / math.sqrt(3.0)
+        turns = rng.normal(scale=spread, size=(2, samples, 3))
+        axes = Rotation.from_rotvec(turns[0]).apply(axis[0])
+        starts = Rotation.from_rotvec(turns[1]).apply(start[0])
+        valid = np.abs(np.einsum("ij,ij->i", axes, starts)) <= MAX_DECLINATION_SIN
+        if not valid.any():
+            continue
+        axes, starts = axes[valid], starts[valid]
+        values = score(_paths(axes, starts, circle.time0, times))
+        top = int(np.argmax(values))
+        if values[top] > best:
+            best, axis, start = float(values[top]), axes[top : top + 1], starts[top : top + 1]
+    return circle._replace(axis=axis[0], start=start[0])
+
+
+def _paths(axes: Array, starts: Array, time0: float, times: Array) -> Array:
+    """(K, T, 3) directions at ``times`` of the K paths of (K, 3) ``axes`` and ``starts``."""
+    angles = SUN_RATE * (times - time0)
+    turns = angles[None, :, None] * axes[:, None, :]
+    moved = Rotation.from_rotvec(turns.reshape(-1, 3)).apply(np.repeat(starts, len(times), axis=0))
+    return moved.reshape(len(axes), len(times), 3)
 
 
 def ground_up(points: ScenePoints, *, spread_deg: float = 10.0) -> Array:

@@ -191,8 +191,8 @@ def test_the_stack_keeps_the_sun_on_one_day_path(outdoor: Path) -> None:
         f"{np.median(path):.1f} deg, time {np.median(minutes):.1f} min"
     )
     assert all(r.steady is not None for r in results)
-    assert np.median(constrained) <= 10.0  # measured 4.0 (8.1 per frame)
-    assert np.percentile(constrained, 90) <= 25.0  # measured 4.2
+    assert np.median(constrained) <= 10.0  # measured 3.4 (8.1 per frame)
+    assert np.percentile(constrained, 90) <= 25.0  # measured 3.9
     assert np.percentile(constrained, 90) < np.percentile(frame, 90)  # 10.6 per frame
     assert np.median(path) <= 5.0  # measured 1.8
     assert np.median(minutes) <= 20.0  # measured 8

@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 from lightest.sun.boundary import Boundary
 from lightest.sun.direction import DirectionConfig, ransac_direction
 from lightest.sun.labels import ScenePoints
-from lightest.sun.track import SUN_RATE, DayCircle, fit_day_circle, ground_up
+from lightest.sun.track import SUN_RATE, DayCircle, fit_day_circle, ground_up, settle_day_circle
 
 
 def _degrees(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -117,3 +117,23 @@ def test_a_tropical_path_is_fitted_where_noise_outruns_the_sun() -> None:
     circle = fit_day_circle(wide, times)
     assert circle is not None
     assert _degrees(circle.at(times), truth.at(times)).max() < 3.0
+
+
+def test_settling_moves_a_circle_to_the_best_score_and_keeps_a_best_one() -> None:
+    times = 1.7e9 + np.linspace(0, 6 * 3600, 13)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    truth = _circle(axis, 17, times)
+    want = truth.at(times)
+
+    def score(paths: np.ndarray) -> np.ndarray:
+        # Frames agreeing within 2 degrees, as a boundary's inliers would.
+        return (np.einsum("ktj,tj->kt", paths, want) > math.cos(math.radians(2))).sum(axis=1)
+
+    off = truth._replace(start=Rotation.from_rotvec([0.0, 0.0, math.radians(5)]).apply(truth.start))
+    assert score(off.at(times)[None])[0] < 13
+    settled = settle_day_circle(off, times, score)
+    assert score(settled.at(times)[None])[0] == 13
+    assert _degrees(settled.at(times), want).max() < 2.0
+    # Nothing beats a path every frame agrees with: it stays as it was.
+    kept = settle_day_circle(truth, times, score)
+    assert np.array_equal(kept.axis, truth.axis) and np.array_equal(kept.start, truth.start)
