@@ -16,7 +16,7 @@ from lightest.sun.boundary import BoundaryConfig, BoundaryFinder
 from lightest.sun.direction import (
     DirectionConfig,
     SunEstimate,
-    inlier_counts,
+    inlier_support,
     normal_bins,
     ransac_direction,
     sun_path_direction,
@@ -28,10 +28,10 @@ from lightest.sun.labels import (
     grid_stride,
     scene_points,
 )
-from lightest.sun.track import fit_day_circle, ground_up
+from lightest.sun.track import fit_day_circle, ground_up, settle_day_circle
 
 if TYPE_CHECKING:
-    from collections.abc import Iterable, Mapping
+    from collections.abc import Callable, Iterable, Mapping
 
     import numpy.typing as npt
 
@@ -192,20 +192,24 @@ class SunEstimator:
     ) -> list[FrameSun]:
         """Every frame of (F, N) ``luminances`` at ``timestamps`` (s, the recording's clock,
         any offset from UTC), then the sun as one day's motion: the day circle through the
-        grounded directions gives each frame's ``steady`` one; with a sun path, one clock
-        offset for all frames picks each frame's sun-path candidate."""
+        grounded directions, settled where the frames' boundaries support it best, gives
+        each frame's ``steady`` one; with a sun path, one clock offset for all frames picks
+        each frame's sun-path candidate."""
         stamps = np.asarray(timestamps, dtype=np.float64)
         results = [self.estimate(row) for row in luminances]
         found = [
-            (i, r.grounded.direction)
+            (i, r.grounded.direction, r.grounded.support)
             for i, r in enumerate(results)
             if r.grounded is not None and r.grounded.direction is not None
         ]
         circle = None
         if found:
-            index, directions = zip(*found, strict=True)
-            circle = fit_day_circle(np.array(directions), stamps[list(index)], up=self.up)
+            index, directions, support = zip(*found, strict=True)
+            circle = fit_day_circle(
+                np.array(directions), stamps[list(index)], up=self.up, weights=np.array(support)
+            )
         if circle is not None:
+            circle = settle_day_circle(circle, stamps, self._evidence(results))
             on_circle = circle.at(stamps)
             results = [
                 r._replace(steady=self._scored(r.boundary, d))
@@ -215,18 +219,43 @@ class SunEstimator:
             results = self._joint_path(results, stamps)
         return results
 
+    def _evidence(self, results: list[FrameSun]) -> Callable[[Array], Array]:
+        """The score of (K, F, 3) paths through the frames of ``results``: over the frames
+        whose RANSAC found support, each one's support at the path relative to that (at
+        most 1), none for a direction below the ground. Summed so, a frame's evidence
+        counts whether or not it sufficed for a direction of its own."""
+        config = self.config.direction
+        frames = [
+            (i, r.boundary, normal_bins(r.boundary.normals, config.bin_deg), r.ransac.support)
+            for i, r in enumerate(results)
+            if r.ransac.support > 0
+        ]
+
+        def score(paths: Array) -> Array:
+            total = np.zeros(len(paths))
+            for i, boundary, bins, best in frames:
+                directions = paths[:, i]
+                support = inlier_support(directions, boundary, bins, config.tolerance_deg)
+                above = directions @ self.up > 0
+                total += np.where(above, np.minimum(support.support / best, 1.0), 0.0)
+            return total
+
+        return score
+
     def _scored(self, boundary: Boundary, direction: Array) -> SunEstimate:
         """``direction`` as an estimate of ``boundary``: its distinct-bin inliers."""
         bins = normal_bins(boundary.normals, self.config.direction.bin_deg)
-        counts, mask = inlier_counts(
+        scored = inlier_support(
             direction[None], boundary, bins, self.config.direction.tolerance_deg
         )
-        return SunEstimate(direction, int(counts[0]), mask[0])
+        return SunEstimate(
+            direction, int(scored.counts[0]), scored.masks[0], support=float(scored.support[0])
+        )
 
     def _joint_path(self, results: list[FrameSun], stamps: Array) -> list[FrameSun]:
         """One clock offset for the whole stack: the sun-path index of frame 0 whose shifts
-        by the frames' clock differences collect the most inliers (each frame's counts
-        relative to its best); of equal ones the middle."""
+        by the frames' clock differences collect the most support (each frame's relative to
+        its best); of equal ones the middle."""
         assert self.path is not None and self._candidates is not None
         directions, times = self._candidates
         shift = np.rint((stamps - stamps[0]) / self.path.step_s).astype(np.intp)
@@ -237,13 +266,15 @@ class SunEstimator:
             if len(result.boundary.index) == 0:
                 continue
             bins = normal_bins(result.boundary.normals, config.bin_deg)
-            counts, _ = inlier_counts(directions, result.boundary, bins, config.tolerance_deg)
-            if counts.max() == 0:
+            support = inlier_support(
+                directions, result.boundary, bins, config.tolerance_deg
+            ).support
+            if support.max() == 0:
                 continue
             # A frame k steps after frame 0 takes candidate c0 + k; past the day, nothing.
             valid = np.arange(c) + k
             inside = (valid >= 0) & (valid < c)
-            score[inside] += counts[valid[inside]] / counts.max()
+            score[inside] += support[valid[inside]] / support.max()
         top = np.flatnonzero(score == score.max())
         first = int(top[len(top) // 2])
         out = []

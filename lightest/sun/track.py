@@ -6,7 +6,9 @@ small circle of the sphere, traversed at a known rate; no location is needed, on
 frames' clock differences, and the circle is never far from a great one: the declination
 is within the obliquity (23.44 degrees) of the equator. :func:`fit_day_circle` fits that
 rotation to per-frame directions with outliers (RANSAC over pairs of frames, then a robust
-least-squares), and :func:`ground_up` gives the ground's normal, above which the sun must be.
+least-squares), :func:`settle_day_circle` moves it to where a score of the frames' own
+evidence is highest, and :func:`ground_up` gives the ground's normal, above which the sun
+must be.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     import numpy.typing as npt
 
     from lightest.sun.labels import ScenePoints
@@ -51,9 +55,12 @@ def _unit(v: Array) -> Array:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def _pair_axes(a: Array, b: Array, angle: float, samples: int = 720) -> Array:
+def _pair_axes(a: Array, b: Array, angle: float, slack: float, samples: int = 720) -> Array:
     """(K, 3) unit axes about which a positive rotation by ``angle`` takes ``a`` to ``b``:
-    they lie on the great circle equidistant from both, where the turn equals ``angle``."""
+    they lie on the great circle equidistant from both, where the turn equals ``angle``.
+    Where noise has put ``a`` and ``b`` farther apart than ``angle`` turns (a path near a
+    great circle, the sun of the tropics), the axis whose turn comes closest, if within
+    ``slack`` (radians)."""
     normal = _unit(a - b)
     u = _unit(np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0]))
     v = np.cross(normal, u)
@@ -64,6 +71,9 @@ def _pair_axes(a: Array, b: Array, angle: float, samples: int = 720) -> Array:
     turn = np.arctan2(np.einsum("ij,ij->i", axes, np.cross(pa, pb)), np.einsum("ij,ij->i", pa, pb))
     diff = np.angle(np.exp(1j * (turn - angle)))
     crossing = np.flatnonzero((np.sign(diff) != np.sign(np.roll(diff, -1))) & (np.abs(diff) < 1))
+    if len(crossing) == 0:
+        closest = int(np.argmin(np.abs(diff)))
+        crossing = np.array([closest] if abs(diff[closest]) < slack else [], dtype=np.intp)
     return axes[crossing]
 
 
@@ -72,6 +82,7 @@ def fit_day_circle(
     times: Array,
     *,
     up: Array | None = None,
+    weights: Array | None = None,
     tolerance_deg: float = 12.0,
     pairs: int = 120,
     seed: int = 0,
@@ -79,12 +90,14 @@ def fit_day_circle(
     """The rotation at :data:`SUN_RATE` that best explains (F, 3) unit ``directions`` at (F,)
     ``times`` (s): RANSAC over (up to ``pairs``) pairs of frames at least half an hour apart
     (inliers within ``tolerance_deg``; paths past the largest declination and, with ``up``,
-    those that take a fitted frame below the ground are rejected), then a soft-L1
+    those that take a fitted frame below the ground are rejected; a path scores the
+    ``weights`` of its inliers, each frame's trust, 1 each without), then a soft-L1
     least-squares over the inliers. None without three frames that agree."""
     times = np.asarray(times, dtype=np.float64)
     f = len(directions)
     if f < 3:
         return None
+    weights = np.ones(f) if weights is None else np.asarray(weights, dtype=np.float64)
     tolerance = math.cos(math.radians(tolerance_deg))
     time0 = float(times[0])
     first, second = np.triu_indices(f, 1)
@@ -93,9 +106,10 @@ def fit_day_circle(
     if len(candidates) > pairs:
         rng = np.random.default_rng(seed)
         candidates = candidates[rng.choice(len(candidates), pairs, replace=False)]
-    best: tuple[int, float, DayCircle] | None = None
+    best: tuple[float, float, DayCircle] | None = None
     for i, j in candidates:
-        for axis in _pair_axes(directions[i], directions[j], SUN_RATE * (times[j] - times[i])):
+        turn = SUN_RATE * (times[j] - times[i])
+        for axis in _pair_axes(directions[i], directions[j], turn, math.radians(tolerance_deg)):
             if abs(axis @ directions[i]) > MAX_DECLINATION_SIN:
                 continue
             start = Rotation.from_rotvec(SUN_RATE * (time0 - times[i]) * axis).apply(directions[i])
@@ -104,11 +118,11 @@ def fit_day_circle(
             if up is not None and (path @ up < 0).any():
                 continue
             agree = np.einsum("ij,ij->i", path, directions)
-            count = int((agree > tolerance).sum())
-            score = (count, float(agree[agree > tolerance].sum()))
-            if best is None or score > best[:2]:
+            inside = agree > tolerance
+            score = (float(weights[inside].sum()), float(agree[inside].sum()))
+            if inside.sum() >= 3 and (best is None or score > best[:2]):
                 best = (*score, circle)
-    if best is None or best[0] < 3:
+    if best is None:
         return None
     return _refine(best[2], directions, times, tolerance_deg, tolerance)
 
@@ -150,6 +164,47 @@ def _residuals(x: Array, time0: float, directions: Array, times: Array) -> Array
     fitted = DayCircle(axis, start, time0, np.zeros(0, dtype=bool)).at(times)
     past = 10.0 * max(float(abs(axis @ start)) - MAX_DECLINATION_SIN, 0.0)
     return np.append((fitted - directions).ravel(), past)
+
+
+def settle_day_circle(
+    circle: DayCircle,
+    times: Array,
+    score: Callable[[Array], Array],
+    *,
+    steps_deg: tuple[float, ...] = (6.0, 3.0, 1.5),
+    samples: int = 100,
+    seed: int = 0,
+) -> DayCircle:
+    """``circle`` moved to where ``score`` of its (K, T, 3) directions at (T,) ``times``
+    ((K,) values, higher better) is highest: per step of ``steps_deg``, ``samples`` random
+    turns of about that size of the axis and, apart, of the start (paths past the largest
+    declination left out), the best taken where it beats the current path."""
+    rng = np.random.default_rng(seed)
+    times = np.asarray(times, dtype=np.float64)
+    axis, start = circle.axis[None], circle.start[None]
+    best = float(score(_paths(axis, start, circle.time0, times))[0])
+    for step in steps_deg:
+        spread = math.radians(step) / math.sqrt(3.0)
+        turns = rng.normal(scale=spread, size=(2, samples, 3))
+        axes = Rotation.from_rotvec(turns[0]).apply(axis[0])
+        starts = Rotation.from_rotvec(turns[1]).apply(start[0])
+        valid = np.abs(np.einsum("ij,ij->i", axes, starts)) <= MAX_DECLINATION_SIN
+        if not valid.any():
+            continue
+        axes, starts = axes[valid], starts[valid]
+        values = score(_paths(axes, starts, circle.time0, times))
+        top = int(np.argmax(values))
+        if values[top] > best:
+            best, axis, start = float(values[top]), axes[top : top + 1], starts[top : top + 1]
+    return circle._replace(axis=axis[0], start=start[0])
+
+
+def _paths(axes: Array, starts: Array, time0: float, times: Array) -> Array:
+    """(K, T, 3) directions at ``times`` of the K paths of (K, 3) ``axes`` and ``starts``."""
+    angles = SUN_RATE * (times - time0)
+    turns = angles[None, :, None] * axes[:, None, :]
+    moved = Rotation.from_rotvec(turns.reshape(-1, 3)).apply(np.repeat(starts, len(times), axis=0))
+    return moved.reshape(len(axes), len(times), 3)
 
 
 def ground_up(points: ScenePoints, *, spread_deg: float = 10.0) -> Array:

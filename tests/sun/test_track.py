@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 from lightest.sun.boundary import Boundary
 from lightest.sun.direction import DirectionConfig, ransac_direction
 from lightest.sun.labels import ScenePoints
-from lightest.sun.track import SUN_RATE, DayCircle, fit_day_circle, ground_up
+from lightest.sun.track import SUN_RATE, DayCircle, fit_day_circle, ground_up, settle_day_circle
 
 
 def _degrees(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -73,10 +73,67 @@ def test_above_ground_prior_rejects_a_sun_below_the_ground() -> None:
     normals = np.cos(angles)[:, None] * basis[0] + np.sin(angles)[:, None] * basis[1]
     # Boundary vectors and normal turns point the sun's way, as across an attached edge.
     towards = np.tile(below, (12, 1))
-    boundary = Boundary(np.arange(12), towards, normals, 0.1 * towards)
+    boundary = Boundary(np.arange(12), towards, normals, 0.1 * towards, np.ones(12))
     config = DirectionConfig(bin_deg=2.0)
     paper = ransac_direction(boundary, config=config)
     assert paper.direction is not None and paper.direction @ below > 0.99
     grounded = ransac_direction(boundary, config=config, up=np.array([0.0, 0.0, 1.0]))
     assert grounded.direction is None or grounded.direction[2] > 0
     assert grounded.inliers < paper.inliers
+
+
+def _circle(axis: np.ndarray, declination_deg: float, times: np.ndarray) -> DayCircle:
+    """A sun path about unit ``axis`` with the given declination, starting at ``times[0]``."""
+    side = np.cross(axis, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    tilt = math.radians(90 - declination_deg)
+    start = math.cos(tilt) * axis + math.sin(tilt) * side
+    return DayCircle(axis, start, times[0], np.ones(len(times), dtype=bool))
+
+
+def test_trusted_frames_outweigh_more_frames_that_agree_on_another_path() -> None:
+    times = 1.7e9 + np.linspace(0, 6 * 3600, 10)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    truth = _circle(axis, 17, times).at(times)
+    # Six frames on the same path turned 50 degrees away (cast edges taken for the sun).
+    wrong = Rotation.from_rotvec([0.0, math.radians(50), 0.0]).apply(truth)
+    chosen = np.arange(10) % 5 < 2  # frames 0, 1, 5, 6: the trusted ones
+    directions = np.where(chosen[:, None], truth, wrong)
+    weights = np.where(chosen, 5.0, 1.0)
+    alike = fit_day_circle(directions, times)
+    assert alike is not None and _degrees(alike.at(times), wrong).max() < 1.0
+    trusted = fit_day_circle(directions, times, weights=weights)
+    assert trusted is not None and _degrees(trusted.at(times), truth).max() < 1.0
+    assert set(np.flatnonzero(trusted.inliers)) == set(np.flatnonzero(chosen))
+
+
+def test_a_tropical_path_is_fitted_where_noise_outruns_the_sun() -> None:
+    # The sun on the equator turns on a great circle, the farthest a rotation at its rate
+    # can take a direction; spread 2 % wider, no pair of frames has an exact axis.
+    times = 1.7e9 + np.linspace(0, 8 * 3600, 17)
+    axis = np.array([0.0, -0.6, 0.8])
+    truth = _circle(axis, 0, times)
+    wide = truth._replace(time0=times[0]).at(times[0] + 1.02 * (times - times[0]))
+    circle = fit_day_circle(wide, times)
+    assert circle is not None
+    assert _degrees(circle.at(times), truth.at(times)).max() < 3.0
+
+
+def test_settling_moves_a_circle_to_the_best_score_and_keeps_a_best_one() -> None:
+    times = 1.7e9 + np.linspace(0, 6 * 3600, 13)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    truth = _circle(axis, 17, times)
+    want = truth.at(times)
+
+    def score(paths: np.ndarray) -> np.ndarray:
+        # Frames agreeing within 2 degrees, as a boundary's inliers would.
+        return (np.einsum("ktj,tj->kt", paths, want) > math.cos(math.radians(2))).sum(axis=1)
+
+    off = truth._replace(start=Rotation.from_rotvec([0.0, 0.0, math.radians(5)]).apply(truth.start))
+    assert score(off.at(times)[None])[0] < 13
+    settled = settle_day_circle(off, times, score)
+    assert score(settled.at(times)[None])[0] == 13
+    assert _degrees(settled.at(times), want).max() < 2.0
+    # Nothing beats a path every frame agrees with: it stays as it was.
+    kept = settle_day_circle(truth, times, score)
+    assert np.array_equal(kept.axis, truth.axis) and np.array_equal(kept.start, truth.start)
