@@ -30,7 +30,7 @@ system:
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q -e '.[dev,rerun]'
 	@touch $(STAMP)
 
 $(RS254_STAMP):
@@ -41,7 +41,7 @@ $(RS254_STAMP):
 demo: setup
 	$(VENV)/bin/lightest info recordings/default
 	$(VENV)/bin/lightest ratio recordings/default --out $(DEMO_OUT)/ratio --frames 6:32
-	$(VENV)/bin/lightest estimate recordings/default --out $(DEMO_OUT)/lights.jsonl --viz $(DEMO_OUT)/viz
+	$(VENV)/bin/lightest estimate recordings/default --out $(DEMO_OUT)/lights.jsonl --viz $(DEMO_OUT)/viz --rerun $(DEMO_OUT)/lights.rrd
 	$(VENV)/bin/lightest render recordings/default --objects recordings/default/scene.json --out $(DEMO_OUT)/composite
 	$(VENV)/bin/lightest -v serve recordings/default --stream demo --listen tcp/127.0.0.1:0
 	@echo "demo: ratio maps in $(DEMO_OUT)/ratio, lights in $(DEMO_OUT)/lights.jsonl, pictures in $(DEMO_OUT)/viz, virtual objects in $(DEMO_OUT)/composite"

@@ -18,6 +18,7 @@ from threadpoolctl import ThreadpoolController
 from lightest.geometry import GeometryError
 from lightest.pipeline import SetupError
 from lightest.recordings import RecordingError
+from lightest.viz.rerun import RerunError
 
 if TYPE_CHECKING:
     from types import FrameType
@@ -123,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args.run(args) or 0)
-    except (RecordingError, UsageError, SetupError, GeometryError) as err:
+    except (RecordingError, UsageError, SetupError, GeometryError, RerunError) as err:
         print(f"lightest {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -17,6 +17,8 @@ from lightest.cli.options import (
     OutputFolder,
     add_budget_argument,
     add_recording_arguments,
+    add_rerun_argument,
+    check_rerun,
     open_replay_of,
     positive_count,
     writable_file,
@@ -26,6 +28,7 @@ from lightest.pipeline import LIVE_BUDGET, EstimatorConfig, LightEstimator, open
 from lightest.ratio import save_png
 from lightest.solve import SelectConfig
 from lightest.viz import draw_shadow_contours, light_color, plot_series
+from lightest.viz.rerun import RunLog
 
 if TYPE_CHECKING:
     import argparse
@@ -101,6 +104,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     parser.add_argument(
         "--cache", metavar="DIR", type=Path, help="shadow-map cache folder (" + CREATED + ")"
     )
+    add_rerun_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
 
@@ -121,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     writable_file(args.out, "--out")
     writable_folder(args.viz, "--viz")
     writable_folder(args.cache, "--cache")
+    check_rerun(args.rerun)
     config = EstimatorConfig(
         candidates=args.candidates,
         refine=not args.no_refine,
@@ -148,6 +153,11 @@ def run(args: argparse.Namespace) -> int:
             viz = None
             if args.viz:
                 viz = stack.enter_context(OutputFolder(args.viz, args.command_line))
+            rerun = None
+            if args.rerun is not None:
+                name = f"lightest estimate {Path(args.recording).name}"
+                rerun = stack.enter_context(RunLog(args.rerun, name=name))
+                rerun.scene(estimator)
             out = stack.enter_context(atomic_lines(args.out))
             frames = tqdm(
                 replay.frames(depth=False),
@@ -168,6 +178,8 @@ def run(args: argparse.Namespace) -> int:
                         [light.id for light in estimate.lights],
                     )
                     save_png(viz.file(f"lights_{frame.index:05d}.png"), picture)
+                if rerun is not None:
+                    rerun.frame(estimator, frame, estimate)
             if viz is not None and history:
                 save_png(viz.file("intensities.png"), intensity_plot(history))
     totals = [e.timing_ms["total"] for e in history]

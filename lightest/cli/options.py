@@ -1,5 +1,5 @@
 """Command-line options shared by the commands: the recording and its reference, the
-budget, and the output paths."""
+budget, the output paths and the rerun log."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ import argparse
 import contextlib
 import json
 import math
+import os
+import sys
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
@@ -14,6 +16,7 @@ from typing import TYPE_CHECKING, NoReturn
 from lightest.atomic import remove_stale, write_atomic
 from lightest.cli import UsageError
 from lightest.pipeline import open_replay
+from lightest.viz.rerun import VIEWER_SCHEMES, RerunError, RerunSink, import_rerun
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator
@@ -165,6 +168,58 @@ def zenoh_endpoint(text: str) -> str:
         msg = f"expected a zenoh endpoint <protocol>/<address> (tcp/127.0.0.1:7447), got {text!r}"
         raise argparse.ArgumentTypeError(msg) from err
     return text
+
+
+def add_rerun_argument(parser: argparse.ArgumentParser) -> None:
+    """``--rerun [FILE.rrd | URL]``: the run in the rerun viewer (:mod:`lightest.viz.rerun`)."""
+    parser.add_argument(
+        "--rerun",
+        nargs="?",
+        const=RerunSink(),
+        type=rerun_sink,
+        metavar="FILE.rrd|URL",
+        help="log the run for the rerun viewer: the point cloud, plane, occluder mesh and "
+        "camera, then per frame the color image with the lights' shadow outlines, the ratio "
+        "map, each light with a line to the plane centre, and intensities, ambient and stage "
+        "timings as time series, on the recording's timestamps. FILE.rrd: written there, "
+        "under a temporary name until the run ends (open it with `rerun FILE.rrd`); "
+        "rerun+http://HOST:PORT/proxy: sent to that viewer; alone: to a viewer it spawns. "
+        "Needs rerun-sdk (pip install 'lightest[rerun]')",
+    )
+
+
+def rerun_sink(text: str) -> RerunSink:
+    """A ``--rerun`` value: a viewer's gRPC URL, or an .rrd file; argparse reports errors."""
+    if text.startswith(VIEWER_SCHEMES):
+        return RerunSink(url=text)
+    if Path(text).suffix != ".rrd":
+        msg = f"expected FILE.rrd or a viewer URL rerun+http://HOST:PORT/proxy, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return RerunSink(file=Path(text))
+
+
+def check_rerun(sink: RerunSink | None) -> None:
+    """Before any work: rerun-sdk is installed, a ``--rerun`` file can be written
+    (:func:`writable_file`), a viewer to spawn has a display to open on (on Linux). Raises
+    :class:`~lightest.cli.UsageError`."""
+    if sink is None:
+        return
+    if sink.file is not None:
+        writable_file(sink.file, "--rerun")
+    elif sink.url is None and sys.platform == "linux" and not _has_display():
+        msg = (
+            "--rerun: no display to spawn a viewer on (DISPLAY and WAYLAND_DISPLAY unset): "
+            "give --rerun FILE.rrd, or a viewer's URL rerun+http://HOST:PORT/proxy"
+        )
+        raise UsageError(msg)
+    try:
+        import_rerun()
+    except RerunError as err:
+        raise UsageError(f"--rerun: {err}") from err
+
+
+def _has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def writable_file(path: Path, option: str) -> None:

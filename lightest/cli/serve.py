@@ -9,6 +9,8 @@ from lightest.cli.options import (
     CREATED,
     add_budget_argument,
     add_recording_arguments,
+    add_rerun_argument,
+    check_rerun,
     finite_number,
     stream_name,
     writable_folder,
@@ -109,6 +111,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         type=Path,
         help="shadow-map cache folder, checked before any work (" + CREATED + ")",
     )
+    add_rerun_argument(parser)
     parser.set_defaults(run=run)
 
 
@@ -120,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
     from lightest.service.serve import DEFAULT_CONFIG
 
     writable_folder(args.cache, "--cache")
+    check_rerun(args.rerun)
     options = ServeOptions(
         reference_frames=args.reference_frames,
         reference=args.reference,
@@ -130,6 +134,7 @@ def run(args: argparse.Namespace) -> int:
         wait_subscriber=args.wait_subscriber,
         cache=args.cache,
         budget=args.budget,
+        rerun=args.rerun,
     )
     try:
         conf = load_config(args.config, listen=args.listen, connect=args.connect)

@@ -16,6 +16,7 @@ log says how late after its frame was due each frame's lights were put (realtime
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import signal
@@ -38,6 +39,7 @@ from lightest.service.messages import (
     plane_message,
     stream_keys,
 )
+from lightest.viz.rerun import RunLog
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence
@@ -46,6 +48,7 @@ if TYPE_CHECKING:
     from lightest.interfaces import LightEstimate, RGBDFrame
     from lightest.pipeline import Replay
     from lightest.service.messages import StreamKeys
+    from lightest.viz.rerun import RerunSink
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +71,8 @@ class ServeOptions:
     ``loop``: replay forever, forgetting the tracks at each wrap. ``publish_frames``: also put
     JPEG color frames. ``wait_subscriber``: seconds to wait for a lights subscriber before the
     first frame (0: start at once). ``cache``: shadow-map cache folder. ``budget``: the
-    background solver's refinement work per solved frame.
+    background solver's refinement work per solved frame. ``rerun``: where to log the run
+    for the rerun viewer (:mod:`lightest.viz.rerun`; None: nowhere).
     """
 
     reference_frames: tuple[int, int | None] | None = None
@@ -80,6 +84,7 @@ class ServeOptions:
     wait_subscriber: float = 0.0
     cache: Path | None = None
     budget: int = LIVE_BUDGET
+    rerun: RerunSink | None = None
 
 
 def load_config(
@@ -119,7 +124,13 @@ def serve(
         scene = replay.scene
         plane = scene.geometry.plane
         intrinsics = replay.recording.color_intrinsics
-        with open_live(scene, intrinsics, config) as live, zenoh.open(conf) as session:
+        with (
+            open_live(scene, intrinsics, config) as live,
+            zenoh.open(conf) as session,
+            _run_log(options.rerun, recording) as rerun,
+        ):
+            if rerun is not None:
+                rerun.scene(live.estimator)
             channel = _Channel(
                 session,
                 keys,
@@ -139,6 +150,8 @@ def serve(
                     frame_ms.append(estimate.timing_ms["total"])
                 if due is not None:
                     late.append(1e3 * (time.monotonic() - due))
+                if rerun is not None:
+                    rerun.frame(live.estimator, frame, estimate)
             channel.close()
     log.info("served %d frames on %s", count, keys.lights)
     if frame_ms:
@@ -155,6 +168,15 @@ def serve(
             np.percentile(late, 99),
         )
     return 0
+
+
+def _run_log(
+    sink: RerunSink | None, recording: str | Path
+) -> contextlib.AbstractContextManager[RunLog | None]:
+    """The run's rerun log, or nothing without a ``sink``."""
+    if sink is None:
+        return contextlib.nullcontext()
+    return RunLog(sink, name=f"lightest serve {Path(recording).name}")
 
 
 class _Channel:

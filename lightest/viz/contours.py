@@ -38,9 +38,18 @@ def draw_shadow_contours(
     """``color`` (H, W, 3) RGB with the outline of each (h, w) shadow mask (any resolution,
     scaled to the frame) in its light's color."""
     out = np.ascontiguousarray(color.copy())
-    h, w = out.shape[:2]
     for mask, light_id in zip(shadows, ids, strict=True):
-        full = cv2.resize(mask.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
-        contours, _ = cv2.findContours(full, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        contours = shadow_outlines(mask, out.shape[:2])
         cv2.drawContours(out, contours, -1, light_color(light_id), thickness, cv2.LINE_AA)
     return out
+
+
+def shadow_outlines(
+    mask: npt.NDArray[np.bool_], shape: tuple[int, int]
+) -> list[npt.NDArray[np.int32]]:
+    """Outer outlines of an (h, w) shadow mask scaled to a frame of ``shape`` (H, W): each
+    (n, 1, 2) int32 x, y of the outline's pixels, as OpenCV draws them."""
+    h, w = shape
+    full = cv2.resize(mask.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
+    contours, _ = cv2.findContours(full, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    return [np.asarray(contour, dtype=np.int32) for contour in contours]
