@@ -11,7 +11,9 @@ only once a log is opened, so that ``lightest`` runs without it.
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
+import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -31,6 +33,8 @@ if TYPE_CHECKING:
     from lightest.interfaces import LightEstimate, RGBDFrame
     from lightest.pipeline import LightEstimator
     from lightest.shadows import Mesh
+
+log = logging.getLogger(__name__)
 
 #: How to get rerun-sdk, for the error of a run that asks for a log without it.
 INSTALL = "pip install 'lightest[rerun]'"
@@ -74,7 +78,14 @@ class RerunError(Exception):
 
 
 def import_rerun() -> ModuleType:
-    """The ``rerun`` module; :class:`RerunError` naming the extra when it is missing."""
+    """The ``rerun`` module; :class:`RerunError` naming the extra when it is missing.
+
+    rerun's own log goes to stderr past Python's logging, in several lines where a viewer
+    does not answer, which the :class:`RerunError` then says in one: it is shown where
+    lightest logs at INFO (``lightest -v``), or as ``RUST_LOG`` says.
+    """
+    if "RUST_LOG" not in os.environ and not log.isEnabledFor(logging.INFO):
+        os.environ["RUST_LOG"] = "off"  # read when rerun is first imported
     try:
         import rerun
     except ImportError as err:
