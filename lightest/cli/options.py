@@ -184,7 +184,8 @@ def add_rerun_argument(parser: argparse.ArgumentParser) -> None:
         "timings as time series, on the recording's timestamps. FILE.rrd: written there, "
         "under a temporary name until the run ends (open it with `rerun FILE.rrd`); "
         "rerun+http://HOST:PORT/proxy: sent to that viewer; alone: to a viewer it spawns. "
-        "Needs rerun-sdk (pip install 'lightest[rerun]')",
+        "Each frame's log takes its own time in the frame loop (its ratios are taken again, "
+        "its pictures encoded). Needs rerun-sdk (pip install 'lightest[rerun]')",
     )
 
 

@@ -14,7 +14,9 @@ import contextlib
 import logging
 import math
 import os
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import cv2
@@ -25,7 +27,6 @@ from lightest.ratio.drawing import BACKGROUND_RGB, OCCLUDER_RGB, UNMATCHED_RGB
 from lightest.viz.contours import light_color, shadow_outlines
 
 if TYPE_CHECKING:
-    from pathlib import Path
     from types import ModuleType, TracebackType
 
     import numpy.typing as npt
@@ -133,7 +134,9 @@ class RunLog:
             elif self.sink.url is not None:
                 rec.connect_grpc(self.sink.url)
             else:
-                rec.spawn()
+                # The viewer of this environment, even where its bin/ is not on PATH.
+                script = Path(sys.executable).with_name("rerun")
+                rr.spawn(recording=rec, executable_path=str(script) if script.exists() else None)
             stack.callback(rec.disconnect)
             stack.callback(self._flush)
             rec.send_recording_name(self.name)
@@ -152,8 +155,8 @@ class RunLog:
         try:
             self.rec.flush()
         except RuntimeError as err:  # what rerun raises when no viewer took the log
-            where = self.sink.url or "the spawned viewer"
-            msg = f"rerun viewer {where}: {err}"
+            where = f"rerun viewer {self.sink.url}" if self.sink.url else "spawned rerun viewer"
+            msg = f"{where}: {err}"
             raise RerunError(msg) from err
 
     def scene(self, estimator: LightEstimator) -> None:
