@@ -147,12 +147,16 @@ def test_sigterm_exits_143_and_leaves_no_temporary_and_the_old_output(tmp_path: 
     out, viz, cache = tmp_path / "lights.jsonl", tmp_path / "viz", tmp_path / "cache"
     command = [sys.executable, "-m", "lightest", "estimate", RECORDING, "--out", str(out)]
     command += ["--cache", str(cache), "--quiet"]
-    # A first run fills the cache; the second, drawing --viz, is slower per frame.
+    # A first run fills the cache; the second, drawing --viz and logging --rerun, is slower
+    # per frame.
     assert subprocess.run(command, capture_output=True, timeout=300).returncode == 0
     out.write_text("the previous output\n")
     stale = tmp_path / f".lights.jsonl.{GONE}.abcd_123.partial"
     stale.write_text("a killed run's")
-    process = subprocess.Popen([*command, "--viz", str(viz)], stderr=subprocess.PIPE, text=True)
+    rrd = tmp_path / "run.rrd"
+    process = subprocess.Popen(
+        [*command, "--viz", str(viz), "--rerun", str(rrd)], stderr=subprocess.PIPE, text=True
+    )
     deadline = time.monotonic() + 120
     while not list(tmp_path.glob(".lights.jsonl.*.partial")) or stale.exists():
         assert process.poll() is None, process.stderr.read() if process.stderr else ""
@@ -163,6 +167,7 @@ def test_sigterm_exits_143_and_leaves_no_temporary_and_the_old_output(tmp_path: 
     assert process.returncode == 128 + signal.SIGTERM, stderr
     assert "Traceback" not in stderr
     assert out.read_text() == "the previous output\n"
+    assert not rrd.exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     assert not [p for p in cache.iterdir() if p.name.endswith(".partial")]
     assert json.loads((viz / MANIFEST).read_text())["complete"] is False
