@@ -5,6 +5,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SYSTEM_LIBS := libusb-1.0-0 libgomp1 libegl1 libegl-mesa0 libgl1-mesa-dri libgles2
+# Headless Chromium and its driver: the lightest web page's tests and make demo's picture of it.
+SYSTEM_LIBS += chromium chromium-driver
 DEMO_OUT ?= out/demo
 
 .PHONY: setup system venv demo test bench lint format certs clean
@@ -33,6 +35,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[dev]'
 	@touch $(STAMP)
 
+# three.js for the lightest web page, pinned and checked (tools/fetch_three.py): the page
+# needs no network.
+THREE := lightest/web/static/three/VERSION
+setup: $(THREE)
+$(THREE): tools/fetch_three.py | $(STAMP)
+	$(PY) tools/fetch_three.py
+
 $(RS254_STAMP):
 	@test -x $(RS254_VENV)/bin/python || $(PYTHON) -m venv $(RS254_VENV)
 	$(RS254_VENV)/bin/python -m pip install -q pyrealsense2==2.54.2.5684 numpy
@@ -44,6 +53,7 @@ demo: setup
 	$(VENV)/bin/lightest estimate recordings/default --out $(DEMO_OUT)/lights.jsonl --viz $(DEMO_OUT)/viz
 	$(VENV)/bin/lightest render recordings/default --objects recordings/default/scene.json --out $(DEMO_OUT)/composite
 	$(VENV)/bin/lightest -v serve recordings/default --stream demo --listen tcp/127.0.0.1:0
+	$(PY) -m lightest.web.snapshot recordings/default --frame 31 --objects recordings/default/scene.json --out $(DEMO_OUT)/web_00031.png
 	@echo "demo: ratio maps in $(DEMO_OUT)/ratio, lights in $(DEMO_OUT)/lights.jsonl, pictures in $(DEMO_OUT)/viz, virtual objects in $(DEMO_OUT)/composite"
 
 test: setup

@@ -33,6 +33,7 @@ COMMANDS = (
     "serve",
     "render",
     "composite",
+    "web",
     "certs",
     "bench",
     "sun",
