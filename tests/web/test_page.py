@@ -23,8 +23,16 @@ from lightest.bench.service import free_endpoint
 from lightest.cli import main
 from lightest.color import luminance, srgb_to_linear
 from lightest.composite import Compositor, Lighting, load_scene
+from lightest.geometry import Plane
+from lightest.interfaces import Intrinsics, Light, LightEstimate
 from lightest.pipeline import open_replay
 from lightest.service.compositor import zenoh_config
+from lightest.service.messages import (
+    ambient_harmonics,
+    camera_message,
+    lights_message,
+    plane_message,
+)
 from lightest.synth import load_truth
 from lightest.web.browser import chromium, open_browser
 from lightest.web.snapshot import served
@@ -153,52 +161,27 @@ def _grown(mask: npt.NDArray[np.bool_], pixels: int) -> npt.NDArray[np.bool_]:
 # -- bad input: the test is the stream's server --------------------------------------------------
 
 
-def _camera(schema: str = "lightest/camera/1") -> dict[str, Any]:
-    return {
-        "schema": schema,
-        "stream": "t",
-        "width": 160,
-        "height": 120,
-        "fx": 150.0,
-        "fy": 150.0,
-        "cx": 79.5,
-        "cy": 59.5,
-        "distortion": {"model": "none", "coeffs": [0.0] * 5},
-    }
-
-
-PLANE = {
-    "schema": "lightest/plane/1",
-    "stream": "t",
-    "normal": [0.0, 0.0, -1.0],
-    "offset": 1.0,
-    "centroid": [0.0, 0.0, 1.0],
-    "plane_to_camera": {"rotation": [[1, 0, 0], [0, -1, 0], [0, 0, -1]], "translation": [0, 0, 1]},
-}
+CAMERA = Intrinsics(160, 120, 150.0, 150.0, 79.5, 59.5)
+#: The plane 1 m in front of the camera, facing it.
+PLANE = Plane(np.array([0.0, 0.0, -1.0]), 1.0, np.zeros((1, 1), dtype=bool), [0.0, 0.0, 1.0])
+AMBIENT_COLOR = np.array([1.0, 0.9, 0.8])
 
 
 def _lights(frame: int) -> dict[str, Any]:
-    light = {
-        "id": 0,
-        "position": [0.3, 0.0, 0.2],
-        "position_plane": [0.3, 0.0, 0.8],
-        "intensity": 0.7,
-        "color": [1, 1, 1],
-        "cct_k": None,
-        "correlation": 0.9,
-    }
-    return {
-        "schema": "lightest/lights/1",
-        "stream": "t",
-        "frame": frame,
-        "timestamp": frame / 30,
-        "published_at": time.time(),
-        "lights": [light],
-        "ambient": 0.3,
-        "ambient_color": [1, 1, 1],
-        "primary_light": None,
-        "ambient_spherical_harmonics": [0.0] * 27,
-    }
+    """Serve's message of three lights over the plane (all but the strongest are in its
+    harmonics too) and some ambient."""
+    lights = tuple(
+        Light(i, PLANE.frame.apply(np.array(offset)), share, np.array(color), 4000.0, 0.9)
+        for i, (offset, share, color) in enumerate(
+            [
+                ([0.3, 0.0, 0.8], 0.4, [1.0, 0.9, 0.7]),
+                ([-0.4, 0.2, 0.9], 0.2, [0.6, 0.8, 1.0]),
+                ([0.1, -0.5, 0.7], 0.1, [1.0, 1.0, 1.0]),
+            ]
+        )
+    )
+    estimate = LightEstimate(frame, frame / 30, lights, 0.3, AMBIENT_COLOR)
+    return lights_message("t", estimate, PLANE, published_at=time.time())
 
 
 @pytest.fixture
@@ -243,21 +226,28 @@ def test_page_says_what_is_wrong_and_reconnects(server: tuple[zenoh.Session, str
             assert "stream 't' has not started" in state["message"]
             assert "lightest serve --stream t" in state["message"]
 
-            put("camera", _camera("lightest/camera/2"))
+            put("camera", {**camera_message("t", CAMERA), "schema": "lightest/camera/2"})
             state = browser.wait_for(lambda s: s.get("status") == "schema", "a schema error")
             assert "lightest/t/camera sends schema lightest/camera/2" in state["message"]
             assert "this page reads lightest/camera/1" in state["message"]
 
-            put("camera", _camera())
-            put("plane", PLANE)
+            put("camera", camera_message("t", CAMERA))
+            put("plane", plane_message("t", PLANE))
             put("lights", _lights(1))
             state = browser.wait_for(lambda s: s.get("status") == "noframes", "no frames")
             assert "--publish-frames" in state["message"]
+            # The probe holds the ambient alone: the page took out the lights it draws.
+            ambient = LightEstimate(1, 0.0, (), 0.3, AMBIENT_COLOR)
+            expected = ambient_harmonics(ambient, PLANE).ravel()
+            assert np.abs(np.array(state["ambientHarmonics"]) - expected).max() < 1e-9
+            assert (
+                np.abs(np.array(_lights(1)["ambient_spherical_harmonics"]) - expected).max() > 0.01
+            )
             frame = cv2.imencode(".jpg", np.full((120, 160, 3), 128, np.uint8))[1].tobytes()
             attachment = json.dumps({"frame": 1, "timestamp": 1 / 30}).encode()
             session.put("lightest/t/frame", frame, attachment=attachment)
             state = browser.wait_for(lambda s: s.get("status") == "live", "live")
-            assert (state["frame"], len(state["lights"])) == (1, 1)
+            assert (state["frame"], len(state["lights"])) == (1, 3)
 
             # The relay goes away: the page says so, and is whole again once it is back.
             port = int(url.rsplit(":", 1)[1].strip("/"))
@@ -265,7 +255,11 @@ def test_page_says_what_is_wrong_and_reconnects(server: tuple[zenoh.Session, str
             state = browser.wait_for(lambda s: s.get("status") == "disconnected", "lost")
             assert "lost the connection to lightest web" in state["message"]
             assert "reconnecting" in state["message"]
-            answer = {"camera": _camera(), "plane": PLANE, "lights": _lights(2)}
+            answer = {
+                "camera": camera_message("t", CAMERA),
+                "plane": plane_message("t", PLANE),
+                "lights": _lights(2),
+            }
             queryables = [
                 session.declare_queryable(
                     f"lightest/t/{key}",
@@ -281,6 +275,9 @@ def test_page_says_what_is_wrong_and_reconnects(server: tuple[zenoh.Session, str
             session.put("lightest/t/frame", frame, attachment=attachment)
             state = browser.wait_for(lambda s: s.get("frame") == 2, "frame 2")
             assert state["status"] == "live"
+            # Nothing more comes: the page says the stream stopped, and still shows frame 2.
+            state = browser.wait_for(lambda s: s.get("status") == "stale", "stale", timeout=15)
+            assert "has sent nothing for 5 s (last frame 2)" in state["message"]
             # Only the page's tries while the relay was away failed.
             assert [e for e in browser.errors() if "/events - " not in e] == []
             for queryable in queryables:

@@ -50,7 +50,7 @@ let lights = [];
 // What the page shows, for people (the status line) and for tests (window.lightest).
 const view = {
   status: 'connecting', message: '', stream: null, exposure: 1, camera: null, plane: null,
-  frame: null, lights: [], rendered: 0, dropped: 0,
+  frame: null, lights: [], ambientHarmonics: null, rendered: 0, dropped: 0,
 };
 window.lightest = view;
 const stream = {
@@ -176,24 +176,22 @@ function ambientHarmonics(message) {
 
 // One PointLight per light: its share of the plane centre's irradiance becomes a power whose
 // cos / r^2 falloff gives that share there (as lightest render), times pi (three.js's Lambert
-// divides by it) and the exposure.
+// divides by it) and the exposure. The lights are kept from frame to frame (a new one would
+// be a new shadow map, and a change of count a new shader).
 function applyLights(message) {
-  for (const light of lights) onPlane.remove(light);
-  lights = [];
   const total = message.lights.reduce((sum, l) => sum + l.intensity, message.ambient) || 1;
-  for (const entry of [...message.lights].sort((a, b) => b.intensity - a.intensity)) {
-    const p = new THREE.Vector3(...entry.position_plane);
-    const r2 = p.lengthSq();
-    const cosine = r2 > 0 ? p.z / Math.sqrt(r2) : 0;
-    if (cosine <= MIN_COSINE || entry.intensity <= 0) continue;
-    const power = Math.PI * view.exposure * entry.intensity * r2 / cosine;
-    const color = new THREE.Color().setRGB(...entry.color, THREE.LinearSRGBColorSpace);
-    const light = new THREE.PointLight(color, power, 0, 2);
-    light.position.copy(p);
+  const usable = [...message.lights]
+    .sort((a, b) => b.intensity - a.intensity)
+    .map((entry) => ({ entry, p: new THREE.Vector3(...entry.position_plane) }))
+    .filter(({ entry, p }) => entry.intensity > 0 && p.z / p.length() > MIN_COSINE);
+  while (lights.length > usable.length) {
+    const light = lights.pop();
+    onPlane.remove(light);
+    light.dispose();
+  }
+  while (lights.length < usable.length) {
+    const light = new THREE.PointLight(0xffffff, 1, 0, 2);
     light.castShadow = lights.length < SHADOW_LIGHTS;
-    // Its shadow leaves the rest of the light at the plane centre, 1 - share / total in
-    // linear light; ShadowMaterial darkens the sRGB picture, by about that to the 1/2.2.
-    light.shadow.intensity = 1 - Math.pow(Math.max(1 - entry.intensity / total, 0), 1 / 2.2);
     light.shadow.mapSize.set(1024, 1024);
     // Depth compares in perspective depth, whose step per metre is about near / distance^2:
     // with these, the bias is a few millimetres at 1-3 m from the light.
@@ -203,7 +201,17 @@ function applyLights(message) {
     lights.push(light);
     onPlane.add(light);
   }
-  probe.sh.fromArray(ambientHarmonics(message));
+  usable.forEach(({ entry, p }, i) => {
+    const light = lights[i];
+    light.position.copy(p);
+    light.color.setRGB(...entry.color, THREE.LinearSRGBColorSpace);
+    light.intensity = Math.PI * view.exposure * entry.intensity * p.lengthSq() / (p.z / p.length());
+    // Its shadow leaves the rest of the light at the plane centre, 1 - share / total in
+    // linear light; ShadowMaterial darkens the sRGB picture, by about that to the 1/2.2.
+    light.shadow.intensity = 1 - Math.pow(Math.max(1 - entry.intensity / total, 0), 1 / 2.2);
+  });
+  view.ambientHarmonics = ambientHarmonics(message);
+  probe.sh.fromArray(view.ambientHarmonics);
   probe.intensity = Math.PI * view.exposure;
   view.lights = message.lights.map((l) => ({
     id: l.id, position_plane: l.position_plane, intensity: l.intensity, color: l.color,
@@ -242,6 +250,7 @@ function drawPair(frame) {
 }
 
 function keep(store, key, value) {
+  store.delete(key); // a looped recording's frame numbers come again: keep arrival order
   store.set(key, value);
   while (store.size > KEPT) store.delete(store.keys().next().value);
 }
