@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import base64
 import dataclasses
+import ipaddress
 import json
 import logging
 import math
@@ -205,12 +206,24 @@ class _Server(ThreadingHTTPServer):
         super().__init__(address, _Handler)
         self.relay = relay
         self.assets = assets
+        #: On loopback, the Host names a page of this machine may use: another site's page
+        #: whose name was made to resolve to 127.0.0.1 (DNS rebinding) gets nothing.
+        port = self.server_address[1]
+        self.hosts = (
+            {f"{name}:{port}" for name in ("127.0.0.1", "localhost", "[::1]")}
+            if _is_loopback(address[0])
+            else None
+        )
 
 
 class _Handler(BaseHTTPRequestHandler):
     server: _Server
 
     def do_GET(self) -> None:
+        hosts = self.server.hosts
+        if hosts is not None and self.headers.get("Host", "").lower() not in hosts:
+            self.send_error(HTTPStatus.FORBIDDEN, "this page is for this machine's browsers")
+            return
         path = self.path.split("?", 1)[0]
         if path == "/events":
             self._events()
@@ -339,6 +352,13 @@ def run_web(
             for subscriber in subscribers:
                 subscriber.undeclare()
             rejected.flush(final=True)
+
+
+def _is_loopback(host: str) -> bool:
+    try:
+        return host == "localhost" or ipaddress.ip_address(host).is_loopback
+    except ValueError:  # a name other than localhost
+        return False
 
 
 def _url_host(host: str) -> str:

@@ -273,8 +273,7 @@ def test_page_says_what_is_wrong_and_reconnects(server: tuple[zenoh.Session, str
             )
             attachment = json.dumps({"frame": 2, "timestamp": 0}).encode()
             session.put("lightest/t/frame", frame, attachment=attachment)
-            state = browser.wait_for(lambda s: s.get("frame") == 2, "frame 2")
-            assert state["status"] == "live"
+            browser.wait_for(lambda s: (s.get("status"), s.get("frame")) == ("live", 2), "frame 2")
             # Nothing more comes: the page says the stream stopped, and still shows frame 2.
             state = browser.wait_for(lambda s: s.get("status") == "stale", "stale", timeout=15)
             assert "has sent nothing for 5 s (last frame 2)" in state["message"]

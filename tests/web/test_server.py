@@ -4,8 +4,11 @@ backlog, its files, and the command line's bad input."""
 from __future__ import annotations
 
 import base64
+import http.client
 import json
 import socket
+import threading
+import time
 from typing import TYPE_CHECKING
 
 import cv2
@@ -14,7 +17,15 @@ import pytest
 
 from lightest.cli import main
 from lightest.service.schemas import MessageError
-from lightest.web.server import BACKLOG, Relay, WebError, event, frame_event, load_assets
+from lightest.web.server import (
+    BACKLOG,
+    Relay,
+    WebError,
+    event,
+    frame_event,
+    load_assets,
+    run_web,
+)
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -97,6 +108,37 @@ def test_missing_three_js_is_named(tmp_path: Path) -> None:
         (static / name).write_bytes(assets["/" if name == "index.html" else f"/{name}"][0])
     with pytest.raises(WebError, match=r"three\.module\.js is missing \(make setup fetches three"):
         load_assets(static)
+
+
+@pytest.mark.parametrize(
+    ("host", "status"),
+    [("127.0.0.1:{port}", 200), ("localhost:{port}", 200), ("evil.example:{port}", 403)],
+)
+def test_on_loopback_only_local_host_names_get_the_page(host: str, status: int) -> None:
+    stop = threading.Event()
+    urls: list[str] = []
+    thread = threading.Thread(
+        target=run_web,
+        args=("s", ()),
+        kwargs={"port": 0, "connect": ["tcp/127.0.0.1:1"], "stop": stop, "ready": urls.append},
+    )
+    thread.start()
+    try:
+        deadline = time.monotonic() + 30
+        while not urls and thread.is_alive() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        port = int(urls[0].rsplit(":", 1)[1].strip("/"))
+        connection = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+        connection.request("GET", "/", headers={"Host": host.format(port=port)})
+        response = connection.getresponse()
+        assert response.status == status
+        if status == 200:
+            assert b'<script type="module" src="/page.js">' in response.read()
+        connection.close()
+    finally:
+        stop.set()
+        thread.join(timeout=30)
+    assert not thread.is_alive()
 
 
 def test_port_taken_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
