@@ -50,7 +50,7 @@ let lights = [];
 // What the page shows, for people (the status line) and for tests (window.lightest).
 const view = {
   status: 'connecting', message: '', stream: null, exposure: 1, camera: null, plane: null,
-  frame: null, lights: [], ambientHarmonics: null, rendered: 0, dropped: 0,
+  frame: null, lights: [], ambientHarmonics: null, dropped: 0,
 };
 window.lightest = view;
 const stream = {
@@ -233,7 +233,6 @@ function draw(frame, image, message) {
   applyLights(message);
   renderer.render(scene, camera);
   view.frame = frame;
-  view.rendered += 1;
 }
 
 // Draw frame ``frame`` if its lights have come too, and forget what came before it (frame
@@ -256,9 +255,9 @@ function keep(store, key, value) {
 }
 
 function refresh() {
-  const name = view.stream ?? '?';
+  const name = view.stream;
   let status, message;
-  if (!stream.connected) {
+  if (!stream.connected) { // connected: the relay's hello has come on this connection
     status = stream.everConnected ? 'disconnected' : 'connecting';
     message = stream.everConnected
       ? `lost the connection to lightest web at ${location.host}; reconnecting…`
@@ -343,10 +342,6 @@ async function handleFrame(text) {
 
 function connect() {
   const source = new EventSource('/events');
-  source.onopen = () => {
-    stream.connected = stream.everConnected = true;
-    refresh();
-  };
   source.onerror = () => {
     stream.connected = false;
     refresh();
@@ -356,6 +351,7 @@ function connect() {
   };
   source.addEventListener('hello', (e) => {
     const hello = JSON.parse(e.data);
+    stream.connected = stream.everConnected = true;
     Object.assign(view, { stream: hello.stream, exposure: hello.exposure, camera: null, plane: null });
     Object.assign(stream, { lastLights: null, sawFrame: false, schemaError: null });
     stream.frames.clear();
