@@ -34,6 +34,7 @@ COMMANDS = (
     "serve",
     "render",
     "composite",
+    "web",
     "certs",
     "bench",
     "sun",
