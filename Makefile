@@ -54,7 +54,7 @@ demo: setup
 	$(VENV)/bin/lightest render recordings/default --objects recordings/default/scene.json --out $(DEMO_OUT)/composite
 	$(VENV)/bin/lightest -v serve recordings/default --stream demo --listen tcp/127.0.0.1:0
 	$(PY) -m lightest.web.snapshot recordings/default --frame 11 --objects recordings/default/scene.json --out $(DEMO_OUT)/web_00011.png
-	@echo "demo: ratio maps in $(DEMO_OUT)/ratio, lights in $(DEMO_OUT)/lights.jsonl, pictures in $(DEMO_OUT)/viz, virtual objects in $(DEMO_OUT)/composite"
+	@echo "demo: ratio maps in $(DEMO_OUT)/ratio, lights in $(DEMO_OUT)/lights.jsonl, pictures in $(DEMO_OUT)/viz, virtual objects in $(DEMO_OUT)/composite, the browser page in $(DEMO_OUT)/web_00011.png, the run for rerun in $(DEMO_OUT)/lights.rrd"
 
 test: setup
 	$(PY) -m pytest -q
