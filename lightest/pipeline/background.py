@@ -12,9 +12,9 @@ which a live service cannot wait for. :class:`LiveEstimator` splits the work in 
 
 A light that moves keeps its old shadow for as long as the solver takes on the frame that
 shows the move, but not its old position: one moving steadily is carried on at its velocity
-(:mod:`lightest.solve.predict`), and one whose shadow jumped is found in its new direction
-(:mod:`lightest.solve.discover`). A light that goes out has a share near 0 at once and is
-not reported.
+(:mod:`lightest.solve.predict`), and with a discovery one whose shadow jumped is found in its
+new direction (:mod:`lightest.solve.discover`). A light that goes out has a share near 0 at
+once and is not reported.
 Taking the newest frame when free (``lightest serve``), which frames the solver solves
 depends on the timing; on a fixed schedule (``lightest estimate --lag``) it does not, and a
 run repeats exactly.
@@ -259,6 +259,7 @@ class LiveEstimator:
         # Lights that jumped, found here: by id, the frame they were found in and the light.
         self._jumped: dict[int, tuple[int, TrackedLight]] = {}
         self._blocks: npt.NDArray[np.float32] | None = None  # the last frame's, in blocks
+        self._lit: tuple[tuple[tuple[int, bytes], ...], npt.NDArray[np.float32]] | None = None
         self._count = 0  # frames since the start or the last reset
         self.solved_frame = -1
         self.waited = False
@@ -342,7 +343,10 @@ class LiveEstimator:
         render = self.estimator.solver.render
         if before is None or render is None or not self.discovery.changed(ratio, before):
             return False
-        found = self.discovery.moved(ratio, [x.visibility for x in lights])
+        key = tuple((x.id, x.fitted.tobytes()) for x in lights)
+        if self._lit is None or self._lit[0] != key:
+            self._lit = (key, self.discovery.lit([x.visibility for x in lights]))
+        found = self.discovery.moved(ratio, self._lit[1])
         if found is None:
             return False
         light = lights[found[0]]
@@ -365,8 +369,8 @@ def open_live(
     """A :class:`LiveEstimator` of ``scene``: the frame path's estimator first, so that the
     solver's, in its process, reads the shadow maps this one computed from the cache; both
     closed on the way out. ``predict`` and ``discover``: options of the frame path's
-    prediction and discovery (:mod:`lightest.solve.predict`, :mod:`lightest.solve.discover`;
-    default on)."""
+    prediction (on by default) and discovery (off by default), :mod:`lightest.solve.predict`
+    and :mod:`lightest.solve.discover`."""
     discover = DiscoverConfig() if discover is None else discover
     with (
         LightEstimator(scene, intrinsics, config=config) as estimator,

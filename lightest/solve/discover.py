@@ -33,18 +33,22 @@ class DiscoverConfig:
     pooled into blocks of ``block`` x ``block`` working samples. ``min_correlation``: least
     Pearson coefficient of a direction's shadow with the ratio map (over the blocks no other
     light shadows) for it to be taken, and ``margin``: by how much it must beat the light's
-    own map there; ``change``: least change of a block's mean ratio between frames that
-    starts a search; ``clear``: least mean visibility of a block under
-    another light for it to count as lit by them all. ``enabled``: off leaves a jumped light
-    unreported until the solver finds it."""
+    own map there; ``max_own``: a light whose own map explains its shadow better than this
+    moved a little if at all, and is left to the solver (no search); ``change``: least
+    change of a block's mean ratio between frames that starts a search; ``clear``: least
+    mean visibility of a block under another light for it to count as lit by them all.
+    ``enabled`` (off by default: on the motion bench it cost the live frame path 4-6 ms at
+    the median and did not bring the worst first estimate after a jump within 15 cm, see
+    docs/tuning.md): off leaves a jumped light unreported until the solver finds it."""
 
     count: int = 4096
     block: int = 8
     min_correlation: float = 0.9
     margin: float = 0.05
+    max_own: float = 0.7
     change: float = 0.02
     clear: float = 0.95
-    enabled: bool = True
+    enabled: bool = False
 
 
 class Found(NamedTuple):
@@ -98,8 +102,8 @@ class DirectionBank:
             return None
         inside = usable.astype(np.float32)
         values = np.where(usable, ratio, 0.0).astype(np.float32)
-        c, e = (self.shadows @ np.stack([inside, values], axis=1)).T
-        q = self.squares @ inside
+        # Three products with vectors: on two cores faster than one with a (B, 2) matrix.
+        c, e, q = self.shadows @ inside, self.shadows @ values, self.squares @ inside
         n, d_sum = float(inside.sum()), float(values.sum(dtype=np.float64))
         d_squares = float(np.square(values, dtype=np.float64).sum())
         r = pearson(c, e, q, n, d_sum, d_squares)
@@ -132,26 +136,34 @@ class Discovery:
         onto a whole block changes it by that share; sensor noise averages out)."""
         return bool(np.nanmax(np.abs(ratio - before), initial=0.0) > self.config.change)
 
-    def moved(
-        self, ratio: npt.NDArray[np.float32], maps: list[npt.NDArray[np.floating]]
-    ) -> tuple[int, Array] | None:
-        """Of the lights whose (N,) ``maps`` are given, the one whose own shadow explains the
-        (B,) block ``ratio`` least, and the direction (3,) from the centre of a shadow that
-        explains it by ``config.margin`` better, where no other light shadows the plane;
-        None if there is none."""
+    def lit(self, maps: list[npt.NDArray[np.floating]]) -> npt.NDArray[np.float32]:
+        """(B, K) mean visibility per block of K lights' (N,) ``maps`` (1 where unknown):
+        computed once per set of maps, the caller keeps it while they stay."""
         if not maps:
+            return np.ones((len(self.bank.shadows[0]), 0), dtype=np.float32)
+        pooled = np.asarray(self.to_blocks(np.stack(maps, axis=1)), np.float32)
+        return np.nan_to_num(pooled, nan=1.0)
+
+    def moved(
+        self, ratio: npt.NDArray[np.float32], lit: npt.NDArray[np.float32]
+    ) -> tuple[int, Array] | None:
+        """Of the lights whose block visibility ``lit`` (B, K) is given (:meth:`lit`), the
+        one whose own shadow explains the (B,) block ``ratio`` least, and the direction (3,)
+        from the centre of a shadow that explains it by ``config.margin`` better, where no
+        other light shadows the plane; None if there is none."""
+        if not lit.shape[1]:
             return None
-        lit = np.nan_to_num(np.asarray(self.to_blocks(np.stack(maps, axis=1)), np.float32), nan=1.0)
         clear = lit >= self.config.clear
         # (K, B): the blocks no light but the k-th shadows.
-        alone = np.stack([np.delete(clear, k, axis=1).all(axis=1) for k in range(len(maps))])
+        alone = np.stack([np.delete(clear, k, axis=1).all(axis=1) for k in range(lit.shape[1])])
         alone &= np.isfinite(ratio)
         own = [_correlation(1.0 - lit[mask, k], ratio[mask]) for k, mask in enumerate(alone)]
         worst = int(np.argmin(own))
+        if own[worst] > self.config.max_own:  # moved a little, if at all: the solver's
+            return None
+        least = max(self.config.min_correlation, own[worst] + self.config.margin)
         found = self.bank.best(ratio, alone[worst])
-        if found is None or found.correlation < max(
-            self.config.min_correlation, own[worst] + self.config.margin
-        ):
+        if found is None or found.correlation < least:
             return None
         return worst, found.direction
 

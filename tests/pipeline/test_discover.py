@@ -63,7 +63,7 @@ def test_a_jumped_light_is_found_in_its_new_direction(jump: dict[str, Any]) -> N
     home = next(s for s in truth.segments if s.name == "switch").start
     before = home - 1
     assert discovery.changed(_ratio(jump, home), _ratio(jump, before))
-    found = discovery.moved(_ratio(jump, home), [_map(jump, before)])
+    found = discovery.moved(_ratio(jump, home), discovery.lit([_map(jump, before)]))
     assert found is not None
     index, direction = found
     assert index == 0
@@ -79,4 +79,4 @@ def test_a_static_frame_starts_no_search(jump: dict[str, Any]) -> None:
     first, second = static.start, static.start + 1
     assert not discovery.changed(_ratio(jump, second), _ratio(jump, first))
     # Where the light is, its own map explains its shadow as well as any direction does.
-    assert discovery.moved(_ratio(jump, second), [_map(jump, second)]) is None
+    assert discovery.moved(_ratio(jump, second), discovery.lit([_map(jump, second)])) is None
