@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from lightest.solve.align import lateral_axes
 from lightest.solve.correlate import RatioSums
 
 if TYPE_CHECKING:
@@ -74,10 +75,9 @@ def probe_offsets(
     if centre is None:
         axes, steps = np.eye(3), np.full(3, config.lateral)
     else:
-        ray = np.asarray(position, dtype=np.float64) - np.asarray(centre, dtype=np.float64)
-        ray /= max(float(np.linalg.norm(ray)), 1e-12)
-        # Two directions across the ray: the SVD's null space of ``ray``.
-        axes = np.linalg.svd(ray[None])[2]
+        at, origin = np.asarray(position, dtype=np.float64), np.asarray(centre, dtype=np.float64)
+        ray = (at - origin) / max(float(np.linalg.norm(at - origin)), 1e-12)
+        axes = np.vstack([ray, lateral_axes(at, origin)])
         steps = np.array([config.radial, config.lateral, config.lateral])
     offsets = axes * steps[:, None]
     return np.concatenate([offsets, -offsets])
