@@ -67,14 +67,21 @@ GATE_M = 0.5
 class Motion:
     """The moving light over one recording: its errors while it moves (m), how often its
     reported id changed then, the share of those frames it was found in; after its jump
-    home, the error of the first estimate there (m; inf if none) and the frames until it
-    stayed within :data:`SETTLED_M` of where it settled (None if it never did)."""
+    home, the error of the estimate in the frame of the jump (m; inf if none there), the
+    frames until one was first reported within :data:`GATE_M` of home (``reported_after``,
+    0 in the jump's frame; None if never) and its error (``reported_error``, inf if never),
+    and the frames until it stayed within :data:`SETTLED_M` of where it settled (None if it
+    never did). A live estimator that solves off the frame path reports a jump when its
+    solver has seen it: ``first_error`` is the old position's until then, the
+    ``reported_*`` fields tell how soon and how well the new one came."""
 
     errors: tuple[float, ...]
     id_changes: int
     found: float
     first_error: float
     settle_frames: int | None
+    reported_after: int | None = None
+    reported_error: float = np.inf
 
 
 def moving_light(estimates: list[LightEstimate], truth: Truth) -> Motion:
@@ -106,13 +113,15 @@ def moving_light(estimates: list[LightEstimate], truth: Truth) -> Motion:
         near = [p for p in found if np.linalg.norm(p - home) <= GATE_M]
         nearest.append(min(near, key=lambda p: np.linalg.norm(p - home)) if near else None)
     first = np.inf if nearest[0] is None else float(np.linalg.norm(nearest[0] - home))
+    after = next((k for k, p in enumerate(nearest) if p is not None), None)
+    reported = np.inf if after is None else float(np.linalg.norm(nearest[after] - home))
     settle = None
     if nearest[-1] is not None:
         settled = nearest[-1]
         away = [p is None or np.linalg.norm(p - settled) > SETTLED_M for p in nearest]
         settle = max((k + 1 for k, out in enumerate(away) if out), default=0)
     found_share = len(errors) / max(1, move.stop - move.start)
-    return Motion(tuple(errors), changes, found_share, first, settle)
+    return Motion(tuple(errors), changes, found_share, first, settle, after, reported)
 
 
 def _rows(label: str, motions: list[Motion], ms: list[float], evaluation: Any) -> list[BenchRow]:
@@ -135,6 +144,20 @@ def _rows(label: str, motions: list[Motion], ms: list[float], evaluation: Any) -
             max(m.first_error for m in motions),
             "m",
             0.15,
+            False,
+        ),
+        row(
+            "first estimate after a jump, once reported (max)",
+            max(m.reported_error for m in motions),
+            "m",
+            0.15,
+            False,
+        ),
+        row(
+            "frames until a jump is reported (max)",
+            max((m.reported_after for m in motions if m.reported_after is not None), default=0),
+            "frames",
+            None,
             False,
         ),
         row(

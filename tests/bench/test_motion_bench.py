@@ -51,6 +51,7 @@ def test_exact_estimates(truth) -> None:
     motion = moving_light(_estimates(truth, lambda frame: np.zeros(3)), truth)
     assert motion.errors == (0.0,) * 6
     assert (motion.id_changes, motion.found, motion.first_error) == (0, 1.0, 0.0)
+    assert (motion.reported_after, motion.reported_error) == (0, 0.0)
     assert motion.settle_frames == 0
 
 
@@ -66,4 +67,20 @@ def test_errors_ids_and_settling(truth) -> None:
     np.testing.assert_allclose(motion.errors, 0.03)
     assert motion.id_changes == 2  # moving in frames 4-9: ids 2, 2, 3, 3, 4, 4
     assert motion.first_error == pytest.approx(0.2)
+    assert (motion.reported_after, motion.reported_error) == (0, pytest.approx(0.2))
     assert motion.settle_frames == 2
+
+
+def test_a_jump_reported_late(truth) -> None:
+    switch = next(s for s in truth.segments if s.name == "switch")
+
+    # Back home, the first two frames still show the mover where it was (a metre off, beyond
+    # the gate); the third 10 cm off, then 1 cm off.
+    def offset(frame: int) -> np.ndarray:
+        away = frame - switch.start
+        return np.array([0.0, 0.0, 1.0 if away < 2 else 0.1 if away == 2 else 0.01])
+
+    motion = moving_light(_estimates(truth, offset), truth)
+    assert motion.first_error == np.inf
+    assert motion.reported_after == 2
+    assert motion.reported_error == pytest.approx(0.1)
