@@ -15,14 +15,14 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 if TYPE_CHECKING:
     from collections.abc import Iterator
 
-#: One light over two occluders (the motion bench's first configuration), moving 0.4 m in
-#: 12 frames, then back home at once.
+#: One light over two occluders (the motion bench's first configuration), moving 0.65 m in
+#: 20 frames, then back home at once.
 SCENE = PRESETS["default"].replace(
     lights=1,
     occluders=2,
     reference_frames=3,
     static_frames=3,
-    move_frames=12,
+    move_frames=20,
     switch_frames=3,
     dim_frames=0,
     move_speed_mps=1.0,
