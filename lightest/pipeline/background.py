@@ -223,14 +223,14 @@ class LiveEstimator:
     lights are used from L frames later on, waiting for them if need be, so a run is the
     same run to run and a frame's time says whether the solver kept up. Either way the
     first frame after the start or a :meth:`reset` waits for the solver, so that the lights
-    are known from it on. A light that moved between the solver's last two answers is
-    reported where that velocity carries it by the frame's time (``predict``,
+    are known from it on. A light that moved steadily over the solver's last three answers
+    is reported where its velocity carries it by the frame's time (``predict``,
     :mod:`lightest.solve.predict`): the answer is some frames old when it is used. With a
     ``discovery``, a frame whose shadows moved is searched for a light that jumped
     (:mod:`lightest.solve.discover`), which is reported in its new direction until the
     solver answers for that frame. Each estimate's ``timing_ms`` has ``ratio``, the frame
-    path's stages, ``wait`` (handing the frame to the solver, and waiting for it) and
-    ``discover``.
+    path's stages, ``wait`` (handing the frame to the solver, and waiting for it) and, with a
+    discovery, ``discover``.
     :attr:`solved_frame`: the frame whose solution the last estimate's lights come from;
     :attr:`waited`: whether the last estimate waited for the solver's whole solve.
     """
@@ -288,9 +288,9 @@ class LiveEstimator:
         if self.discovery is not None and self._rediscovered(ratios, lights, frame.index):
             lights = self._current(frame.timestamp)
             estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
-        discover_ms = 1e3 * (time.perf_counter() - found_at)
         timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
-        timing["discover"] = discover_ms
+        if self.discovery is not None:
+            timing["discover"] = 1e3 * (time.perf_counter() - found_at)
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return dataclasses.replace(estimate, timing_ms=timing)
 
@@ -300,7 +300,7 @@ class LiveEstimator:
         self._lights = None
         self._answer = None
         self._velocity, self._steady = {}, {}
-        self._jumped, self._blocks = {}, None
+        self._jumped, self._blocks, self._lit = {}, None, None
         self._count = 0
         self.solved_frame = -1
 

@@ -1,8 +1,8 @@
 """Where a light that jumped went, on the frame path: a dense bank of directions.
 
 The live solver (:mod:`lightest.pipeline.background`) answers for a frame some frames after
-it was taken; a lamp that jumps meanwhile leaves its old map, which explains nothing, and
-the frame path reports no light until the answer comes. Shadows pin a light's direction
+it was taken; a lamp that jumps meanwhile leaves its old map, which explains little, and
+the frame path reports it at its old position, or not at all, until the answer comes. Shadows pin a light's direction
 from the scene far better than its distance, and a shadow's shape hardly depends on the
 distance: so a bank of a few thousand directions at one radius, their shadows pooled into
 blocks, finds the new direction with one product per frame (a few milliseconds), and the
@@ -39,7 +39,8 @@ class DiscoverConfig:
     mean visibility of a block under another light for it to count as lit by them all.
     ``enabled`` (off by default: on the motion bench it cost the live frame path 4-6 ms at
     the median and did not bring the worst first estimate after a jump within 15 cm, see
-    docs/tuning.md): off leaves a jumped light unreported until the solver finds it."""
+    docs/tuning.md): off, a jumped light keeps its old position, or goes unreported, until
+    the solver has seen the jump."""
 
     count: int = 4096
     block: int = 8
