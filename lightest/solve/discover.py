@@ -2,11 +2,12 @@
 
 The live solver (:mod:`lightest.pipeline.background`) answers for a frame some frames after
 it was taken; a lamp that jumps meanwhile leaves its old map, which explains little, and
-the frame path reports it at its old position, or not at all, until the answer comes. Shadows pin a light's direction
-from the scene far better than its distance, and a shadow's shape hardly depends on the
-distance: so a bank of a few thousand directions at one radius, their shadows pooled into
-blocks, finds the new direction with one product per frame (a few milliseconds), and the
-light keeps the distance it had until the solver's answer gives a better one.
+the frame path reports it at its old position, or not at all, until the answer comes.
+Shadows pin a light's direction from the scene far better than its distance, and a shadow's
+shape hardly depends on the distance: so a bank of a few thousand directions at one radius,
+their shadows pooled into blocks, finds the new direction with one product per frame (a few
+milliseconds), and the light keeps the distance it had until the solver's answer gives a
+better one.
 """
 
 from __future__ import annotations
