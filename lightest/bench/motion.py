@@ -113,8 +113,9 @@ def moving_light(estimates: list[LightEstimate], truth: Truth) -> Motion:
         near = [p for p in found if np.linalg.norm(p - home) <= GATE_M]
         nearest.append(min(near, key=lambda p: np.linalg.norm(p - home)) if near else None)
     first = np.inf if nearest[0] is None else float(np.linalg.norm(nearest[0] - home))
-    after = next((k for k, p in enumerate(nearest) if p is not None), None)
-    reported = np.inf if after is None else float(np.linalg.norm(nearest[after] - home))
+    seen = [(k, p) for k, p in enumerate(nearest) if p is not None]
+    after = seen[0][0] if seen else None
+    reported = float(np.linalg.norm(seen[0][1] - home)) if seen else np.inf
     settle = None
     if nearest[-1] is not None:
         settled = nearest[-1]
