@@ -7,10 +7,10 @@ from typing import TYPE_CHECKING
 
 from lightest.cli.options import (
     CREATED,
-    finite_number,
+    add_client_arguments,
+    add_exposure_argument,
     stream_name,
     writable_folder,
-    zenoh_endpoint,
 )
 from lightest.composite import load_scene
 
@@ -40,30 +40,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     parser.add_argument(
         "--out", metavar="DIR", required=True, type=Path, help="output folder (" + CREATED + ")"
     )
-    parser.add_argument(
-        "--connect",
-        metavar="ENDPOINT",
-        action="append",
-        default=[],
-        type=zenoh_endpoint,
-        help=(
-            "zenoh endpoint to connect to (repeatable; default: tcp/127.0.0.1:7447, where "
-            "lightest serve listens by default, or the --config file's endpoints)"
-        ),
-    )
-    parser.add_argument(
-        "--config",
-        metavar="FILE",
-        type=Path,
-        help="zenoh JSON5 config, such as the compositor.json5 of lightest certs",
-    )
-    parser.add_argument(
-        "--exposure",
-        type=finite_number(0, open_low=True),
-        default=1.0,
-        metavar="X",
-        help="linear value of a white virtual surface under the full light (default: 1)",
-    )
+    add_client_arguments(parser, config_example="compositor.json5")
+    add_exposure_argument(parser)
     parser.set_defaults(run=run)
 
 

@@ -170,6 +170,39 @@ def zenoh_endpoint(text: str) -> str:
     return text
 
 
+def add_client_arguments(parser: argparse.ArgumentParser, *, config_example: str) -> None:
+    """``--connect ENDPOINT ...`` and ``--config FILE``: how a client of ``lightest serve``
+    reaches it (``config_example``: the file of ``lightest certs`` the command would take)."""
+    parser.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        action="append",
+        default=[],
+        type=zenoh_endpoint,
+        help=(
+            "zenoh endpoint to connect to (repeatable; default: tcp/127.0.0.1:7447, where "
+            "lightest serve listens by default, or the --config file's endpoints)"
+        ),
+    )
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        type=Path,
+        help=f"zenoh JSON5 config, such as the {config_example} of lightest certs",
+    )
+
+
+def add_exposure_argument(parser: argparse.ArgumentParser) -> None:
+    """``--exposure X``: how bright a virtual object is drawn."""
+    parser.add_argument(
+        "--exposure",
+        type=finite_number(0, open_low=True),
+        default=1.0,
+        metavar="X",
+        help="linear value of a white virtual surface under the full light (default: 1)",
+    )
+
+
 def add_rerun_argument(parser: argparse.ArgumentParser) -> None:
     """``--rerun [FILE.rrd | URL]``: the run in the rerun viewer (:mod:`lightest.viz.rerun`)."""
     parser.add_argument(

@@ -12,8 +12,8 @@ from lightest.cli.options import (
     CREATED,
     MANIFESTED,
     OutputFolder,
+    add_exposure_argument,
     add_recording_arguments,
-    finite_number,
     open_replay_of,
     writable_folder,
 )
@@ -46,13 +46,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     parser.add_argument(
         "--out", metavar="DIR", required=True, type=Path, help="output folder (" + CREATED + ")"
     )
-    parser.add_argument(
-        "--exposure",
-        type=finite_number(0, open_low=True),
-        default=1.0,
-        metavar="X",
-        help="linear value of a white virtual surface under the full light (default: 1)",
-    )
+    add_exposure_argument(parser)
     parser.add_argument(
         "--cache", metavar="DIR", type=Path, help="shadow-map cache folder (" + CREATED + ")"
     )

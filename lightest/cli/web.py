@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lightest.cli.options import finite_number, stream_name, zenoh_endpoint
+from lightest.cli.options import add_client_arguments, add_exposure_argument, stream_name
 from lightest.composite import load_scene
 from lightest.composite.scene import VirtualObject
 
@@ -46,23 +46,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     parser.add_argument(
         "--stream", type=stream_name, default="default", help="stream name (default: default)"
     )
-    parser.add_argument(
-        "--connect",
-        metavar="ENDPOINT",
-        action="append",
-        default=[],
-        type=zenoh_endpoint,
-        help=(
-            "zenoh endpoint to connect to (repeatable; default: tcp/127.0.0.1:7447, where "
-            "lightest serve listens by default, or the --config file's endpoints)"
-        ),
-    )
-    parser.add_argument(
-        "--config",
-        metavar="FILE",
-        type=Path,
-        help="zenoh JSON5 config, such as the client.json5 of lightest certs",
-    )
+    add_client_arguments(parser, config_example="client.json5")
     parser.add_argument(
         "--host",
         default="127.0.0.1",
@@ -80,13 +64,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         type=Path,
         help="scene.json of the virtual objects (default: a grey 10 cm box at the plane centre)",
     )
-    parser.add_argument(
-        "--exposure",
-        type=finite_number(0, open_low=True),
-        default=1.0,
-        metavar="X",
-        help="linear value of a white virtual surface under the full light (default: 1)",
-    )
+    add_exposure_argument(parser)
     parser.set_defaults(run=run)
 
 

@@ -147,7 +147,10 @@ class LightEstimator:
         clock = _lap(timing, "mesh", clock)
         self.renderer = ShadowRenderer(self.mesh, plane.normal, plane.offset, self.samples)
         self.search_renderer: ShadowRenderer | None = None
-        search_blocks = block_pooling(self.pooling.mask, config.search_pool or 1)
+        # The working samples pooled into the search level's blocks (themselves if none).
+        self.search_blocks = search_blocks = block_pooling(
+            self.pooling.mask, config.search_pool or 1
+        )
         if config.search_pool is not None or config.search_faces is not None:
             self.search_renderer = ShadowRenderer(
                 simplify_mesh(self.mesh, max_faces=config.search_faces or config.max_faces),
@@ -217,7 +220,7 @@ class LightEstimator:
         config = DiscoverConfig() if config is None else config
         step = self.config.search_pool or 1
         renderer = self.search_renderer or self.renderer
-        search = block_pooling(self.pooling.mask, step)
+        search = self.search_blocks
         blocks = block_pooling(search.mask, max(1, config.block // step))
         plane = self.scene.geometry.plane
         centre = self.space.centre
