@@ -34,6 +34,7 @@ import numpy as np
 
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.solve.discover import DiscoverConfig
+from lightest.solve.follow import Edges, FollowConfig, answer_edges, follow
 from lightest.solve.predict import Answer, PredictConfig, predicted, steady, velocities
 from lightest.solve.state import TrackedLight
 
@@ -45,6 +46,7 @@ if TYPE_CHECKING:
 
     from lightest.interfaces import FrameRatios, Intrinsics, LightEstimate, RGBDFrame
     from lightest.pipeline.setup import SceneSetup
+    from lightest.solve.align import EdgeModel
     from lightest.solve.discover import Discovery
 
 log = logging.getLogger(__name__)
@@ -66,12 +68,14 @@ class BackgroundError(RuntimeError):
 
 class Solved(NamedTuple):
     """The solver's answer for one ``frame`` taken at ``timestamp``: its ``lights`` with
-    their maps (:meth:`~lightest.solve.LightSolver.chosen`); ``epoch`` counts resets."""
+    their maps (:meth:`~lightest.solve.LightSolver.chosen`) and their shadow ``edges`` by
+    id (:func:`~lightest.solve.follow.answer_edges`); ``epoch`` counts resets."""
 
     epoch: int
     frame: int
     timestamp: float
     lights: list[TrackedLight]
+    edges: dict[int, Edges]
 
 
 class BackgroundSolver:
@@ -84,7 +88,11 @@ class BackgroundSolver:
     """
 
     def __init__(
-        self, scene: SceneSetup, intrinsics: Intrinsics, config: EstimatorConfig | None = None
+        self,
+        scene: SceneSetup,
+        intrinsics: Intrinsics,
+        config: EstimatorConfig | None = None,
+        follow: FollowConfig | None = None,
     ) -> None:
         context = multiprocessing.get_context("spawn")
         self._conn, child = context.Pipe()
@@ -100,7 +108,9 @@ class BackgroundSolver:
         # nothing reads, and the caller would wait for ever.
         self._receive()
         try:
-            self._conn.send((scene, intrinsics, config or EstimatorConfig()))
+            self._conn.send(
+                (scene, intrinsics, config or EstimatorConfig(), follow or FollowConfig())
+            )
         except BrokenPipeError:
             self._died()
         self._receive()  # the child's set-up is done (or its error raised here)
@@ -188,9 +198,10 @@ def _serve_solver(conn: Connection) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     conn.send(("running", None))
     try:
-        scene, intrinsics, config = conn.recv()
+        scene, intrinsics, config, follow = conn.recv()
         with LightEstimator(scene, intrinsics, config=config) as estimator:
             solver = estimator.solver
+            built: dict[int, EdgeModel] = {}  # the lights' edge models, by id
             waited = solver
             if config.waited_solver is not None:
                 waited = estimator.solver_of(config.waited_solver)
@@ -206,7 +217,9 @@ def _serve_solver(conn: Connection) -> None:
                     solver.state = waited.state
                 else:
                     solver.step(ratios, frame=frame, timestamp=timestamp)
-                conn.send(("solved", Solved(epoch, frame, timestamp, solver.chosen())))
+                lights = solver.chosen()
+                edges = answer_edges(solver, lights, ratios.delta, built, follow)
+                conn.send(("solved", Solved(epoch, frame, timestamp, lights, edges)))
     except EOFError:  # the caller went away
         pass
     except Exception as err:  # reported to the caller, which raises it
@@ -242,6 +255,7 @@ class LiveEstimator:
         *,
         lag: int | None = None,
         predict: PredictConfig | None = None,
+        follow: FollowConfig | None = None,
         discovery: Discovery | None = None,
     ) -> None:
         if lag is not None and lag < 1:
@@ -255,6 +269,8 @@ class LiveEstimator:
         self._answer: Answer | None = None
         self._velocity: dict[int, npt.NDArray[np.float64]] = {}  # between the last answers
         self._steady: dict[int, npt.NDArray[np.float64]] = {}  # those carried on
+        self.follow = FollowConfig() if follow is None else follow
+        self._edges: dict[int, Edges] = {}  # the last answer's
         self.discovery = discovery
         # Lights that jumped, found here: by id, the frame they were found in and the light.
         self._jumped: dict[int, tuple[int, TrackedLight]] = {}
@@ -283,6 +299,16 @@ class LiveEstimator:
         wait_ms = 1e3 * (time.perf_counter() - start) - ratio_ms
         lights = self._current(frame.timestamp)
         solver = self.estimator.solver
+        if self.follow.enabled:
+            lights = follow(
+                solver,
+                self._lights or [],
+                lights,
+                self._edges,
+                ratios.delta,
+                self._velocity,
+                self.follow,
+            )
         estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         found_at = time.perf_counter()
         if self.discovery is not None and self._rediscovered(ratios, lights, frame.index):
@@ -299,7 +325,7 @@ class LiveEstimator:
         self.background.reset()
         self._lights = None
         self._answer = None
-        self._velocity, self._steady = {}, {}
+        self._velocity, self._steady, self._edges = {}, {}, {}
         self._jumped, self._blocks, self._lit = {}, None, None
         self._count = 0
         self.solved_frame = -1
@@ -316,6 +342,7 @@ class LiveEstimator:
             self._velocity, self._steady = velocity, steady(self._velocity, velocity, self.predict)
         self._lights, self._answer = solved.lights, answer
         self.solved_frame = solved.frame
+        self._edges = solved.edges
         # A light found here stays found until the solver answers for a frame that shows
         # its jump (its answer then has it, or knows better).
         self._jumped = {
@@ -364,6 +391,7 @@ def open_live(
     *,
     lag: int | None = None,
     predict: PredictConfig | None = None,
+    follow: FollowConfig | None = None,
     discover: DiscoverConfig | None = None,
 ) -> Iterator[LiveEstimator]:
     """A :class:`LiveEstimator` of ``scene``: the frame path's estimator first, so that the
@@ -374,7 +402,9 @@ def open_live(
     discover = DiscoverConfig() if discover is None else discover
     with (
         LightEstimator(scene, intrinsics, config=config) as estimator,
-        BackgroundSolver(scene, intrinsics, config) as background,
+        BackgroundSolver(scene, intrinsics, config, follow) as background,
     ):
         discovery = estimator.discovery(discover) if discover.enabled else None
-        yield LiveEstimator(estimator, background, lag=lag, predict=predict, discovery=discovery)
+        yield LiveEstimator(
+            estimator, background, lag=lag, predict=predict, follow=follow, discovery=discovery
+        )

@@ -76,28 +76,126 @@ def lateral_axes(position: Array, centre: Array | None) -> Array:
     return np.linalg.svd(ray[None])[2][1:]
 
 
+class EdgeModel(NamedTuple):
+    """A light's shadow edge linearised about ``position`` (3,): its ``axes`` (2, 3)
+    across the ray from the scene centre and its map ``own`` (N,) there; on the
+    ``samples`` (M,) within ``band`` + 1 of that map's shadow edge (where any edge
+    residual lies), the signed distances (3, M) in samples to the edges of that map's shadow
+    and of the maps rendered ``offset`` m along each axis, and each sample's eight
+    ``neighbours`` (M, 8) among them (M where there is none)."""
+
+    position: Array
+    axes: Array
+    own: npt.NDArray[np.float32]
+    samples: npt.NDArray[np.intp]
+    distances: npt.NDArray[np.float32]
+    neighbours: npt.NDArray[np.intp]
+    offset: float
+
+
+def edge_model(
+    position: npt.ArrayLike,
+    render: Render,
+    grid: SampleGrid,
+    *,
+    own: npt.NDArray[np.float32] | None = None,
+    centre: npt.ArrayLike | None = None,
+    config: AlignConfig | None = None,
+) -> EdgeModel:
+    """The :class:`EdgeModel` of the light at ``position``: one render call of the maps
+    off it (and of its own, unless ``own`` gives it), a distance transform each."""
+    config = AlignConfig() if config is None else config
+    position = np.asarray(position, dtype=np.float64)
+    centre = None if centre is None else np.asarray(centre, dtype=np.float64)
+    axes = lateral_axes(position, centre)
+    off = position + config.offset * axes
+    if own is None:
+        maps = render(np.concatenate([position[None], off]))
+        own = maps[0]
+    else:
+        maps = np.concatenate([own[None], render(off)])
+    reach = int(np.ceil(config.band)) + 1
+    distances = np.stack([grid.signed_distance(m < SHADOW_LEVEL, reach=reach) for m in maps])
+    samples = np.flatnonzero(np.abs(distances[0]) <= reach)
+    return EdgeModel(
+        position,
+        axes,
+        np.asarray(own, dtype=np.float32),
+        samples,
+        distances[:, samples],
+        _neighbours(grid, samples),
+        config.offset,
+    )
+
+
+def _neighbours(grid: SampleGrid, samples: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
+    """(M, 8) index among ``samples`` of each one's eight neighbours on the grid, M where
+    the neighbour is not one of them."""
+    rows, cols = (axis[samples] for axis in np.nonzero(grid.mask))
+    height, width = grid.mask.shape
+    index = np.full((height + 2, width + 2), len(samples), dtype=np.intp)
+    index[rows + 1, cols + 1] = np.arange(len(samples))
+    steps = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+    return np.stack([index[rows + 1 + dr, cols + 1 + dc] for dr, dc in steps], axis=1)
+
+
 def observed_edge(
     delta: npt.NDArray[np.float32],
-    shadow: npt.NDArray[np.bool_],
+    model: EdgeModel,
     alone: npt.NDArray[np.bool_],
-    grid: SampleGrid,
     *,
     min_depth: float = 0.05,
 ) -> npt.NDArray[np.bool_]:
-    """(N,) samples just inside the light's shadow edge in the frame: among the ``alone``
-    samples (no other light's shadow), those below halfway between the median ratios
-    outside and inside the light's rendered ``shadow``, next to a known one above it. None
-    where the two medians differ by less than ``min_depth`` (the light is out)."""
-    known = alone & np.isfinite(delta)
+    """(M,) of the model's samples, those just inside the light's shadow edge in the
+    frame: among the ``alone`` ones (no other light's shadow), those below halfway between
+    the median ratios outside and inside the light's rendered shadow there, next to a known
+    one above it. None where the two medians differ by less than ``min_depth`` (the light
+    is out)."""
+    near = np.asarray(delta[model.samples], dtype=np.float32)
+    known = alone[model.samples] & np.isfinite(near)
+    shadow = model.distances[0] < 0
     inside, outside = known & shadow, known & ~shadow
     if not inside.any() or not outside.any():
         return np.zeros_like(shadow)
-    lit, shaded = float(np.median(delta[outside])), float(np.median(delta[inside]))
+    lit, shaded = float(np.median(near[outside])), float(np.median(near[inside]))
     if lit - shaded < min_depth:
         return np.zeros_like(shadow)  # no shadow of this light in the frame
-    dark = known & (delta < 0.5 * (lit + shaded))
+    dark = known & (near < 0.5 * (lit + shaded))
+    bright = np.append(known & ~dark, False)
     # Next to a known lit sample (diagonals included): unknown samples make no edge.
-    return dark & grid.touching(known & ~dark)
+    return dark & (bright[:-1] | bright[model.neighbours].any(axis=1))
+
+
+def edge_move(
+    model: EdgeModel,
+    delta: npt.NDArray[np.float32],
+    *,
+    alone: npt.NDArray[np.bool_] | None = None,
+    config: AlignConfig | None = None,
+) -> tuple[Array, int]:
+    """The move (3,) off ``model.position`` that one Gauss-Newton step puts the light's
+    shadow edge on the (N,) ratio map ``delta``'s, and the edge samples it used (zero
+    move with fewer than ``config.min_edge``). No render: the frame path can take it."""
+    config = AlignConfig() if config is None else config
+    alone = np.ones(len(delta), dtype=bool) if alone is None else alone
+    distances = model.distances
+    edge = observed_edge(delta, model, alone, min_depth=config.min_depth)
+    edge &= np.abs(distances[0]) <= config.band
+    count = int(edge.sum())
+    if count < config.min_edge:
+        return np.zeros(3), count
+    # The observed edge samples lie half a sample inside the rendered shadow when aligned.
+    own = distances[0][edge].astype(np.float64)
+    residual = own + 0.5
+    jacobian = np.stack([(d[edge] - own) / model.offset for d in distances[1:]], 1)
+    weights = np.minimum(1.0, config.huber / np.maximum(np.abs(residual), 1e-12))
+    normal = jacobian.T @ (jacobian * weights[:, None])
+    normal += config.damping * np.trace(normal) * np.eye(2) + 1e-12 * np.eye(2)
+    move = -np.linalg.solve(normal, jacobian.T @ (weights * residual)) @ model.axes
+    length = float(np.linalg.norm(move))
+    if length > config.max_step:
+        move *= config.max_step / length
+    return move, count
 
 
 def align_step(
@@ -113,32 +211,7 @@ def align_step(
     """One Gauss-Newton step of the light at ``position`` (3,) toward where its shadow's
     edge is in the (N,) ratio map ``delta``. ``alone`` (N,): samples no other light shadows
     (and far enough from their edges; all if None); ``grid``: the samples' layout."""
-    config = AlignConfig() if config is None else config
-    position = np.asarray(position, dtype=np.float64)
+    model = edge_model(position, render, grid, centre=centre, config=config)
     delta = np.asarray(delta, dtype=np.float32)
-    centre = None if centre is None else np.asarray(centre, dtype=np.float64)
-    axes = lateral_axes(position, centre)
-    maps = render(np.concatenate([position[None], position + config.offset * axes]))
-    shadows = maps < SHADOW_LEVEL
-    alone = np.ones(len(delta), dtype=bool) if alone is None else alone
-    own = np.asarray(maps[0], dtype=np.float32)
-    reach = int(np.ceil(config.band)) + 1
-    distances = [grid.signed_distance(s, reach=reach) for s in shadows]
-    edge = observed_edge(delta, shadows[0], alone, grid, min_depth=config.min_depth)
-    edge &= np.abs(distances[0]) <= config.band
-    count = int(edge.sum())
-    if count < config.min_edge:
-        return Aligned(position, own, 0.0, count)
-    # The observed edge samples lie half a sample inside the rendered shadow when aligned.
-    residual = distances[0][edge].astype(np.float64) + 0.5
-    jacobian = np.stack([(d[edge] - distances[0][edge]) / config.offset for d in distances[1:]], 1)
-    weights = np.minimum(1.0, config.huber / np.maximum(np.abs(residual), 1e-12))
-    normal = jacobian.T @ (jacobian * weights[:, None])
-    normal += config.damping * np.trace(normal) * np.eye(2) + 1e-12 * np.eye(2)
-    step = -np.linalg.solve(normal, jacobian.T @ (weights * residual))
-    move = step @ axes
-    length = float(np.linalg.norm(move))
-    if length > config.max_step:
-        move *= config.max_step / length
-        length = config.max_step
-    return Aligned(position + move, own, length, count)
+    move, count = edge_move(model, delta, alone=alone, config=config)
+    return Aligned(model.position + move, model.own, float(np.linalg.norm(move)), count)

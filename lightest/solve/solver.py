@@ -601,10 +601,7 @@ class LightSolver:
                 break
             units -= cost
             start = light.fitted if light.velocity is None else light.fitted + light.velocity
-            alone = self._interior
-            others = self._lit_by_others(state, chosen, k)
-            if others is not None:
-                alone = alone & others
+            alone = self.alone([state.light(i) for i in chosen], k)
             step = align_step(
                 start,
                 delta,
@@ -918,11 +915,14 @@ class LightSolver:
     def _lit_by_others(
         self, state: SolverState, chosen: Sequence[int], k: int
     ) -> npt.NDArray[np.bool_] | None:
-        """(N,) pixels that no chosen light but the ``k``-th shadows, more than
+        """(N,) pixels that no chosen light but the ``k``-th shadows (see :meth:`lit_by`)."""
+        return self.lit_by([state.light(i) for j, i in enumerate(chosen) if j != k])
+
+    def lit_by(self, others: Sequence[TrackedLight]) -> npt.NDArray[np.bool_] | None:
+        """(N,) pixels that none of the ``others`` shadows, more than
         ``config.drift.clearance`` samples from the edges of those shadows (the real shadow
         of a moving light overruns its map there, and would read as a move); None without
         other lights."""
-        others = [state.light(i) for j, i in enumerate(chosen) if j != k]
         if not others:
             return None
         key = b"".join(light.fitted.tobytes() for light in others)
@@ -935,6 +935,14 @@ class LightSolver:
                 self._others_lit.pop(next(iter(self._others_lit)))
             self._others_lit[key] = ~shadowed
         return self._others_lit[key]
+
+    def alone(self, lights: Sequence[TrackedLight], k: int) -> npt.NDArray[np.bool_] | None:
+        """(N,) samples inside the plane (off its rim) where the ``k``-th of ``lights``
+        casts the only shadow, as :meth:`lit_by` clears them; None without a grid."""
+        if self._interior is None:
+            return None
+        lit = self.lit_by([x for j, x in enumerate(lights) if j != k])
+        return self._interior if lit is None else self._interior & lit
 
 
 def _required(collaborator: T | None, name: str) -> T:

@@ -1,0 +1,136 @@
+"""Where a light is now, across the ray, from the frame's own shadow edges.
+
+The live solver (:mod:`lightest.pipeline.background`) answers for a frame some frames after
+it was taken, and at 1 m/s a lamp is 10-25 cm past its answer by the time the answer is
+used; a velocity (:mod:`lightest.solve.predict`) says where it would be had it kept on, but
+the solver sees motion only an answer or two late, and its answers wander. The frame itself
+says where the lamp is across the ray from the scene centre, which is where shadows
+resolve a move: one Gauss-Newton step aligns the light's shadow edge with the frame's on
+maps rendered once per map (:func:`~lightest.solve.align.edge_move`, no render a frame),
+and that part of its position is taken from the frame (:func:`followed`); along the ray,
+where shadows hardly change, the velocity keeps it.
+
+The solver's process builds each light's edges when its map moves and measures them on the
+frame it answered for (:func:`answer_edges`): what the edges say there is the alignment's
+own bias for that light (a penumbra, a map a little off), which a light that holds still
+must not be moved by. So a light the answers did not move is followed only by how far its
+edges moved since its answer, and only past ``dead_zone``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from lightest.solve.align import AlignConfig, EdgeModel, edge_model, edge_move
+
+if TYPE_CHECKING:
+    from collections.abc import Container, Sequence
+
+    import numpy.typing as npt
+
+    from lightest.solve.solver import LightSolver
+    from lightest.solve.state import TrackedLight
+
+    Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FollowConfig:
+    """``offset`` (m): how far off a light its edges' derivative maps are rendered (moves
+    to follow are 5-25 cm, and a short offset moves a map's edge by less than a sample,
+    which biases the step short); ``max_step`` (m): the longest move off its map that the
+    edges may give; ``dead_zone`` (m): a light its answers did not move is followed from
+    this far (shorter moves are the alignment's noise). The rest of the alignment's options
+    are the solver's (:class:`~lightest.solve.align.AlignConfig`). ``enabled``: off, lights
+    are carried on their velocities alone."""
+
+    offset: float = 0.25
+    max_step: float = 0.3
+    dead_zone: float = 0.03
+    enabled: bool = True
+
+    def align(self, base: AlignConfig) -> AlignConfig:
+        return dataclasses.replace(base, offset=self.offset, max_step=self.max_step)
+
+
+class Edges(NamedTuple):
+    """A light's edges as of its answer: the ``model`` of its map, and the move they gave
+    on the answer's own frame (``bias``; None where too few edges were seen there)."""
+
+    model: EdgeModel
+    bias: Array | None
+
+
+def answer_edges(
+    solver: LightSolver,
+    lights: Sequence[TrackedLight],
+    delta: npt.NDArray[np.float32],
+    built: dict[int, EdgeModel],
+    config: FollowConfig,
+) -> dict[int, Edges]:
+    """By id, the :class:`Edges` of the solver's answer ``lights`` on its frame's ratio map
+    ``delta``; ``built`` (by id) keeps the models, rebuilt where a light's map moved."""
+    if not config.enabled or solver.render is None or solver.grid is None:
+        return {}
+    align = config.align(solver.config.align)
+    out = {}
+    for k, light in enumerate(lights):
+        model = built.get(light.id)
+        if model is None or not np.array_equal(model.position, light.fitted):
+            model = edge_model(
+                light.fitted,
+                solver.render,
+                solver.grid,
+                own=light.visibility,
+                centre=solver.centre,
+                config=align,
+            )
+        built[light.id] = model
+        move, count = edge_move(model, delta, alone=solver.alone(lights, k), config=align)
+        out[light.id] = Edges(model, move if count >= align.min_edge else None)
+    for light_id in set(built) - set(out):
+        del built[light_id]
+    return out
+
+
+def follow(
+    solver: LightSolver,
+    answered: Sequence[TrackedLight],
+    lights: Sequence[TrackedLight],
+    edges: dict[int, Edges],
+    delta: npt.NDArray[np.float32],
+    moving: Container[int],
+    config: FollowConfig,
+) -> list[TrackedLight]:
+    """``lights`` (the ``answered`` ones as of now: carried on, some found elsewhere) with
+    their positions across the ray taken from the frame's edges on ``delta``: a light that
+    is ``moving`` (by id: its answers moved it) where its edges put it, one that is not
+    by how far its edges moved since its answer, past ``config.dead_zone``."""
+    align = config.align(solver.config.align)
+    out = list(lights)
+    for k, light in enumerate(lights):
+        known = edges.get(light.id)
+        if known is None or not np.array_equal(light.fitted, known.model.position):
+            continue  # no edges, or found elsewhere since
+        move, count = edge_move(known.model, delta, alone=solver.alone(answered, k), config=align)
+        if count < align.min_edge:
+            continue
+        axes, origin = known.model.axes, known.model.position
+        if light.id not in moving:
+            if known.bias is None or np.linalg.norm(move - known.bias) < config.dead_zone:
+                continue
+            move, origin = move - known.bias, answered[k].position
+        out[k] = dataclasses.replace(light, position=followed(light.position, origin, move, axes))
+    return out
+
+
+def followed(predicted: Array, origin: Array, move: Array, axes: Array) -> Array:
+    """A light's ``predicted`` position (3,) with its part across the ray (the ``axes``
+    (2, 3)) replaced by the ``move`` (3,) off ``origin`` that the frame's edges give; along
+    the ray, the prediction's."""
+    ahead = predicted - origin
+    return origin + move + ahead - axes.T @ (axes @ ahead)

@@ -1,0 +1,78 @@
+"""Following a light across the ray from the frame's shadow edges, without a render."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lightest.solve import LightSolver, TrackedLight
+from lightest.solve.align import AlignConfig, edge_model, edge_move, lateral_axes
+from lightest.solve.follow import FollowConfig, answer_edges, follow
+
+
+def _lateral_error(position: np.ndarray, light: np.ndarray) -> float:
+    """Distance (m) of ``position`` from the ray through ``light`` from the origin."""
+    ray = light / np.linalg.norm(light)
+    off = position - light
+    return float(np.linalg.norm(off - (off @ ray) * ray))
+
+
+def _tracked(scene, light_id: int, position: np.ndarray) -> TrackedLight:
+    visibility = scene.maps(position[None])[0].astype(np.float32)
+    return TrackedLight(light_id, position.copy(), position.copy(), visibility)
+
+
+@pytest.mark.parametrize("move", [0.04, 0.08, 0.15, 0.25])
+def test_one_step_off_the_answers_map_finds_where_the_light_went(scene, truth, move) -> None:
+    rng = np.random.default_rng(3)
+    start = truth.light_at(2.0, 60, 30)
+    axes = lateral_axes(start, np.zeros(3))
+    # A lamp carried at 1 m/s for 2.4-7.5 frames at 30 frames/s, across its ray.
+    now = start + move * (0.8 * axes[0] + 0.6 * axes[1])
+    delta = truth.ratio_map(scene.maps(now[None]), [0.4], rng)
+    config = FollowConfig().align(AlignConfig())
+    model = edge_model(start, scene.render, scene.grid, centre=np.zeros(3), config=config)
+    step, count = edge_move(model, delta, alone=scene.grid.interior(2), config=config)
+    assert count > 200
+    # Half a sample of edge is ~2 cm of lateral error (see test_align.py). One step on maps
+    # linearised at the start falls short of a long move, whose edges left the maps' band:
+    # it halves the error at least.
+    assert _lateral_error(start + step, now) < max(0.02, 0.5 * move)
+
+
+def test_a_still_light_keeps_its_answer_and_a_moving_one_is_followed(scene, truth) -> None:
+    rng = np.random.default_rng(4)
+    light = truth.light_at(2.0, 60, 30)
+    axes = lateral_axes(light, np.zeros(3))
+    solver = LightSolver(scene.bank, scene.render, centre=np.zeros(3), grid=scene.grid)
+    # The answer's map is 2.5 cm off its light: the edges on the answer's own frame say so,
+    # and a still light must not be moved by that bias.
+    answered = [_tracked(scene, 0, light + 0.025 * axes[0])]
+    delta = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
+    edges = answer_edges(solver, answered, delta, {}, FollowConfig())
+    assert edges[0].bias is not None and np.linalg.norm(edges[0].bias) > 0.01
+    later = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
+    kept = follow(solver, answered, answered, edges, later, set(), FollowConfig())
+    np.testing.assert_array_equal(kept[0].position, answered[0].position)
+    # Moved 12 cm since: a light the answers had moving goes where its edges put it, one
+    # they had still by how far its edges moved since (keeping its answer's 2.5 cm). One
+    # step at least halves the error (see above).
+    moved = light + 0.12 * axes[1]
+    frame = truth.ratio_map(scene.maps(moved[None]), [0.4], rng)
+    before = _lateral_error(answered[0].position, moved)
+    for moving, kept_off in ((set(), 0.025), ({0}, 0.0)):
+        found = follow(solver, answered, answered, edges, frame, moving, FollowConfig())
+        assert _lateral_error(found[0].position, moved) < 0.5 * 0.12 + kept_off < before
+
+
+def test_a_light_found_elsewhere_since_its_answer_is_left_alone(scene, truth) -> None:
+    rng = np.random.default_rng(5)
+    light = truth.light_at(2.0, 60, 30)
+    solver = LightSolver(scene.bank, scene.render, centre=np.zeros(3), grid=scene.grid)
+    answered = [_tracked(scene, 0, light)]
+    delta = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
+    edges = answer_edges(solver, answered, delta, {}, FollowConfig())
+    elsewhere = [_tracked(scene, 0, truth.light_at(2.0, 50, 200))]
+    frame = truth.ratio_map(scene.maps(elsewhere[0].position[None]), [0.4], rng)
+    out = follow(solver, answered, elsewhere, edges, frame, {0}, FollowConfig())
+    assert out[0] is elsewhere[0]
