@@ -52,6 +52,10 @@ class LabelConfig:
 
     partners: int = 1000
     threshold: float = 3.0
+    #: Lower thresholds, tried in turn where ``threshold`` labels under ``min_coverage`` of
+    #: the points (module docstring).
+    fallback: tuple[float, ...] = (2.5, 2.0, 1.7)
+    min_coverage: float = 0.6
     confidence: float = 0.15
     albedo_quantile: float | None = 0.9
     max_samples: int = 5000
@@ -149,16 +153,21 @@ class ShadowLabeler:
         )
 
     def scores(self, luminance: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
-        """(N,) shadow scores S in [0, 1] of one frame (NaN where no vote was cast)."""
+        """(N,) shadow scores S in [0, 1] of one frame (NaN where no vote was cast), at the
+        first threshold of ``threshold`` and then ``fallback`` that labels ``min_coverage``
+        of the points (else the last)."""
+        config = self.config
         with np.errstate(invalid="ignore", divide="ignore"):
             shading = (luminance / self.mean).astype(np.float32)
         shading[~(self.mean > 0)] = np.nan
-        _, score = ratio_of_ratios_votes(
-            shading,
-            self.table,
-            threshold=self.config.threshold,
-            confidence=self.config.confidence,
-        )
+        for threshold in (config.threshold, *config.fallback):
+            _, score = ratio_of_ratios_votes(
+                shading, self.table, threshold=threshold, confidence=config.confidence
+            )
+            with np.errstate(invalid="ignore"):
+                labeled = np.abs(score - 0.5) > config.confidence
+            if labeled.mean() >= config.min_coverage:
+                break
         return score
 
     def labels(self, score: npt.NDArray[np.float32]) -> npt.NDArray[np.int8]:
