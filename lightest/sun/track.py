@@ -5,8 +5,8 @@ time (its declination drifts under half a degree a day), so a day's directions l
 small circle of the sphere, traversed at a known rate; no location is needed, only the
 frames' clock differences, and the circle is never far from a great one: the declination
 is within the obliquity (23.44 degrees) of the equator. :func:`fit_day_circle` fits that
-rotation to per-frame directions with outliers (RANSAC over pairs of frames, then a robust
-least-squares), :func:`settle_day_circle` moves it to where a score of the frames' own
+rotation to per-frame directions with outliers (RANSAC over axes spread on the sphere,
+then a robust least-squares), :func:`settle_day_circle` moves it to where a score of the frames' own
 evidence is highest, and :func:`ground_up` gives the ground's normal, above which the sun
 must be.
 """
@@ -55,26 +55,21 @@ def _unit(v: Array) -> Array:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def _pair_axes(a: Array, b: Array, angle: float, slack: float, samples: int = 720) -> Array:
-    """(K, 3) unit axes about which a positive rotation by ``angle`` takes ``a`` to ``b``:
-    they lie on the great circle equidistant from both, where the turn equals ``angle``.
-    Where noise has put ``a`` and ``b`` farther apart than ``angle`` turns (a path near a
-    great circle, the sun of the tropics), the axis whose turn comes closest, if within
-    ``slack`` (radians)."""
-    normal = _unit(a - b)
-    u = _unit(np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0]))
-    v = np.cross(normal, u)
-    phi = np.linspace(0, 2 * math.pi, samples, endpoint=False)
-    axes = np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v
-    pa = a - (axes @ a)[:, None] * axes
-    pb = b - (axes @ b)[:, None] * axes
-    turn = np.arctan2(np.einsum("ij,ij->i", axes, np.cross(pa, pb)), np.einsum("ij,ij->i", pa, pb))
-    diff = np.angle(np.exp(1j * (turn - angle)))
-    crossing = np.flatnonzero((np.sign(diff) != np.sign(np.roll(diff, -1))) & (np.abs(diff) < 1))
-    if len(crossing) == 0:
-        closest = int(np.argmin(np.abs(diff)))
-        crossing = np.array([closest] if abs(diff[closest]) < slack else [], dtype=np.intp)
-    return axes[crossing]
+def sphere_grid(count: int) -> Array:
+    """(count, 3) unit vectors spread evenly over the sphere (a Fibonacci lattice)."""
+    k = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * k / count
+    ring = np.sqrt(1.0 - z * z)
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    return np.stack([ring * np.cos(phi), ring * np.sin(phi), z], axis=1)
+
+
+def _turned(vectors: Array, axes: Array, angles: Array | float) -> Array:
+    """``vectors`` turned by ``angles`` (radians) about unit ``axes`` (Rodrigues; vectors and
+    axes broadcast over (..., 3), angles over (...))."""
+    cos, sin = np.cos(angles)[..., None], np.sin(angles)[..., None]
+    along = np.sum(axes * vectors, axis=-1, keepdims=True)
+    return vectors * cos + np.cross(axes, vectors) * sin + axes * along * (1.0 - cos)
 
 
 def fit_day_circle(
@@ -84,47 +79,46 @@ def fit_day_circle(
     up: Array | None = None,
     weights: Array | None = None,
     tolerance_deg: float = 12.0,
-    pairs: int = 120,
-    seed: int = 0,
+    axes: int = 600,
+    anchors: int = 30,
 ) -> DayCircle | None:
     """The rotation at :data:`SUN_RATE` that best explains (F, 3) unit ``directions`` at (F,)
-    ``times`` (s): RANSAC over (up to ``pairs``) pairs of frames at least half an hour apart
-    (inliers within ``tolerance_deg``; paths past the largest declination and, with ``up``,
-    those that take a fitted frame below the ground are rejected; a path scores the
-    ``weights`` of its inliers, each frame's trust, 1 each without), then a soft-L1
-    least-squares over the inliers. None without three frames that agree."""
+    ``times`` (s): RANSAC whose hypotheses are each of ``axes`` axes spread over the sphere
+    with the direction of an anchor frame (the ``anchors`` of most weight) on the path, an
+    exhaustive search (pairs of frames give an axis that their noise leaves ill-posed over
+    an hour or two); paths past the largest declination and, with ``up``, those that take
+    a fitted frame below the ground are left out; inliers are within ``tolerance_deg``; a
+    path scores the ``weights`` of its inliers, each frame's trust (1 each without); then a
+    soft-L1 least-squares over the inliers. None without three frames that agree."""
     times = np.asarray(times, dtype=np.float64)
     f = len(directions)
     if f < 3:
         return None
     weights = np.ones(f) if weights is None else np.asarray(weights, dtype=np.float64)
     tolerance = math.cos(math.radians(tolerance_deg))
-    time0 = float(times[0])
-    first, second = np.triu_indices(f, 1)
-    apart = np.abs(times[second] - times[first]) >= 1800
-    candidates = np.stack([first[apart], second[apart]], axis=1)
-    if len(candidates) > pairs:
-        rng = np.random.default_rng(seed)
-        candidates = candidates[rng.choice(len(candidates), pairs, replace=False)]
-    best: tuple[float, float, DayCircle] | None = None
-    for i, j in candidates:
-        turn = SUN_RATE * (times[j] - times[i])
-        for axis in _pair_axes(directions[i], directions[j], turn, math.radians(tolerance_deg)):
-            if abs(axis @ directions[i]) > MAX_DECLINATION_SIN:
-                continue
-            start = Rotation.from_rotvec(SUN_RATE * (time0 - times[i]) * axis).apply(directions[i])
-            circle = DayCircle(axis, start, time0, np.zeros(f, dtype=bool))
-            path = circle.at(times)
-            if up is not None and (path @ up < 0).any():
-                continue
-            agree = np.einsum("ij,ij->i", path, directions)
-            inside = agree > tolerance
-            score = (float(weights[inside].sum()), float(agree[inside].sum()))
-            if inside.sum() >= 3 and (best is None or score > best[:2]):
-                best = (*score, circle)
+    grid = sphere_grid(axes)
+    best: tuple[float, float, int, int] | None = None
+    for k in np.argsort(-weights, kind="stable")[:anchors]:
+        # (A, F): the path of each axis through frame k's direction, at every frame.
+        paths = _turned(directions[k], grid[:, None], SUN_RATE * (times - times[k])[None])
+        agree = np.einsum("afc,fc->af", paths, directions)
+        inside = agree > tolerance
+        valid = (np.abs(grid @ directions[k]) <= MAX_DECLINATION_SIN) & (inside.sum(axis=1) >= 3)
+        if up is not None:
+            valid &= (paths @ up >= 0).all(axis=1)
+        if not valid.any():
+            continue
+        support = np.where(inside, weights, 0.0).sum(axis=1)
+        closeness = np.where(inside, agree, 0.0).sum(axis=1)
+        a = int(np.flatnonzero(valid)[np.lexsort((closeness[valid], support[valid]))[-1]])
+        if best is None or (support[a], closeness[a]) > best[:2]:
+            best = (float(support[a]), float(closeness[a]), a, int(k))
     if best is None:
         return None
-    return _refine(best[2], directions, times, tolerance_deg, tolerance)
+    a, k = best[2:]
+    start = _turned(directions[k], grid[a], SUN_RATE * (times[0] - times[k]))
+    circle = DayCircle(grid[a], start, float(times[0]), np.zeros(f, dtype=bool))
+    return _refine(circle, directions, times, tolerance_deg, tolerance)
 
 
 def _refine(

@@ -137,3 +137,34 @@ def test_settling_moves_a_circle_to_the_best_score_and_keeps_a_best_one() -> Non
     # Nothing beats a path every frame agrees with: it stays as it was.
     kept = settle_day_circle(truth, times, score)
     assert np.array_equal(kept.axis, truth.axis) and np.array_equal(kept.start, truth.start)
+
+
+def test_a_low_sun_seen_on_a_short_morning_gives_its_day() -> None:
+    # 49 degrees north in October, the sun 14-25 degrees high: five frames over two hours
+    # and one in the afternoon, off by what a sparse boundary's RANSAC gives there (one of
+    # them 33 degrees, an outlier). Axes through pairs of such frames are often past the
+    # largest declination or take a frame below the ground (some draws got no circle from
+    # them); 20 draws of the noise.
+    lat, dec = math.radians(49), math.radians(-12.6)
+    up = np.array([0.0, 0.0, 1.0])
+    hours = np.array([-3.4, -2.65, -2.28, -1.9, -1.53, 2.94])
+    day = np.linspace(-3.4, 3.3, 19)
+
+    def sun(hour: np.ndarray) -> np.ndarray:
+        """East, north, up towards the sun at ``hour`` (solar time from noon)."""
+        h = np.radians(15 * hour)
+        cos = math.cos(dec)
+        north = math.sin(dec) * math.cos(lat) - cos * np.cos(h) * math.sin(lat)
+        height = math.sin(dec) * math.sin(lat) + cos * np.cos(h) * math.cos(lat)
+        return np.stack([-cos * np.sin(h), north, height], axis=1)
+
+    want = sun(hours)
+    errors = np.radians([3.1, 14.2, 10.8, 1.5, 11.1, 33.0])
+    medians = []
+    for draw in range(20):
+        aside = np.cross(want, np.random.default_rng(draw).normal(size=want.shape))
+        aside *= (errors / np.linalg.norm(aside, axis=1))[:, None]
+        circle = fit_day_circle(Rotation.from_rotvec(aside).apply(want), 3600 * hours, up=up)
+        assert circle is not None
+        medians.append(np.median(_degrees(circle.at(3600 * day), sun(day))))
+    assert np.percentile(medians, 90) < 20.0  # measured 15.6
