@@ -11,6 +11,14 @@ fall anywhere. A static camera's day sees the same ground shadowed for most of i
 the objects), so the mean of those points sinks towards their shadow level and a shadow
 there no longer differs by T from the sunlit ground. The proxy here is a high quantile of
 the exposure-normalized luminance instead: each point's typical *sunlit* level.
+
+The paper's T = 3 needs sunlit ground three times as bright as shadowed ground, which a
+low sun under a bright sky never gives (sky share 0.5 at 20 degrees: lit ground 1.7 times
+the shadowed, at 30 degrees about 2.2), so such frames got no labels at all and hence no
+boundary. Where T labels under ``min_coverage`` of the points, lower thresholds are tried
+in turn; not everywhere, as a lower T also labels the dim sunlit band by a terminator as
+shadow and moves the boundary towards the sun (T = 2 in the tuned high-sun frames: 15
+degrees).
 """
 
 from __future__ import annotations
@@ -55,7 +63,7 @@ class LabelConfig:
     #: Lower thresholds, tried in turn where ``threshold`` labels under ``min_coverage`` of
     #: the points (module docstring).
     fallback: tuple[float, ...] = (2.5, 2.0, 1.7)
-    min_coverage: float = 0.6
+    min_coverage: float = 0.8
     confidence: float = 0.15
     albedo_quantile: float | None = 0.9
     max_samples: int = 5000
