@@ -95,15 +95,16 @@ def test_dense_map_agrees_with_truth_and_covers_what_the_labels_leave(outdoor: P
         f"shadow IoU {iou:.3f}, label coverage {np.mean(coverage):.3f}, "
         f"right answers: labels {np.mean(sparse_correct):.3f}, dense {np.mean(dense_correct):.3f}"
     )
-    # Measured: agreement 0.974, min 0.735, IoU 0.745, right answers 0.912 and 0.977. The
-    # worst frame is the last (sun at 32 degrees, sky share 0.41: lit ground only 2.3 times
-    # the shadowed, under T = 3): its shadowed ground gets no votes, so nothing for the fill
-    # to spread. Such a frame costs about 0.02 of the mean agreement; the bound allows one
-    # more. The scene and the partners are seeded.
-    assert np.mean(agreement) >= 0.95
-    assert np.median(agreement) >= 0.98  # measured 0.993
-    assert iou >= 0.7
-    assert np.mean(dense_correct) >= np.mean(sparse_correct) + 0.04
+    # Measured: agreement 0.994, min 0.990, IoU 0.937, right answers 0.964 and 0.996. The
+    # last frame (sun at 32 degrees, sky share 0.41: lit ground only 2.3 times the
+    # shadowed, under T = 3) is labeled at a lower threshold; at T = 3 its shadowed ground
+    # got no votes and its agreement was 0.735 (mean 0.974, IoU 0.745). The scene and the
+    # partners are seeded.
+    assert np.mean(agreement) >= 0.98
+    assert np.min(agreement) >= 0.95
+    assert np.median(agreement) >= 0.98
+    assert iou >= 0.85
+    assert np.mean(dense_correct) >= np.mean(sparse_correct) + 0.02
 
 
 def test_cli_writes_a_dense_shadow_map_per_frame(outdoor: Path, tmp_path: Path) -> None:

@@ -11,6 +11,7 @@ from lightest.camera import pixel_rays
 from lightest.recordings import open_recording
 from lightest.sun import ScenePoints, SunEstimator, SunPath, stack_pass
 from lightest.sun.boundary import BoundaryFinder
+from lightest.sun.labels import LabelConfig, ShadowLabeler
 from lightest.synth import load_outdoor, load_truth
 
 
@@ -45,6 +46,28 @@ def test_shadow_labels_match_truth_whatever_the_exposure(outdoor: Path) -> None:
         coverage.append(known.mean())
     assert np.mean(accuracy) >= 0.96  # measured 0.98
     assert np.mean(coverage) >= 0.8  # measured 0.88 (0.65 with the paper's mean proxy)
+
+
+def test_a_low_sun_frame_is_labeled_at_a_lower_threshold() -> None:
+    # Points of any albedo, a third shadowed at random per frame, at any exposure; sunlit
+    # ground 5 times the shadowed but in the last frame only 2.2 times (a 30 degree sun
+    # under a bright sky), under T = 3 and the first fallback.
+    rng = np.random.default_rng(0)
+    frames, n = 8, 3000
+    shadowed = rng.random((frames, n)) < 0.3
+    contrast = np.append(np.full(frames - 1, 5.0), 2.2)[:, None]
+    stack = rng.uniform(0.1, 0.8, n) * np.where(shadowed, 1.0, contrast)
+    stack *= rng.uniform(0.5, 2.0, (frames, 1)) * rng.normal(1.0, 0.02, (frames, n))
+    stack = stack.astype(np.float32)
+    for config, least in ((LabelConfig(), 0.8), (LabelConfig(fallback=()), 0.0)):
+        labeler = ShadowLabeler(stack, config=config)
+        labels = labeler.labels(labeler.scores(stack[-1]))
+        known = labels != 0
+        assert known.mean() >= least  # min_coverage, once a threshold reaches it
+        if least:
+            assert np.mean((labels[known] == 1) == ~shadowed[-1][known]) >= 0.99  # measured 1.0
+        else:  # T = 3 alone: hardly any (measured 0.08)
+            assert known.mean() < 0.2
 
 
 def test_truth_sun_and_clock_conventions(outdoor: Path) -> None:
