@@ -1,9 +1,10 @@
 """Outdoor mode: per-frame shadow labels + sun direction at 640x480, and its accuracy.
 
-Two sets of recordings: the tuned seeds, the days the estimator was tuned on (a northern
-summer day), and the validation seeds, days drawn by :func:`varied_outdoor` (any latitude,
-season, heading, ground, clouds) that nothing is ever tuned on; both are held to the
-issue's targets.
+Two sets of recordings, both days of every kind: the tuned seeds, the days the estimator
+was tuned on (the default northern summer day and :func:`varied_outdoor` days chosen for
+what the default lacks), and the validation seeds, days drawn by :func:`varied_outdoor`
+(any latitude, season, heading, ground, clouds) that nothing is ever tuned on; both are
+held to the issue's targets.
 """
 
 from __future__ import annotations
@@ -33,6 +34,10 @@ def _angle(a: np.ndarray | None, b: list[float]) -> float:
 
 #: Outdoor recordings tuned on: different scenes, sun paths and exposure sequences.
 SEEDS = (1, 2, 3)
+#: :func:`varied_outdoor` days tuned on, chosen from their configs alone for the suns the
+#: default day lacks: low (12-30 degrees) and behind the camera (24, 28, 35, 42, the
+#: terminators on the silhouettes), in front of it (32), southern and cloudy (27, 32).
+TUNED_VARIED = (24, 27, 28, 32, 35, 42)
 #: Outdoor recordings never tuned on, each a :func:`varied_outdoor` day.
 VALIDATION_SEEDS = (11, 12, 13)
 
@@ -41,6 +46,7 @@ def run(
     *,
     frames: int = 19,
     seeds: tuple[int, ...] = SEEDS,
+    tuned_varied: tuple[int, ...] = TUNED_VARIED,
     validation_seeds: tuple[int, ...] = VALIDATION_SEEDS,
 ) -> list[BenchRow]:
     """Per-frame cost (the whole stack's estimate over its frames) and accuracy pooled over
@@ -50,6 +56,7 @@ def run(
     degrees where a frame's boundary has too little support for a direction (the share of
     frames with one is a row of its own)."""
     tuned = [(seed, OutdoorConfig(frames=frames)) for seed in seeds]
+    tuned += [(seed, varied_outdoor(seed, frames=frames)) for seed in tuned_varied]
     validation = [(seed, varied_outdoor(seed, frames=frames)) for seed in validation_seeds]
     pooled: dict[str, list[float]] = {}
     rows = _set_rows("tuned seeds", tuned, pooled) + _set_rows("validation seeds", validation)
