@@ -47,6 +47,8 @@ LUMINANCE_FLOOR = 1e-6
 #: Least length of a cell's mean unit normal: less means the normals in it disagree (a depth
 #: edge or crease smeared by the normal estimate), which would pass for a curved surface.
 MIN_NORMAL_AGREEMENT = 0.9
+#: Every this many points, one is voted on to pick a frame's threshold (:class:`LabelConfig`).
+PROBE_STRIDE = 8
 #: Labels: sunlit, shadowed, unknown.
 SUNLIT, SHADOW, UNLABELED = 1, -1, 0
 
@@ -159,23 +161,31 @@ class ShadowLabeler:
         self.table: PairTable = random_partners(
             stack.shape[1], k=self.config.partners, rng=self.config.seed
         )
+        #: The columns whose labels' coverage picks a frame's threshold.
+        self.probe = self.table.subset(np.arange(0, stack.shape[1], PROBE_STRIDE))
 
     def scores(self, luminance: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
         """(N,) shadow scores S in [0, 1] of one frame (NaN where no vote was cast), at the
         first threshold of ``threshold`` and then ``fallback`` that labels ``min_coverage``
-        of the points (else the last)."""
+        of the points (else the last); the coverage is that of every
+        :data:`PROBE_STRIDE`-th point, so a frame costs one vote of all points."""
         config = self.config
         with np.errstate(invalid="ignore", divide="ignore"):
             shading = (luminance / self.mean).astype(np.float32)
         shading[~(self.mean > 0)] = np.nan
-        for threshold in (config.threshold, *config.fallback):
-            _, score = ratio_of_ratios_votes(
-                shading, self.table, threshold=threshold, confidence=config.confidence
+        thresholds = (config.threshold, *config.fallback)
+        for threshold in thresholds[:-1]:
+            _, probe = ratio_of_ratios_votes(
+                shading, self.probe, threshold=threshold, confidence=config.confidence
             )
             with np.errstate(invalid="ignore"):
-                labeled = np.abs(score - 0.5) > config.confidence
-            if labeled.mean() >= config.min_coverage:
-                break
+                if np.mean(np.abs(probe - 0.5) > config.confidence) >= config.min_coverage:
+                    break
+        else:
+            threshold = thresholds[-1]
+        _, score = ratio_of_ratios_votes(
+            shading, self.table, threshold=threshold, confidence=config.confidence
+        )
         return score
 
     def labels(self, score: npt.NDArray[np.float32]) -> npt.NDArray[np.int8]:
