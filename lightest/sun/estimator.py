@@ -4,7 +4,6 @@ the frames' directions, which keeps a frame with little attached shadow from wan
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from datetime import UTC, date, datetime
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -23,7 +22,6 @@ from lightest.sun.direction import (
     sun_path_direction,
 )
 from lightest.sun.labels import (
-    SUNLIT,
     LabelConfig,
     ShadowLabeler,
     cell_luminance,
@@ -224,24 +222,14 @@ class SunEstimator:
     def _evidence(self, results: list[FrameSun]) -> Callable[[Array], Array]:
         """The score of (K, F, 3) paths through the frames of ``results``: over the frames
         whose RANSAC found support, each one's support at the path relative to that (at
-        most 1), none for a direction below the ground; less, over every frame, the share
-        of its sunlit curved normals (distinct bins) that the path's direction would put in
-        attached shadow (beyond the tolerance): a sunlit point faces the sun, which bounds
-        the sun of a frame whose terminators the camera cannot see. Summed so, a frame's
-        evidence counts whether or not it sufficed for a direction of its own."""
+        most 1), none for a direction below the ground. Summed so, a frame's evidence
+        counts whether or not it sufficed for a direction of its own."""
         config = self.config.direction
         frames = [
             (i, r.boundary, normal_bins(r.boundary.normals, config.bin_deg), r.ransac.support)
             for i, r in enumerate(results)
             if r.ransac.support > 0
         ]
-        lit = []
-        for i, r in enumerate(results):
-            normals = self.points.normals[self.boundaries.curved & (r.labels == SUNLIT)]
-            if len(normals):
-                bins = normal_bins(normals, config.bin_deg)
-                lit.append((i, normals[np.unique(bins, return_index=True)[1]]))
-        facing = -math.sin(math.radians(config.tolerance_deg))
 
         def score(paths: Array) -> Array:
             total = np.zeros(len(paths))
@@ -250,8 +238,6 @@ class SunEstimator:
                 support = inlier_support(directions, boundary, bins, config.tolerance_deg)
                 above = directions @ self.up > 0
                 total += np.where(above, np.minimum(support.support / best, 1.0), 0.0)
-            for i, normals in lit:
-                total -= (paths[:, i] @ normals.T < facing).mean(axis=1)
             return total
 
         return score
