@@ -15,10 +15,10 @@ the exposure-normalized luminance instead: each point's typical *sunlit* level.
 The paper's T = 3 needs sunlit ground three times as bright as shadowed ground, which a
 low sun under a bright sky never gives (sky share 0.5 at 20 degrees: lit ground 1.7 times
 the shadowed, at 30 degrees about 2.2), so such frames got no labels at all and hence no
-boundary. Where T labels under ``min_coverage`` of the points, lower thresholds are tried
-in turn; not everywhere, as a lower T also labels the dim sunlit band by a terminator as
-shadow and moves the boundary towards the sun (T = 2 in the tuned high-sun frames: 15
-degrees).
+boundary; and under a high sun (contrast C about 6) it lets shadow votes reach sunlit points
+up to n.L = (C / T - 1) / (C - 1), 0.2 (a 12 degree bias of the terminator). So a frame is
+labeled at the highest of ``threshold`` and then ``fallback`` that labels ``min_coverage``
+of the points: T = 4 where the contrast allows (n.L up to 0.1), lower only where it must.
 """
 
 from __future__ import annotations
@@ -61,10 +61,10 @@ class LabelConfig:
     per frame."""
 
     partners: int = 1000
-    threshold: float = 3.0
+    threshold: float = 4.0
     #: Lower thresholds, tried in turn where ``threshold`` labels under ``min_coverage`` of
-    #: the points (module docstring).
-    fallback: tuple[float, ...] = (2.5, 2.0, 1.7)
+    #: the points (module docstring); the paper's T = 3 is the first.
+    fallback: tuple[float, ...] = (3.0, 2.5, 2.0, 1.7)
     min_coverage: float = 0.8
     confidence: float = 0.15
     albedo_quantile: float | None = 0.9

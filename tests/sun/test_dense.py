@@ -95,11 +95,11 @@ def test_dense_map_agrees_with_truth_and_covers_what_the_labels_leave(outdoor: P
         f"shadow IoU {iou:.3f}, label coverage {np.mean(coverage):.3f}, "
         f"right answers: labels {np.mean(sparse_correct):.3f}, dense {np.mean(dense_correct):.3f}"
     )
-    # Measured: agreement 0.994, min 0.990, IoU 0.937, right answers 0.964 and 0.996. The
+    # Measured: agreement 0.994, min 0.988, IoU 0.942, right answers 0.968 and 0.996. The
     # last frame (sun at 32 degrees, sky share 0.41: lit ground only 2.3 times the
-    # shadowed, under T = 3) is labeled at a lower threshold; at T = 3 its shadowed ground
-    # got no votes and its agreement was 0.735 (mean 0.974, IoU 0.745). The scene and the
-    # partners are seeded.
+    # shadowed, under T = 3) is labeled at a lower threshold; at T = 3 alone its shadowed
+    # ground got no votes and its agreement was 0.735 (mean 0.974, IoU 0.745). The scene
+    # and the partners are seeded.
     assert np.mean(agreement) >= 0.98
     assert np.min(agreement) >= 0.95
     assert np.median(agreement) >= 0.98

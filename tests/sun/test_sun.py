@@ -9,7 +9,7 @@ import pytest
 
 from lightest.camera import pixel_rays
 from lightest.recordings import open_recording
-from lightest.sun import ScenePoints, SunEstimator, SunPath, stack_pass
+from lightest.sun import SHADOW, ScenePoints, SunEstimator, SunPath, stack_pass
 from lightest.sun.boundary import BoundaryFinder
 from lightest.sun.labels import LabelConfig, ShadowLabeler
 from lightest.synth import load_outdoor, load_truth
@@ -51,7 +51,7 @@ def test_shadow_labels_match_truth_whatever_the_exposure(outdoor: Path) -> None:
 def test_a_low_sun_frame_is_labeled_at_a_lower_threshold() -> None:
     # Points of any albedo, a third shadowed at random per frame, at any exposure; sunlit
     # ground 5 times the shadowed but in the last frame only 2.2 times (a 30 degree sun
-    # under a bright sky), under T = 3 and the first fallback.
+    # under a bright sky), under T = 4 and the first two fallbacks.
     rng = np.random.default_rng(0)
     frames, n = 8, 3000
     shadowed = rng.random((frames, n)) < 0.3
@@ -66,8 +66,30 @@ def test_a_low_sun_frame_is_labeled_at_a_lower_threshold() -> None:
         assert known.mean() >= least  # min_coverage, once a threshold reaches it
         if least:
             assert np.mean((labels[known] == 1) == ~shadowed[-1][known]) >= 0.99  # measured 1.0
-        else:  # T = 3 alone: hardly any (measured 0.08)
+        else:  # T = 4 alone: hardly any (measured 0.08)
             assert known.mean() < 0.2
+
+
+def test_a_high_sun_frame_keeps_the_dim_sunlit_band_out_of_the_shadow() -> None:
+    # Sunlit ground 6 times the shadowed (a high sun); a tenth of the points are sunlit at
+    # n.L = 0.15, by a terminator (1 + 5 * 0.15 = 1.75 times the shadowed). At the paper's
+    # T = 3 the lit ground votes them shadowed (6 / 1.75 > 3), which moves the boundary
+    # towards the sun; at T = 4, which this frame's contrast allows, none is.
+    rng = np.random.default_rng(1)
+    frames, n = 8, 3000
+    dim = np.arange(n) < n // 10
+    shadowed = (rng.random((frames, n)) < 0.3) & ~dim
+    level = np.where(shadowed, 1.0, 6.0)
+    level[-1, dim] = 1.75
+    stack = (rng.uniform(0.1, 0.8, n) * level).astype(np.float32)
+    for config, wrong in ((LabelConfig(), 0.0), (LabelConfig(threshold=3.0, fallback=()), 0.9)):
+        labeler = ShadowLabeler(stack, config=config)
+        labels = labeler.labels(labeler.scores(stack[-1]))
+        assert np.mean(labels[~dim & shadowed[-1]] == SHADOW) >= 0.99
+        if wrong:
+            assert np.mean(labels[dim] == SHADOW) >= wrong
+        else:
+            assert not np.any(labels[dim] == SHADOW)
 
 
 def test_truth_sun_and_clock_conventions(outdoor: Path) -> None:
