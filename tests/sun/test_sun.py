@@ -44,8 +44,9 @@ def test_shadow_labels_match_truth_whatever_the_exposure(outdoor: Path) -> None:
         known = labels != 0
         accuracy.append(np.mean((labels[known] == 1) == lit[known]))
         coverage.append(known.mean())
-    assert np.mean(accuracy) >= 0.96  # measured 0.98
-    assert np.mean(coverage) >= 0.8  # measured 0.88 (0.65 with the paper's mean proxy)
+    assert np.mean(accuracy) >= 0.96  # measured 0.99
+    # Measured 0.91; 0.88 at T = 3 alone, 0.65 with the paper's mean proxy.
+    assert np.mean(coverage) >= 0.8
 
 
 def test_a_low_sun_frame_is_labeled_at_a_lower_threshold() -> None:
