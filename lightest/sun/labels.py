@@ -11,6 +11,14 @@ fall anywhere. A static camera's day sees the same ground shadowed for most of i
 the objects), so the mean of those points sinks towards their shadow level and a shadow
 there no longer differs by T from the sunlit ground. The proxy here is a high quantile of
 the exposure-normalized luminance instead: each point's typical *sunlit* level.
+
+The paper's T = 3 needs sunlit ground three times as bright as shadowed ground, which a
+low sun under a bright sky never gives (sky share 0.5 at 20 degrees: lit ground 1.7 times
+the shadowed, at 30 degrees about 2.2), so such frames got no labels at all and hence no
+boundary; and under a high sun (contrast C about 6) it lets shadow votes reach sunlit points
+up to n.L = (C / T - 1) / (C - 1), 0.2 (a 12 degree bias of the terminator). So a frame is
+labeled at the highest of ``threshold`` and then ``fallback`` that labels ``min_coverage``
+of the points: T = 4 where the contrast allows (n.L up to 0.1), lower only where it must.
 """
 
 from __future__ import annotations
@@ -39,6 +47,8 @@ LUMINANCE_FLOOR = 1e-6
 #: Least length of a cell's mean unit normal: less means the normals in it disagree (a depth
 #: edge or crease smeared by the normal estimate), which would pass for a curved surface.
 MIN_NORMAL_AGREEMENT = 0.9
+#: Every this many points, one is voted on to pick a frame's threshold (:class:`LabelConfig`).
+PROBE_STRIDE = 8
 #: Labels: sunlit, shadowed, unknown.
 SUNLIT, SHADOW, UNLABELED = 1, -1, 0
 
@@ -51,7 +61,11 @@ class LabelConfig:
     per frame."""
 
     partners: int = 1000
-    threshold: float = 3.0
+    threshold: float = 4.0
+    #: Lower thresholds, tried in turn where ``threshold`` labels under ``min_coverage`` of
+    #: the points (module docstring); the paper's T = 3 is the first.
+    fallback: tuple[float, ...] = (3.0, 2.5, 2.0, 1.7)
+    min_coverage: float = 0.8
     confidence: float = 0.15
     albedo_quantile: float | None = 0.9
     max_samples: int = 5000
@@ -147,17 +161,30 @@ class ShadowLabeler:
         self.table: PairTable = random_partners(
             stack.shape[1], k=self.config.partners, rng=self.config.seed
         )
+        #: The columns whose labels' coverage picks a frame's threshold.
+        self.probe = self.table.subset(np.arange(0, stack.shape[1], PROBE_STRIDE))
 
     def scores(self, luminance: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
-        """(N,) shadow scores S in [0, 1] of one frame (NaN where no vote was cast)."""
+        """(N,) shadow scores S in [0, 1] of one frame (NaN where no vote was cast), at the
+        first threshold of ``threshold`` and then ``fallback`` that labels ``min_coverage``
+        of the points (else the last); the coverage is that of every
+        :data:`PROBE_STRIDE`-th point, so a frame costs one vote of all points."""
+        config = self.config
         with np.errstate(invalid="ignore", divide="ignore"):
             shading = (luminance / self.mean).astype(np.float32)
         shading[~(self.mean > 0)] = np.nan
+        thresholds = (config.threshold, *config.fallback)
+        for threshold in thresholds[:-1]:
+            _, probe = ratio_of_ratios_votes(
+                shading, self.probe, threshold=threshold, confidence=config.confidence
+            )
+            with np.errstate(invalid="ignore"):
+                if np.mean(np.abs(probe - 0.5) > config.confidence) >= config.min_coverage:
+                    break
+        else:
+            threshold = thresholds[-1]
         _, score = ratio_of_ratios_votes(
-            shading,
-            self.table,
-            threshold=self.config.threshold,
-            confidence=self.config.confidence,
+            shading, self.table, threshold=threshold, confidence=config.confidence
         )
         return score
 
