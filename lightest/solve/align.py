@@ -77,50 +77,48 @@ def lateral_axes(position: Array, centre: Array | None) -> Array:
 
 
 class EdgeModel(NamedTuple):
-    """A light's shadow edge linearised about ``position`` (3,): its ``axes`` (2, 3)
-    across the ray from the scene centre and its map ``own`` (N,) there; on the
-    ``samples`` (M,) within ``band`` + 1 of that map's shadow edge (where any edge
-    residual lies), the signed distances (3, M) in samples to the edges of that map's shadow
-    and of the maps rendered ``offset`` m along each axis, and each sample's eight
-    ``neighbours`` (M, 8) among them (M where there is none)."""
+    """A light's shadow edge linearised about ``position`` (3,), across the ray from the
+    scene centre (``axes`` (2, 3)): on the ``samples`` (M,) within ``band`` + 1 of the edge
+    of its map's shadow there (where any edge residual lies), the signed distances (3, M) in
+    samples to the edges of that map's shadow and of the maps rendered ``offset`` m along
+    each axis, and each sample's eight ``neighbours`` (M, 8) among them (M where there is
+    none)."""
 
     position: Array
     axes: Array
-    own: npt.NDArray[np.float32]
     samples: npt.NDArray[np.intp]
     distances: npt.NDArray[np.float32]
-    neighbours: npt.NDArray[np.intp]
+    neighbours: npt.NDArray[np.int32]
     offset: float
+
+
+def edge_maps(
+    position: npt.ArrayLike, centre: npt.ArrayLike | None, offset: float
+) -> tuple[Array, Array]:
+    """The ``axes`` (2, 3) across the ray from ``centre`` to the light at ``position``
+    and the positions (2, 3) ``offset`` along them that an :class:`EdgeModel`'s maps are
+    rendered at (after the light's own)."""
+    position = np.asarray(position, dtype=np.float64)
+    axes = lateral_axes(position, None if centre is None else np.asarray(centre, np.float64))
+    return axes, position + offset * axes
 
 
 def edge_model(
     position: npt.ArrayLike,
-    render: Render,
+    axes: Array,
+    maps: npt.ArrayLike,
     grid: SampleGrid,
-    *,
-    own: npt.NDArray[np.float32] | None = None,
-    centre: npt.ArrayLike | None = None,
-    config: AlignConfig | None = None,
+    config: AlignConfig,
 ) -> EdgeModel:
-    """The :class:`EdgeModel` of the light at ``position``: one render call of the maps
-    off it (and of its own, unless ``own`` gives it), a distance transform each."""
-    config = AlignConfig() if config is None else config
-    position = np.asarray(position, dtype=np.float64)
-    centre = None if centre is None else np.asarray(centre, dtype=np.float64)
-    axes = lateral_axes(position, centre)
-    off = position + config.offset * axes
-    if own is None:
-        maps = render(np.concatenate([position[None], off]))
-        own = maps[0]
-    else:
-        maps = np.concatenate([own[None], render(off)])
+    """The :class:`EdgeModel` of the light at ``position`` from its (3, N) ``maps`` there
+    and :func:`edge_maps` off it: a distance transform each."""
     reach = int(np.ceil(config.band)) + 1
-    distances = np.stack([grid.signed_distance(m < SHADOW_LEVEL, reach=reach) for m in maps])
+    shadows = np.asarray(maps) < SHADOW_LEVEL
+    distances = np.stack([grid.signed_distance(shadow, reach=reach) for shadow in shadows])
     samples = np.flatnonzero(np.abs(distances[0]) <= reach)
     return EdgeModel(
-        position,
+        np.asarray(position, dtype=np.float64),
         axes,
-        np.asarray(own, dtype=np.float32),
         samples,
         distances[:, samples],
         _neighbours(grid, samples),
@@ -128,12 +126,12 @@ def edge_model(
     )
 
 
-def _neighbours(grid: SampleGrid, samples: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
+def _neighbours(grid: SampleGrid, samples: npt.NDArray[np.intp]) -> npt.NDArray[np.int32]:
     """(M, 8) index among ``samples`` of each one's eight neighbours on the grid, M where
     the neighbour is not one of them."""
     rows, cols = (axis[samples] for axis in np.nonzero(grid.mask))
     height, width = grid.mask.shape
-    index = np.full((height + 2, width + 2), len(samples), dtype=np.intp)
+    index = np.full((height + 2, width + 2), len(samples), dtype=np.int32)
     index[rows + 1, cols + 1] = np.arange(len(samples))
     steps = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
     return np.stack([index[rows + 1 + dr, cols + 1 + dc] for dr, dc in steps], axis=1)
@@ -211,7 +209,12 @@ def align_step(
     """One Gauss-Newton step of the light at ``position`` (3,) toward where its shadow's
     edge is in the (N,) ratio map ``delta``. ``alone`` (N,): samples no other light shadows
     (and far enough from their edges; all if None); ``grid``: the samples' layout."""
-    model = edge_model(position, render, grid, centre=centre, config=config)
+    config = AlignConfig() if config is None else config
+    position = np.asarray(position, dtype=np.float64)
+    axes, off = edge_maps(position, centre, config.offset)
+    maps = render(np.concatenate([position[None], off]))
+    model = edge_model(position, axes, maps, grid, config)
     delta = np.asarray(delta, dtype=np.float32)
     move, count = edge_move(model, delta, alone=alone, config=config)
-    return Aligned(model.position + move, model.own, float(np.linalg.norm(move)), count)
+    own = np.asarray(maps[0], dtype=np.float32)
+    return Aligned(position + move, own, float(np.linalg.norm(move)), count)

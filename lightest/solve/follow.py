@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from lightest.solve.align import AlignConfig, EdgeModel, edge_model, edge_move
+from lightest.solve.align import AlignConfig, EdgeModel, edge_maps, edge_model, edge_move
 
 if TYPE_CHECKING:
     from collections.abc import Container, Sequence
@@ -81,14 +81,9 @@ def answer_edges(
     for k, light in enumerate(lights):
         model = built.get(light.id)
         if model is None or not np.array_equal(model.position, light.fitted):
-            model = edge_model(
-                light.fitted,
-                solver.render,
-                solver.grid,
-                own=light.visibility,
-                centre=solver.centre,
-                config=align,
-            )
+            axes, off = edge_maps(light.fitted, solver.centre, align.offset)
+            maps = np.concatenate([light.visibility[None], solver.render(off)])
+            model = edge_model(light.fitted, axes, maps, solver.grid, align)
         built[light.id] = model
         move, count = edge_move(model, delta, alone=solver.alone(lights, k), config=align)
         out[light.id] = Edges(model, move if count >= align.min_edge else None)

@@ -12,12 +12,20 @@ projection), Tukey's bisquare weights so that pixels the maps get wrong do not p
 prior that holds each light's direction near the one its shadows gave. The maps are held
 fixed during a fit (a light moving a few centimetres moves its shadow by less than a
 sample); the caller renders them at the new positions and fits again.
+
+A light that holds still is fitted again whenever another light changes, on shading that
+the other's map, still catching up with it, gets wrong; fitted from scratch each time it
+follows those errors by tens of centimetres (its distance is all but unobserved then). So
+a fit can take a Gaussian prior on each position (:class:`Prior`): where an earlier fit put
+the light and the Fisher information that fit had (:attr:`JointFit.information`); the
+caller accumulates it frame by frame, a Kalman filter of a static position, so that a light
+long still moves little, and only as far as the shading observes.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, NamedTuple, cast
 
 import numpy as np
 
@@ -25,7 +33,7 @@ from lightest.solve.intensities import TUKEY_C, fit_pixels, tukey_weights
 from lightest.stats import robust_sigma
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Sequence
 
     import numpy.typing as npt
 
@@ -56,7 +64,10 @@ class JointConfig:
     times cheaper (None: on every pixel, the fit on its own ``max_pixels``).
     ``direction_sigma_deg``: sigma of the prior that holds each light's direction from the
     scene centre to the one its shadows gave (None: no prior): shadows pin directions better
-    than the falloff of a weak, far light does.
+    than the falloff of a weak, far light does. ``priors``: a settled light is held where the
+    fits since its shadows placed it put it, by what they observed (:class:`Prior`; off
+    under a budget, where the joint fit moves a light's distance between its searches
+    across its direction, see docs/tuning.md).
     ``enabled``: off keeps the positions of the selection.
     """
 
@@ -70,6 +81,7 @@ class JointConfig:
     pass_tol: float = 2e-4
     decide_pixels: int | None = None
     direction_sigma_deg: float | None = 0.5
+    priors: bool = True
     enabled: bool = True
 
 
@@ -94,6 +106,23 @@ class _Model:
         design = np.column_stack([np.ones(columns.shape[2]), columns[:, 0].T])
         slopes = (columns[:, 1:] - columns[:, :1]) / self.step
         return design, slopes
+
+
+class Prior(NamedTuple):
+    """Where earlier fits put a light, ``position`` (3,), and their Fisher information
+    ``information`` (3, 3) about it (per squared metre, in units of the residual's robust
+    sigma)."""
+
+    position: Array
+    information: Array
+
+
+class JointFit(NamedTuple):
+    """The fitted ``positions`` (K, 3) and the shading's Fisher information (K, 3, 3) about
+    each at them, the other unknowns marginalised (zero for lights not free or not fitted)."""
+
+    positions: Array
+    information: Array
 
 
 def _weighted_lstsq(design: Array, target: Array, weights: Array) -> Array:
@@ -128,21 +157,24 @@ def fit_positions(
     *,
     anchors: npt.ArrayLike | None = None,
     centre: npt.ArrayLike | None = None,
+    priors: Sequence[Prior | None] | None = None,
     config: JointConfig | None = None,
-) -> Array:
-    """(K, 3) positions of K lights whose (K, N) ``maps`` best explain the (N,) ``shading``
+) -> JointFit:
+    """The positions of K lights whose (K, N) ``maps`` best explain the (N,) ``shading``
     (NaN: left out) through the model ``s (L_a + sum_i L_i g_i O_i)``; the lights not
     ``free`` (K,) stay where they are. ``falloff``: ``g`` of (K, 3) positions on pixel
     indices, (K, n). With ``config.direction_sigma_deg``, each light's direction from
     ``centre`` (default the origin) is held to that of its ``anchors`` (K, 3; default the
-    start) by a Gaussian prior: the shadows found that direction."""
+    start) by a Gaussian prior: the shadows found that direction. ``priors`` (K; None for
+    none) hold positions where earlier fits put them (:class:`Prior`)."""
     config = JointConfig() if config is None else config
     positions = np.array(positions, dtype=np.float64).reshape(-1, 3)
     movable = np.flatnonzero(np.asarray(free, dtype=bool))
     pixels = fit_pixels(shading, config.max_pixels)
     unknowns = 3 * len(movable) + len(positions) + 1
+    information = np.zeros((len(positions), 3, 3))
     if not len(movable) or len(pixels) < MIN_PIXELS_PER_UNKNOWN * unknowns:
-        return positions
+        return JointFit(positions, information)
     target = np.asarray(shading, dtype=np.float64)[pixels]
     model = _Model(falloff, np.asarray(maps, np.float64)[:, pixels], pixels, config.derivative_step)
     anchors = positions.copy() if anchors is None else np.asarray(anchors, np.float64)
@@ -151,8 +183,13 @@ def fit_positions(
         origin = np.zeros(3) if centre is None else np.asarray(centre, np.float64)
         prior = _lateral(anchors[movable], origin, config.direction_sigma_deg)
 
+    held = [(j, x) for j, k in enumerate(movable) if priors and (x := priors[int(k)]) is not None]
+
     def cost(positions: Array, residual: Array, weights: Array, scale: float) -> float:
         data = float(weights @ residual**2) / scale**2
+        for j, earlier in held:
+            off = positions[movable[j]] - earlier.position
+            data += float(off @ earlier.information @ off)
         if prior is None:
             return data
         off = np.einsum("kij,kj->ki", prior, positions[movable] - anchors[movable])
@@ -172,7 +209,14 @@ def fit_positions(
         basis = np.linalg.qr(design * root)[0]
         jacobian -= basis @ (basis.T @ jacobian)
         hessian = jacobian.T @ jacobian / scale**2
+        for j in range(len(movable)):  # what the shading alone says about each light
+            block = slice(3 * j, 3 * j + 3)
+            information[movable[j]] = hessian[block, block]
         gradient = jacobian.T @ (residual * root[:, 0]) / scale**2
+        for j, earlier in held:
+            block = slice(3 * j, 3 * j + 3)
+            hessian[block, block] += earlier.information
+            gradient[block] -= earlier.information @ (positions[movable[j]] - earlier.position)
         if prior is not None:
             for j, projection in enumerate(prior):
                 block = slice(3 * j, 3 * j + 3)
@@ -195,4 +239,4 @@ def fit_positions(
             break
         if np.abs(step).max() < config.tol:
             break
-    return positions
+    return JointFit(positions, information)

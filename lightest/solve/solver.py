@@ -59,7 +59,7 @@ from lightest.solve.intensities import (
     solve_channels,
     solve_intensities,
 )
-from lightest.solve.joint import JointConfig, fit_positions
+from lightest.solve.joint import JointConfig, JointFit, Prior, fit_positions
 from lightest.solve.observed import MAX_LIGHTS, ObservedConfig, observed_maps
 from lightest.solve.refine import (
     PartialCorrelation,
@@ -157,7 +157,7 @@ class SolverConfig:
             self,
             refine=dataclasses.replace(self.refine, lateral=True),
             joint=dataclasses.replace(
-                self.joint, decide_pixels=4096, iterations=10, pass_tol=0.005
+                self.joint, decide_pixels=4096, iterations=10, pass_tol=0.005, priors=False
             ),
             budget=BudgetConfig(units=units, select_rounds=select_rounds),
         )
@@ -270,6 +270,9 @@ class LightSolver:
         if kept is None:
             state, chosen = self.identify(state, self.select(state, now.delta))
             state = dataclasses.replace(state, anchor=now.delta.copy())
+            if set(chosen) != set(state.chosen):  # the shading is another's to explain
+                unknown = tuple(dataclasses.replace(x, prior=None) for x in state.lights)
+                state = dataclasses.replace(state, lights=unknown)
         clock.lap("select")
         before = _progress(state)
         state = self.follow(state, chosen, now.delta)
@@ -762,10 +765,13 @@ class LightSolver:
         if not now.shaded or not 0 < len(lights) <= MAX_LIGHTS:
             return state, units
         passes = state.joint_passes
+        priors = [_prior(light) if config.joint.priors else None for light in lights]
+        fit: JointFit | None = None
         while passes > 0 and units >= cost:
             units -= cost
             positions = np.stack([light.fitted for light in lights])
-            fitted = self._joint_pass(self.falloff, lights, now.target)
+            fit = self._joint_pass(self.falloff, lights, now.target, priors)
+            fitted = fit.positions
             moved_far = np.abs(fitted - positions).max(axis=1) > config.joint.pass_tol
             if not moved_far.any():
                 passes = 0
@@ -785,13 +791,23 @@ class LightSolver:
                     search=search,
                     probes=None,
                 )
+        # Once the fit converged, what this frame's shading says adds to each light's prior.
+        if config.joint.priors and fit is not None and passes == 0:
+            for j, earlier in enumerate(priors):
+                known = fit.information[j] + (0.0 if earlier is None else earlier.information)
+                lights[j] = dataclasses.replace(lights[j], prior=Prior(lights[j].fitted, known))
         return dataclasses.replace(state.with_lights(lights), joint_passes=passes), units
 
     def _joint_pass(
-        self, falloff: Falloff, lights: Sequence[TrackedLight], target: npt.NDArray[np.floating]
-    ) -> Array:
-        """One fit of the positions (K, 3) of ``lights`` to the falloff of ``target``; with
-        ``joint.decide_pixels``, all of it on that regular subsample of the pixels."""
+        self,
+        falloff: Falloff,
+        lights: Sequence[TrackedLight],
+        target: npt.NDArray[np.floating],
+        priors: Sequence[Prior | None],
+    ) -> JointFit:
+        """One fit of the positions (K, 3) of ``lights`` to the falloff of ``target``, each
+        held by its ``priors``; with ``joint.decide_pixels``, all of it on that regular
+        subsample of the pixels."""
         config = self.config
         joint = config.joint
         maps = np.stack([light.visibility for light in lights])
@@ -832,6 +848,7 @@ class LightSolver:
             shares.values[1:] >= config.joint.min_share,
             anchors=anchors,
             centre=self.centre,
+            priors=priors,
             config=joint,
         )
 
@@ -943,6 +960,15 @@ class LightSolver:
             return None
         lit = self.lit_by([x for j, x in enumerate(lights) if j != k])
         return self._interior if lit is None else self._interior & lit
+
+
+def _prior(light: TrackedLight) -> Prior | None:
+    """What the joint fits know of a settled light where they left it; None for a light
+    whose shadows placed it since (or still place it)."""
+    prior = light.prior
+    if prior is None or not light.settled or not np.array_equal(prior.position, light.fitted):
+        return None
+    return prior
 
 
 def _required(collaborator: T | None, name: str) -> T:

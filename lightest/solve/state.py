@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from lightest.solve.drift import Probes
+    from lightest.solve.joint import Prior
     from lightest.solve.refine import Search
 
     Array = npt.NDArray[np.float64]
@@ -59,7 +60,9 @@ class TrackedLight:
     ``anchor``: where its refinement ended, whose direction the joint fit holds it near.
     ``probes``: maps around it that notice a move shorter than the grid resolves;
     ``suspect``: the probe that gained in the last frame, short of a move
-    (:class:`~lightest.solve.drift.Drift`).
+    (:class:`~lightest.solve.drift.Drift`). ``prior``: what the joint fits since its
+    shadows last placed it know of its position (:class:`~lightest.solve.joint.Prior`;
+    it holds while the prior's position is ``fitted`` and the same lights are chosen).
     """
 
     id: int
@@ -76,6 +79,7 @@ class TrackedLight:
     steps: int = 0
     still: int = 0
     velocity: Array | None = None
+    prior: Prior | None = None
 
     @property
     def settled(self) -> bool:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lightest.solve import LightSolver, TrackedLight
-from lightest.solve.align import AlignConfig, edge_model, edge_move, lateral_axes
+from lightest.solve.align import AlignConfig, edge_maps, edge_model, edge_move, lateral_axes
 from lightest.solve.follow import FollowConfig, answer_edges, follow
 
 
@@ -31,7 +31,9 @@ def test_one_step_off_the_answers_map_finds_where_the_light_went(scene, truth, m
     now = start + move * (0.8 * axes[0] + 0.6 * axes[1])
     delta = truth.ratio_map(scene.maps(now[None]), [0.4], rng)
     config = FollowConfig().align(AlignConfig())
-    model = edge_model(start, scene.render, scene.grid, centre=np.zeros(3), config=config)
+    axes, off = edge_maps(start, np.zeros(3), config.offset)
+    maps = scene.render(np.concatenate([start[None], off]))
+    model = edge_model(start, axes, maps, scene.grid, config)
     step, count = edge_move(model, delta, alone=scene.grid.interior(2), config=config)
     assert count > 200
     # Half a sample of edge is ~2 cm of lateral error (see test_align.py). One step on maps

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lightest.solve import JointConfig
-from lightest.solve.joint import fit_positions
+from lightest.solve.joint import Prior, fit_positions
 
 SHARES = np.array([0.35, 0.3])
 
@@ -45,7 +45,9 @@ def _errors(positions: np.ndarray, lights: np.ndarray) -> np.ndarray:
 def test_lights_far_off_along_their_directions_come_back(scene, truth, lights, shading) -> None:
     start = _misplaced(lights)
     assert _errors(start, lights).min() > 0.5
-    fitted = fit_positions(truth.falloff(scene.points), start, scene.maps(lights), shading, [1, 1])
+    fitted = fit_positions(
+        truth.falloff(scene.points), start, scene.maps(lights), shading, [1, 1]
+    ).positions
     assert _errors(fitted, lights).max() < 0.05  # measured 2.5 cm, the noise's limit here
 
 
@@ -55,20 +57,20 @@ def test_a_light_fitted_beside_anothers_error_takes_it_up(scene, truth, lights, 
     start = _misplaced(lights)
     start[0] = lights[0]
     falloff, maps = truth.falloff(scene.points), scene.maps(lights)
-    alone = fit_positions(falloff, start, maps, shading, [True, False])
+    alone = fit_positions(falloff, start, maps, shading, [True, False]).positions
     assert np.array_equal(alone[1], start[1])
     assert _errors(alone, lights)[0] > 0.08  # measured 12.1 cm
-    together = fit_positions(falloff, start, maps, shading, [True, True])
+    together = fit_positions(falloff, start, maps, shading, [True, True]).positions
     assert _errors(together, lights).max() < 0.05
 
 
 def test_nothing_moves_without_free_lights_or_pixels(scene, truth, lights, shading) -> None:
     start = _misplaced(lights)
     falloff, maps = truth.falloff(scene.points), scene.maps(lights)
-    assert np.array_equal(fit_positions(falloff, start, maps, shading, [False, False]), start)
+    assert np.array_equal(fit_positions(falloff, start, maps, shading, [False, False])[0], start)
     few = np.full_like(shading, np.nan)
     few[:60] = shading[:60]
-    assert np.array_equal(fit_positions(falloff, start, maps, few, [True, True]), start)
+    assert np.array_equal(fit_positions(falloff, start, maps, few, [True, True])[0], start)
 
 
 def test_the_prior_holds_directions_and_leaves_distances_free(
@@ -78,8 +80,36 @@ def test_the_prior_holds_directions_and_leaves_distances_free(
     start = np.array([[1.25], [0.8]]) * lights
     config = JointConfig(direction_sigma_deg=0.01)
     falloff, maps = truth.falloff(scene.points), scene.maps(lights)
-    fitted = fit_positions(falloff, start, maps, shading, [True, True], config=config)
+    fitted = fit_positions(falloff, start, maps, shading, [True, True], config=config)[0]
     unit = start / np.linalg.norm(start, axis=1, keepdims=True)
     lateral = fitted - np.sum(fitted * unit, axis=1, keepdims=True) * unit
     assert np.linalg.norm(lateral, axis=1).max() < 0.002
     assert np.abs(np.linalg.norm(fitted, axis=1) - np.linalg.norm(lights, axis=1)).max() < 0.05
+
+
+def test_a_prior_weighs_earlier_fits_by_what_they_observed(scene, truth, lights) -> None:
+    # Fitted once where the lights are, then on shading of light 0 moved 10-40 cm away
+    # from the camera along its direction: fitted again from the first fit's information
+    # alone as its prior, it goes part of the way. Less than half, as the shading observes
+    # a farther light's distance less well than the nearer one's the prior recorded.
+    falloff = truth.falloff(scene.points)
+    rng = np.random.default_rng(1)
+
+    def shading(positions: np.ndarray) -> np.ndarray:
+        clean = 1 - SHARES.sum() + SHARES @ (falloff(positions) * scene.maps(positions))
+        return 0.7 * clean * (1 + rng.normal(0.0, 0.01, clean.shape))
+
+    first = fit_positions(falloff, lights, scene.maps(lights), shading(lights), [True, True])
+    information = first.information[0]
+    assert np.allclose(information, information.T)
+    assert np.linalg.eigvalsh(information).min() > 0
+    for move in (0.1, 0.2, 0.4):
+        moved = lights.copy()
+        moved[0] *= 1 + move / np.linalg.norm(lights[0])
+        now, maps = shading(moved), scene.maps(moved)
+        free = fit_positions(falloff, first.positions, maps, now, [True, True]).positions
+        priors = [Prior(first.positions[0], information), None]
+        held = fit_positions(falloff, first.positions, maps, now, [True, True], priors=priors)
+        start, freed, kept = (np.linalg.norm(p[0]) for p in (first.positions, free, held[0]))
+        assert abs(freed - np.linalg.norm(moved[0])) < 0.03  # unheld, it follows the shading
+        assert 0.1 < (kept - start) / (freed - start) < 0.5
