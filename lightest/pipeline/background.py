@@ -299,8 +299,9 @@ class LiveEstimator:
         wait_ms = 1e3 * (time.perf_counter() - start) - ratio_ms
         lights = self._current(frame.timestamp)
         solver = self.estimator.solver
+        lost: frozenset[int] = frozenset()
         if self.follow.enabled:
-            lights = follow(
+            lights, lost = follow(
                 solver,
                 self._lights or [],
                 lights,
@@ -311,8 +312,8 @@ class LiveEstimator:
             )
         estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         found_at = time.perf_counter()
-        if self.discovery is not None and self._rediscovered(ratios, lights, frame.index):
-            lights = self._current(frame.timestamp)
+        if self.discovery is not None and self._rediscovered(ratios, lights, frame.index, lost):
+            lights = [self._jumped[x.id][1] if x.id in self._jumped else x for x in lights]
             estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
         if self.discovery is not None:
@@ -360,16 +361,24 @@ class LiveEstimator:
             lights = predicted(lights, self._steady, elapsed, self.predict)
         return [self._jumped[x.id][1] if x.id in self._jumped else x for x in lights]
 
-    def _rediscovered(self, ratios: FrameRatios, lights: list[TrackedLight], frame: int) -> bool:
-        """Whether, the frame's shadows having moved since the last frame's, a light's map
-        explained them worse than a direction of the discovery's bank, which it was moved
-        to (:mod:`lightest.solve.discover`)."""
+    def _rediscovered(
+        self, ratios: FrameRatios, lights: list[TrackedLight], frame: int, lost: frozenset[int]
+    ) -> bool:
+        """Whether a light's map explained the frame's shadows worse than a direction of the
+        discovery's bank, which it was moved to (:mod:`lightest.solve.discover`): searched
+        where a light's edges were ``lost`` (with the follow on), else where the frame's
+        shadows moved since the last frame's."""
         assert self.discovery is not None
-        ratio = self.discovery.blocks(ratios.delta)
-        before, self._blocks = self._blocks, ratio
         render = self.estimator.solver.render
-        if before is None or render is None or not self.discovery.changed(ratio, before):
-            return False
+        if self.follow.enabled:
+            if render is None or not lost - set(self._jumped):
+                return False
+            ratio = self.discovery.blocks(ratios.delta)
+        else:
+            ratio = self.discovery.blocks(ratios.delta)
+            before, self._blocks = self._blocks, ratio
+            if render is None or before is None or not self.discovery.changed(ratio, before):
+                return False
         key = tuple((x.id, x.fitted.tobytes()) for x in lights)
         if self._lit is None or self._lit[0] != key:
             self._lit = (key, self.discovery.lit([x.visibility for x in lights]))

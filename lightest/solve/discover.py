@@ -38,10 +38,12 @@ class DiscoverConfig:
     moved a little if at all, and is left to the solver (no search); ``change``: least
     change of a block's mean ratio between frames that starts a search; ``clear``: least
     mean visibility of a block under another light for it to count as lit by them all.
-    ``enabled`` (off by default: on the motion bench it cost the live frame path 4-6 ms at
-    the median and did not bring the worst first estimate after a jump within 15 cm, see
-    docs/tuning.md): off, a jumped light keeps its old position, or goes unreported, until
-    the solver has seen the jump."""
+    ``enabled`` (off by default, see docs/tuning.md: searched on every frame whose shadows
+    moved, it cost the live frame path 4-6 ms at the median; searched only for a light
+    whose edges the follow lost (:mod:`lightest.solve.follow`), it found one jump of the
+    motion bench's twelve in its own frame, and its bank takes 2.7 s to build): off, a
+    jumped light keeps its old position, or goes unreported, until the solver has seen the
+    jump."""
 
     count: int = 4096
     block: int = 8
