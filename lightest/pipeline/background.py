@@ -12,9 +12,11 @@ which a live service cannot wait for. :class:`LiveEstimator` splits the work in 
 
 A light that moves keeps its old shadow for as long as the solver takes on the frame that
 shows the move, but not its old position: one moving steadily is carried on at its velocity
-(:mod:`lightest.solve.predict`), and with a discovery one whose shadow jumped is found in its
-new direction (:mod:`lightest.solve.discover`). A light that goes out has a share near 0 at
-once and is not reported.
+(:mod:`lightest.solve.predict`), and across the ray it goes where the frame's own shadow
+edges put it (:mod:`lightest.solve.follow`: the solver's process builds each map's edges);
+with a discovery, one whose shadow jumped off its edges is found in its new direction
+(:mod:`lightest.solve.discover`). A light that goes out has a share near 0 at once and is
+not reported.
 Taking the newest frame when free (``lightest serve``), which frames the solver solves
 depends on the timing; on a fixed schedule (``lightest estimate --lag``) it does not, and a
 run repeats exactly.
@@ -238,12 +240,14 @@ class LiveEstimator:
     first frame after the start or a :meth:`reset` waits for the solver, so that the lights
     are known from it on. A light that moved steadily over the solver's last three answers
     is reported where its velocity carries it by the frame's time (``predict``,
-    :mod:`lightest.solve.predict`): the answer is some frames old when it is used. With a
-    ``discovery``, a frame whose shadows moved is searched for a light that jumped
-    (:mod:`lightest.solve.discover`), which is reported in its new direction until the
-    solver answers for that frame. Each estimate's ``timing_ms`` has ``ratio``, the frame
-    path's stages, ``wait`` (handing the frame to the solver, and waiting for it) and, with a
-    discovery, ``discover``.
+    :mod:`lightest.solve.predict`): the answer is some frames old when it is used; with
+    ``follow`` (on by default), its position across the ray is where the frame's shadow
+    edges put it (:mod:`lightest.solve.follow`). With a ``discovery``, a frame in which a
+    light's edges were lost (without the follow: whose shadows moved) is searched for a
+    light that jumped (:mod:`lightest.solve.discover`), which is reported in its new
+    direction until the solver answers for that frame. Each estimate's ``timing_ms`` has
+    ``ratio``, the frame path's stages, ``wait`` (handing the frame to the solver, and
+    waiting for it), with the follow ``follow`` and with a discovery ``discover``.
     :attr:`solved_frame`: the frame whose solution the last estimate's lights come from;
     :attr:`waited`: whether the last estimate waited for the solver's whole solve.
     """
@@ -300,6 +304,7 @@ class LiveEstimator:
         lights = self._current(frame.timestamp)
         solver = self.estimator.solver
         lost: frozenset[int] = frozenset()
+        followed_at = time.perf_counter()
         if self.follow.enabled:
             lights, lost = follow(
                 solver,
@@ -310,12 +315,15 @@ class LiveEstimator:
                 self._velocity,
                 self.follow,
             )
+        follow_ms = 1e3 * (time.perf_counter() - followed_at)
         estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         found_at = time.perf_counter()
         if self.discovery is not None and self._rediscovered(ratios, lights, frame.index, lost):
             lights = [self._jumped[x.id][1] if x.id in self._jumped else x for x in lights]
             estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
+        if self.follow.enabled:
+            timing["follow"] = follow_ms
         if self.discovery is not None:
             timing["discover"] = 1e3 * (time.perf_counter() - found_at)
         timing["total"] = 1e3 * (time.perf_counter() - start)

@@ -159,9 +159,12 @@ def observed_edge(
     if lit - shaded < min_depth:
         return np.zeros_like(shadow)  # no shadow of this light in the frame
     dark = known & (near < 0.5 * (lit + shaded))
-    bright = np.append(known & ~dark, False)
+    bright = np.append(known & ~dark, False)  # the last: no neighbour there
     # Next to a known lit sample (diagonals included): unknown samples make no edge.
-    return dark & (bright[:-1] | bright[model.neighbours].any(axis=1))
+    rows = np.flatnonzero(dark)
+    edge = np.zeros_like(dark)
+    edge[rows] = bright[model.neighbours[rows]].any(axis=1)
+    return edge
 
 
 def edge_move(
