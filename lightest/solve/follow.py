@@ -44,13 +44,17 @@ class FollowConfig:
     to follow are 5-25 cm, and a short offset moves a map's edge by less than a sample,
     which biases the step short); ``max_step`` (m): the longest move off its map that the
     edges may give; ``dead_zone`` (m): a light its answers did not move is followed from
-    this far (shorter moves are the alignment's noise). The rest of the alignment's options
+    this far (shorter moves are the alignment's noise); ``rebuild`` (m): a light's edges
+    are built again once its map moved farther (the joint fit moves a still light's map by
+    millimetres whenever another light changes, which its bias absorbs; a light found
+    farther off its edges is not followed on them). The rest of the alignment's options
     are the solver's (:class:`~lightest.solve.align.AlignConfig`). ``enabled``: off, lights
     are carried on their velocities alone."""
 
     offset: float = 0.25
     max_step: float = 0.3
     dead_zone: float = 0.03
+    rebuild: float = 0.02
     enabled: bool = True
 
     def align(self, base: AlignConfig) -> AlignConfig:
@@ -73,14 +77,15 @@ def answer_edges(
     config: FollowConfig,
 ) -> dict[int, Edges]:
     """By id, the :class:`Edges` of the solver's answer ``lights`` on its frame's ratio map
-    ``delta``; ``built`` (by id) keeps the models, rebuilt where a light's map moved."""
+    ``delta``; ``built`` (by id) keeps the models, rebuilt where a light's map moved
+    farther than ``config.rebuild``."""
     if not config.enabled or solver.render is None or solver.grid is None:
         return {}
     align = config.align(solver.config.align)
     out = {}
     for k, light in enumerate(lights):
         model = built.get(light.id)
-        if model is None or not np.array_equal(model.position, light.fitted):
+        if model is None or _off(light, model) > config.rebuild:
             axes, off = edge_maps(light.fitted, solver.centre, align.offset)
             maps = np.concatenate([light.visibility[None], solver.render(off)])
             model = edge_model(light.fitted, axes, maps, solver.grid, align)
@@ -118,7 +123,7 @@ def follow(
     out, lost = list(lights), set()
     for k, light in enumerate(lights):
         known = edges.get(light.id)
-        if known is None or not np.array_equal(light.fitted, known.model.position):
+        if known is None or _off(light, known.model) > config.rebuild:
             continue  # no edges, or found elsewhere since
         move, count = edge_move(known.model, delta, alone=solver.alone(answered, k), config=align)
         if count < align.min_edge:
@@ -132,6 +137,11 @@ def follow(
             move, origin = move - known.bias, answered[k].position
         out[k] = dataclasses.replace(light, position=followed(light.position, origin, move, axes))
     return Follow(out, frozenset(lost))
+
+
+def _off(light: TrackedLight, model: EdgeModel) -> float:
+    """How far (m) a light's map is from where its edge model was built."""
+    return float(np.linalg.norm(light.fitted - model.position))
 
 
 def followed(predicted: Array, origin: Array, move: Array, axes: Array) -> Array:
