@@ -413,9 +413,10 @@ def open_live(
 ) -> Iterator[LiveEstimator]:
     """A :class:`LiveEstimator` of ``scene``: the frame path's estimator first, so that the
     solver's, in its process, reads the shadow maps this one computed from the cache; both
-    closed on the way out. ``predict`` and ``discover``: options of the frame path's
-    prediction (on by default) and discovery (off by default), :mod:`lightest.solve.predict`
-    and :mod:`lightest.solve.discover`."""
+    closed on the way out. ``predict``, ``follow`` and ``discover``: options of the frame
+    path's prediction and follow (on by default) and discovery (off by default),
+    :mod:`lightest.solve.predict`, :mod:`lightest.solve.follow` and
+    :mod:`lightest.solve.discover`."""
     discover = DiscoverConfig() if discover is None else discover
     with (
         LightEstimator(scene, intrinsics, config=config) as estimator,
