@@ -22,6 +22,18 @@ def _tracked(scene, light_id: int, position: np.ndarray) -> TrackedLight:
     return TrackedLight(light_id, position.copy(), position.copy(), visibility)
 
 
+def _answered(scene, truth, seed: int, off: np.ndarray | None = None):
+    """A solver's answer of one light (``off`` its true place by that much) on a frame of
+    it, with the answer's edges: the solver, the true light, the answer, its edges and the
+    noise's generator."""
+    rng = np.random.default_rng(seed)
+    light = truth.light_at(2.0, 60, 30)
+    solver = LightSolver(scene.bank, scene.render, centre=np.zeros(3), grid=scene.grid)
+    answered = [_tracked(scene, 0, light if off is None else light + off)]
+    delta = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
+    return solver, light, answered, answer_edges(solver, answered, delta, {}, FollowConfig()), rng
+
+
 @pytest.mark.parametrize("move", [0.04, 0.08, 0.15, 0.25])
 def test_one_step_off_the_answers_map_finds_where_the_light_went(scene, truth, move) -> None:
     rng = np.random.default_rng(3)
@@ -43,15 +55,10 @@ def test_one_step_off_the_answers_map_finds_where_the_light_went(scene, truth, m
 
 
 def test_a_still_light_keeps_its_answer_and_a_moving_one_is_followed(scene, truth) -> None:
-    rng = np.random.default_rng(4)
-    light = truth.light_at(2.0, 60, 30)
-    axes = lateral_axes(light, np.zeros(3))
-    solver = LightSolver(scene.bank, scene.render, centre=np.zeros(3), grid=scene.grid)
     # The answer's map is 2.5 cm off its light: the edges on the answer's own frame say so,
     # and a still light must not be moved by that bias.
-    answered = [_tracked(scene, 0, light + 0.025 * axes[0])]
-    delta = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
-    edges = answer_edges(solver, answered, delta, {}, FollowConfig())
+    axes = lateral_axes(truth.light_at(2.0, 60, 30), np.zeros(3))
+    solver, light, answered, edges, rng = _answered(scene, truth, 4, 0.025 * axes[0])
     assert edges[0].bias is not None and np.linalg.norm(edges[0].bias) > 0.01
     later = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
     kept = follow(solver, answered, answered, edges, later, set(), FollowConfig())
@@ -69,12 +76,7 @@ def test_a_still_light_keeps_its_answer_and_a_moving_one_is_followed(scene, trut
 
 
 def test_a_light_found_elsewhere_since_its_answer_is_left_alone(scene, truth) -> None:
-    rng = np.random.default_rng(5)
-    light = truth.light_at(2.0, 60, 30)
-    solver = LightSolver(scene.bank, scene.render, centre=np.zeros(3), grid=scene.grid)
-    answered = [_tracked(scene, 0, light)]
-    delta = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
-    edges = answer_edges(solver, answered, delta, {}, FollowConfig())
+    solver, _, answered, edges, rng = _answered(scene, truth, 5)
     elsewhere = [_tracked(scene, 0, truth.light_at(2.0, 50, 200))]
     frame = truth.ratio_map(scene.maps(elsewhere[0].position[None]), [0.4], rng)
     out = follow(solver, answered, elsewhere, edges, frame, {0}, FollowConfig())
@@ -84,12 +86,7 @@ def test_a_light_found_elsewhere_since_its_answer_is_left_alone(scene, truth) ->
 def test_a_light_whose_shadow_left_its_edges_is_lost(scene, truth) -> None:
     # A jump of 60 degrees in azimuth takes the shadow far from the band the answer's edge
     # model covers: too few edges there, which the frame path searches the sky for.
-    rng = np.random.default_rng(6)
-    light = truth.light_at(2.0, 60, 30)
-    solver = LightSolver(scene.bank, scene.render, centre=np.zeros(3), grid=scene.grid)
-    answered = [_tracked(scene, 0, light)]
-    delta = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
-    edges = answer_edges(solver, answered, delta, {}, FollowConfig())
+    solver, _, answered, edges, rng = _answered(scene, truth, 6)
     jumped = truth.light_at(2.0, 60, 90)
     frame = truth.ratio_map(scene.maps(jumped[None]), [0.4], rng)
     out = follow(solver, answered, answered, edges, frame, set(), FollowConfig())
