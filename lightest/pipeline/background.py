@@ -319,7 +319,7 @@ class LiveEstimator:
         estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         found_at = time.perf_counter()
         if self.discovery is not None and self._rediscovered(ratios, lights, frame.index, lost):
-            lights = [self._jumped[x.id][1] if x.id in self._jumped else x for x in lights]
+            lights = self._with_jumped(lights)
             estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
         if self.follow.enabled:
@@ -367,6 +367,10 @@ class LiveEstimator:
         if self._steady and self._answer is not None:
             elapsed = timestamp - self._answer.timestamp
             lights = predicted(lights, self._steady, elapsed, self.predict)
+        return self._with_jumped(lights)
+
+    def _with_jumped(self, lights: list[TrackedLight]) -> list[TrackedLight]:
+        """``lights`` with those that jumped where the frame path found them."""
         return [self._jumped[x.id][1] if x.id in self._jumped else x for x in lights]
 
     def _rediscovered(
@@ -378,14 +382,12 @@ class LiveEstimator:
         shadows moved since the last frame's."""
         assert self.discovery is not None
         render = self.estimator.solver.render
-        if self.follow.enabled:
-            if render is None or not lost - set(self._jumped):
-                return False
-            ratio = self.discovery.blocks(ratios.delta)
-        else:
-            ratio = self.discovery.blocks(ratios.delta)
+        if render is None or (self.follow.enabled and not lost - set(self._jumped)):
+            return False
+        ratio = self.discovery.blocks(ratios.delta)
+        if not self.follow.enabled:  # searched where the frame's shadows moved
             before, self._blocks = self._blocks, ratio
-            if render is None or before is None or not self.discovery.changed(ratio, before):
+            if before is None or not self.discovery.changed(ratio, before):
                 return False
         key = tuple((x.id, x.fitted.tobytes()) for x in lights)
         if self._lit is None or self._lit[0] != key:
