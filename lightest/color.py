@@ -154,19 +154,23 @@ def xy_to_cct(xy: npt.ArrayLike) -> Array:
     """CCT in kelvin (...,) of (..., 2) chromaticities, clamped to the locus' range."""
     xy = np.asarray(xy, dtype=np.float64)
     mired, locus = _locus()
-    start, segment = locus[:-1], np.diff(locus, axis=0)
-    query = _uv(xy.reshape(-1, 2))[:, None, :]
-    # Project every query on every locus segment and keep the nearest foot point.
-    t = np.clip(
-        np.einsum("qsc,sc->qs", query - start, segment) / np.einsum("sc,sc->s", segment, segment),
-        0.0,
-        1.0,
-    )
-    distance = np.linalg.norm(start + t[..., None] * segment - query, axis=-1)
-    nearest = np.argmin(np.where(np.isfinite(distance), distance, np.inf), axis=1)
+    query = _uv(xy.reshape(-1, 2))
+    known = np.all(np.isfinite(query), axis=1)
+    query = np.where(known[:, None], query, locus[0])
+    # The locus is smooth and sampled far finer than it bends, so the foot point nearest a
+    # query lies on one of the two segments beside its nearest vertex: projected on those
+    # alone, not on all of them (a frame path's colors, every frame).
+    vertex = np.argmin(((query[:, None, :] - locus) ** 2).sum(axis=2), axis=1)
+    first = np.clip(vertex[:, None] + np.array([-1, 0]), 0, len(locus) - 2)  # (Q, 2)
+    start = locus[first]
+    segment = locus[first + 1] - start
+    along = np.einsum("qsc,qsc->qs", query[:, None, :] - start, segment)
+    t = np.clip(along / np.einsum("qsc,qsc->qs", segment, segment), 0.0, 1.0)
+    distance = ((start + t[..., None] * segment - query[:, None, :]) ** 2).sum(axis=2)
+    nearest = np.argmin(distance, axis=1)
     rows = np.arange(len(nearest))
-    kelvin = 1e6 / (mired[nearest] + t[rows, nearest] * _MIRED_STEP)
-    kelvin[~np.all(np.isfinite(xy.reshape(-1, 2)), axis=1)] = np.nan
+    kelvin = 1e6 / (mired[first[rows, nearest]] + t[rows, nearest] * _MIRED_STEP)
+    kelvin[~known] = np.nan
     return kelvin.reshape(xy.shape[:-1])
 
 
