@@ -125,8 +125,12 @@ class BackgroundSolver:
         their ends whatever the budget."""
         if self.busy:
             return False
+        self._alive()
+        # The answer is lights and edges; the frame's colors are the frame path's to fit,
+        # and without them the message is 0.4 of the size and the child fits no colors.
+        grey = ratios._replace(shading_rgb=None, delta_rgb=None)
         try:
-            self._conn.send(("step", self._epoch, ratios, frame, timestamp, full))
+            self._conn.send(("step", self._epoch, grey, frame, timestamp, full))
         except BrokenPipeError:
             self._died()
         self.busy = True
@@ -141,6 +145,8 @@ class BackgroundSolver:
             self.busy = False
             if solved.epoch == self._epoch:
                 return solved
+        if self.busy:
+            self._alive()
         return None
 
     def wait(self) -> Solved | None:
@@ -176,11 +182,17 @@ class BackgroundSolver:
                 self._died()
         try:
             kind, value = self._conn.recv()
-        except EOFError:
+        except (EOFError, ConnectionResetError):  # it died (with a frame unread: reset)
             self._died()
         if kind == "error":
             raise BackgroundError(f"the solver process failed: {value}")
         return value
+
+    def _alive(self) -> None:
+        """Raise if the child died: a frame small enough for the pipe's buffer is sent
+        without an error to a child that is gone, and its answer never comes."""
+        if not self._process.is_alive():
+            self._died()
 
     def _died(self) -> NoReturn:
         self._process.join(CLOSE_TIMEOUT)

@@ -123,6 +123,9 @@ def test_a_solver_that_dies_is_an_error_here(tmp_path: Path) -> None:
     with _live_of(tmp_path) as (live, frames, _):
         live.estimate(frames[0])
         live.background._process.kill()
+        # Gone, not dying: a frame that fits the pipe's buffer is taken by a child that is
+        # still exiting, and only a later frame would find it dead.
+        live.background._process.join()
         with pytest.raises(BackgroundError, match=r"the solver process died \(exit code -9\)"):
             live.estimate(frames[1])
 
