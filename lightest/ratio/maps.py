@@ -35,13 +35,21 @@ MAP_VARIANTS: dict[str, str] = {
     "misses the shadows of weak lights)",
 }
 DEFAULT_MAP_VARIANT = next(iter(MAP_VARIANTS))
+#: The soft map's lit level is fitted on every 16th sample, where the estimator's is on
+#: every 4th: the map is the same to within 0.002 (p99 on a lights-suite recording) in
+#: half the time (2.6-3.2 ms a frame against 3.8-7.4 in the ratio suite). The estimator
+#: keeps 4: on three lights-suite recordings, 16 flipped a weak light's selection and
+#: lowered precision and recall (seeds 26, 31, 43).
+MAP_LEVEL_STRIDE = 16
 
 
 class SoftRatioMaps:
     """Maps of the soft ratio, on every working sample, of the frames of one static scene.
 
     As :class:`~lightest.ratio.RatioEstimator` (same arguments, its ``config`` the votes'
-    that find the lit samples; raises alike); ``shading``: the soft ratio's options.
+    that find the lit samples; raises alike); ``shading``: the soft ratio's options
+    (default: the estimator's but for the lit level, on every :data:`MAP_LEVEL_STRIDE`-th
+    sample).
     """
 
     def __init__(
@@ -55,6 +63,7 @@ class SoftRatioMaps:
         self.ratio = RatioEstimator(geometry, reference, config=config)
         pooling = block_pooling(self.ratio.work_plane, 1)
         # The centre only scales the shading, which a map does not show.
+        shading = shading or ShadingConfig(level_stride=MAP_LEVEL_STRIDE)
         self.sampler = ShadingSampler(self.ratio, pooling, 0, shading)
 
     def __call__(self, color: npt.NDArray[np.uint8], *, dense: bool = False) -> RatioMap:

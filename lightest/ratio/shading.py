@@ -55,7 +55,7 @@ class ShadingConfig:
     lit_color_samples: int = 8192
     level_iterations: int = 3
     level_shadow_log: float = 0.06
-    level_stride: int = 16
+    level_stride: int = 4
 
 
 class ShadingSampler:
