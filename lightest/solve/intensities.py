@@ -102,7 +102,7 @@ class IntensityConfig:
     drop_weight: float = 0.01
     min_scale: float = 1e-3
     tol: float = 1e-4
-    max_pixels: int | None = 4096
+    max_pixels: int | None = 8192
     free_scale: bool = True
     min_reported: float = 0.02
 
