@@ -30,7 +30,7 @@ import logging
 import multiprocessing
 import signal
 import time
-from typing import TYPE_CHECKING, Any, NamedTuple, NoReturn
+from typing import TYPE_CHECKING, Any, NamedTuple, NoReturn, TypeVar
 
 import numpy as np
 
@@ -52,6 +52,8 @@ if TYPE_CHECKING:
     from lightest.solve.discover import Discovery
 
 log = logging.getLogger(__name__)
+
+T = TypeVar("T")
 
 #: The solver's refinement work per frame it solves, by default (see
 #: :class:`~lightest.solve.BudgetConfig`): with a moving light at 30 frames/s on a 2-core
@@ -80,6 +82,49 @@ class Solved(NamedTuple):
     edges: dict[int, Edges]
 
 
+class _Sent(NamedTuple):
+    """A :class:`Solved` as the child sends it: each light's id, position and fitted
+    position; by id, the maps and edge models the caller does not hold yet, and every
+    light's edge bias. A map is a quarter of a megabyte and an edge model a fifth, and
+    most answers move few lights: sent whole, unpickling them cost the frame path a
+    millisecond a frame."""
+
+    epoch: int
+    frame: int
+    timestamp: float
+    lights: list[tuple[int, npt.NDArray[np.float64], npt.NDArray[np.float64]]]
+    maps: dict[int, npt.NDArray[np.float32]]
+    models: dict[int, EdgeModel]
+    biases: dict[int, npt.NDArray[np.float64] | None]
+
+
+def _fresh(sent: dict[int, T], held: dict[int, T], light_id: int) -> T:
+    """The light's part that came with the answer, else the one held from before."""
+    return sent[light_id] if light_id in sent else held[light_id]
+
+
+def _sent(solved: Solved, held: dict[int, tuple[bytes, bytes]]) -> _Sent:
+    """``solved`` without what the caller holds of its lights: ``held``, by id, the
+    position of the map and of the edge model it holds (the last answer's), updated here."""
+    maps, models, holds = {}, {}, {}
+    for light in solved.lights:
+        edges = solved.edges.get(light.id)
+        holds[light.id] = (
+            light.fitted.tobytes(),
+            b"" if edges is None else edges.model.position.tobytes(),
+        )
+        map_held, model_held = held.get(light.id, (b"", b""))
+        if holds[light.id][0] != map_held:
+            maps[light.id] = light.visibility
+        if edges is not None and holds[light.id][1] != model_held:
+            models[light.id] = edges.model
+    held.clear()
+    held.update(holds)
+    lights = [(x.id, x.position, x.fitted) for x in solved.lights]
+    biases = {light_id: edges.bias for light_id, edges in solved.edges.items()}
+    return _Sent(solved.epoch, solved.frame, solved.timestamp, lights, maps, models, biases)
+
+
 class BackgroundSolver:
     """A :class:`LightEstimator`'s solver in a child process, one frame at a time.
 
@@ -105,6 +150,9 @@ class BackgroundSolver:
         child.close()
         self._epoch = 0
         self.busy = False
+        # The last answer's maps and edge models by id, which the next one leaves out.
+        self._maps: dict[int, npt.NDArray[np.float32]] = {}
+        self._models: dict[int, EdgeModel] = {}
         # The scene (megabytes) goes once the child runs: handed to a child that died while
         # it started (a main module without a __main__ guard), it would fill a pipe that
         # nothing reads, and the caller would wait for ever.
@@ -141,10 +189,10 @@ class BackgroundSolver:
         (None: however long it takes); None otherwise, or for a frame submitted before the
         last reset."""
         while self.busy and self._conn.poll(timeout):
-            solved: Solved = self._receive()
+            sent: _Sent = self._receive()
             self.busy = False
-            if solved.epoch == self._epoch:
-                return solved
+            if sent.epoch == self._epoch:
+                return self._solved(sent)
         if self.busy:
             self._alive()
         return None
@@ -157,7 +205,16 @@ class BackgroundSolver:
     def reset(self) -> None:
         """The solver forgets its lights (a cut); an answer in flight is dropped."""
         self._epoch += 1
+        self._maps, self._models = {}, {}
         self._conn.send(("reset",))
+
+    def _solved(self, sent: _Sent) -> Solved:
+        """The :class:`Solved` that ``sent`` is, with what it left out."""
+        self._maps = {i: _fresh(sent.maps, self._maps, i) for i, _, _ in sent.lights}
+        self._models = {i: _fresh(sent.models, self._models, i) for i in sent.biases}
+        lights = [TrackedLight(i, at, fitted, self._maps[i]) for i, at, fitted in sent.lights]
+        edges = {i: Edges(self._models[i], bias) for i, bias in sent.biases.items()}
+        return Solved(sent.epoch, sent.frame, sent.timestamp, lights, edges)
 
     def close(self) -> None:
         """Stop the child: at once if it is idle, else it is killed (it keeps nothing that
@@ -216,6 +273,7 @@ def _serve_solver(conn: Connection) -> None:
         with LightEstimator(scene, intrinsics, config=config) as estimator:
             solver = estimator.solver
             built: dict[int, EdgeModel] = {}  # the lights' edge models, by id
+            held: dict[int, tuple[bytes, bytes]] = {}  # what the caller holds of them
             waited = solver
             if config.waited_solver is not None:
                 waited = estimator.solver_of(config.waited_solver)
@@ -223,6 +281,7 @@ def _serve_solver(conn: Connection) -> None:
             while (request := conn.recv())[0] != "stop":
                 if request[0] == "reset":
                     solver.reset()
+                    held.clear()
                     continue
                 _, epoch, ratios, frame, timestamp, full = request
                 if full:  # solved to the end, then tracked on from there
@@ -233,7 +292,8 @@ def _serve_solver(conn: Connection) -> None:
                     solver.step(ratios, frame=frame, timestamp=timestamp)
                 lights = solver.chosen()
                 edges = answer_edges(solver, lights, ratios.delta, built, follow)
-                conn.send(("solved", Solved(epoch, frame, timestamp, lights, edges)))
+                solved = Solved(epoch, frame, timestamp, lights, edges)
+                conn.send(("solved", _sent(solved, held)))
     except EOFError:  # the caller went away
         pass
     except Exception as err:  # reported to the caller, which raises it
