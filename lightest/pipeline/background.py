@@ -86,8 +86,8 @@ class _Sent(NamedTuple):
     """A :class:`Solved` as the child sends it: each light's id, position and fitted
     position; by id, the maps and edge models the caller does not hold yet, and every
     light's edge bias. A map is a quarter of a megabyte and an edge model a fifth, and
-    most answers move few lights: sent whole, unpickling them cost the frame path a
-    millisecond a frame."""
+    most answers move few lights: sent whole, they took the frame path's handing over from
+    0.8 to 1.2 ms a frame at the median (101-1, 201-1)."""
 
     epoch: int
     frame: int
