@@ -5,7 +5,7 @@ which a live service cannot wait for. :class:`LiveEstimator` splits the work in 
 
 - the **frame path**, in the caller's process: the frame's ratio map and shading, and the
   intensities and colors of the lights where the solver last put them
-  (:meth:`~lightest.solve.LightSolver.relight`), about 15 ms on two CPU cores;
+  (:meth:`~lightest.solve.LightSolver.relight`), about 13 ms on two CPU cores;
 - the **solver** (selection, refinement, the joint fit, tracking), in a child process with
   its own EGL context (:class:`BackgroundSolver`): it takes the newest frame whenever it is
   free and hands back that frame's lights, which the frame path uses from then on.
