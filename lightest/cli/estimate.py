@@ -188,6 +188,11 @@ def run(args: argparse.Namespace) -> int:
         timing = (
             f", median {np.median(totals):.1f} ms per frame, p99 {np.percentile(totals, 99):.1f} ms"
         )
+        if budget is None:  # the unbounded path: its p99 is the frames that refined
+            refined = sum(e.timing_ms.get("refine", 0.0) > 0 for e in history)
+            timing += (
+                f" ({refined} frames refined lights to the end, which `serve` never waits for)"
+            )
     print(f"wrote {len(history)} estimates to {args.out}{timing}")
     return 0
 
