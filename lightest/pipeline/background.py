@@ -98,11 +98,6 @@ class _Sent(NamedTuple):
     biases: dict[int, npt.NDArray[np.float64] | None]
 
 
-def _fresh(sent: dict[int, T], held: dict[int, T], light_id: int) -> T:
-    """The light's part that came with the answer, else the one held from before."""
-    return sent[light_id] if light_id in sent else held[light_id]
-
-
 def _sent(solved: Solved, held: dict[int, tuple[bytes, bytes]]) -> _Sent:
     """``solved`` without what the caller holds of its lights: ``held``, by id, the
     position of the map and of the edge model it holds (the last answer's), updated here."""
@@ -123,6 +118,28 @@ def _sent(solved: Solved, held: dict[int, tuple[bytes, bytes]]) -> _Sent:
     lights = [(x.id, x.position, x.fitted) for x in solved.lights]
     biases = {light_id: edges.bias for light_id, edges in solved.edges.items()}
     return _Sent(solved.epoch, solved.frame, solved.timestamp, lights, maps, models, biases)
+
+
+class _Held:
+    """The caller's side of :func:`_sent`: the last answer's maps and edge models by id,
+    which the next answer leaves out."""
+
+    def __init__(self) -> None:
+        self.maps: dict[int, npt.NDArray[np.float32]] = {}
+        self.models: dict[int, EdgeModel] = {}
+
+    def solved(self, sent: _Sent) -> Solved:
+        """The :class:`Solved` that ``sent`` is, with what it left out."""
+        self.maps = {i: _fresh(sent.maps, self.maps, i) for i, _, _ in sent.lights}
+        self.models = {i: _fresh(sent.models, self.models, i) for i in sent.biases}
+        lights = [TrackedLight(i, at, fitted, self.maps[i]) for i, at, fitted in sent.lights]
+        edges = {i: Edges(self.models[i], bias) for i, bias in sent.biases.items()}
+        return Solved(sent.epoch, sent.frame, sent.timestamp, lights, edges)
+
+
+def _fresh(sent: dict[int, T], held: dict[int, T], light_id: int) -> T:
+    """The light's part that came with the answer, else the one held from before."""
+    return sent[light_id] if light_id in sent else held[light_id]
 
 
 class BackgroundSolver:
@@ -150,9 +167,7 @@ class BackgroundSolver:
         child.close()
         self._epoch = 0
         self.busy = False
-        # The last answer's maps and edge models by id, which the next one leaves out.
-        self._maps: dict[int, npt.NDArray[np.float32]] = {}
-        self._models: dict[int, EdgeModel] = {}
+        self._held = _Held()
         # The scene (megabytes) goes once the child runs: handed to a child that died while
         # it started (a main module without a __main__ guard), it would fill a pipe that
         # nothing reads, and the caller would wait for ever.
@@ -192,7 +207,7 @@ class BackgroundSolver:
             sent: _Sent = self._receive()
             self.busy = False
             if sent.epoch == self._epoch:
-                return self._solved(sent)
+                return self._held.solved(sent)
         if self.busy:
             self._alive()
         return None
@@ -205,16 +220,8 @@ class BackgroundSolver:
     def reset(self) -> None:
         """The solver forgets its lights (a cut); an answer in flight is dropped."""
         self._epoch += 1
-        self._maps, self._models = {}, {}
+        self._held = _Held()
         self._conn.send(("reset",))
-
-    def _solved(self, sent: _Sent) -> Solved:
-        """The :class:`Solved` that ``sent`` is, with what it left out."""
-        self._maps = {i: _fresh(sent.maps, self._maps, i) for i, _, _ in sent.lights}
-        self._models = {i: _fresh(sent.models, self._models, i) for i in sent.biases}
-        lights = [TrackedLight(i, at, fitted, self._maps[i]) for i, at, fitted in sent.lights]
-        edges = {i: Edges(self._models[i], bias) for i, bias in sent.biases.items()}
-        return Solved(sent.epoch, sent.frame, sent.timestamp, lights, edges)
 
     def close(self) -> None:
         """Stop the child: at once if it is idle, else it is killed (it keeps nothing that

@@ -37,7 +37,7 @@ MAP_VARIANTS: dict[str, str] = {
 DEFAULT_MAP_VARIANT = next(iter(MAP_VARIANTS))
 #: The soft map's lit level is fitted on every 16th sample, where the estimator's is on
 #: every 4th: the map is the same to within 0.002 (p99 on a lights-suite recording) in
-#: half the time (2.6-3.2 ms a frame against 3.8-7.4 in the ratio suite). The estimator
+#: half the time (2.2-4.1 ms a frame against 3.8-7.4 in the ratio suite). The estimator
 #: keeps 4: on three lights-suite recordings, 16 flipped a weak light's selection and
 #: lowered precision and recall (seeds 26, 31, 43).
 MAP_LEVEL_STRIDE = 16

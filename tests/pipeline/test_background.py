@@ -14,8 +14,11 @@ import pytest
 from lightest.evaluate import evaluate
 from lightest.interfaces import FrameRatios
 from lightest.pipeline import EstimatorConfig, open_live, open_replay
-from lightest.pipeline.background import BackgroundError, LiveEstimator
+from lightest.pipeline.background import BackgroundError, LiveEstimator, Solved, _Held, _sent
 from lightest.pipeline.estimator import LightEstimator
+from lightest.solve.align import EdgeModel
+from lightest.solve.follow import Edges
+from lightest.solve.state import TrackedLight
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:
@@ -153,3 +156,51 @@ def test_a_solver_that_dies_as_it_starts_is_an_error_here(tmp_path: Path) -> Non
     )
     assert run.returncode == 1
     assert "BackgroundError: the solver process died (exit code 1)" in run.stderr
+
+
+def _answer(frame: int, placed: dict[int, tuple[float, float]]) -> Solved:
+    """An answer whose lights (by id) sit at x = the first of ``placed`` and whose edge
+    models were built at x = the second: a map and a model are those of where they were
+    rendered (values drawn from it)."""
+    lights, edges = [], {}
+    for light_id, (x, built) in placed.items():
+        at = np.array([x, 0.0, 2.0])
+        drawn = np.random.default_rng(round(1000 * x)).random(64, dtype=np.float32)
+        lights.append(TrackedLight(light_id, at, at, drawn))
+        model = EdgeModel(
+            np.array([built, 0.0, 2.0]),
+            np.eye(3)[:2],
+            np.arange(8),
+            np.random.default_rng(round(1000 * built)).random((3, 8), dtype=np.float32),
+            np.zeros((8, 8), dtype=np.int32),
+            0.25,
+        )
+        edges[light_id] = Edges(model, np.full(3, frame + x))
+    return Solved(0, frame, frame / 30, lights, edges)
+
+
+def test_answers_leave_out_what_the_caller_holds_and_it_fills_them_back() -> None:
+    sender: dict[int, tuple[bytes, bytes]] = {}
+    caller = _Held()
+    answers = [
+        _answer(0, {0: (0.0, 0.0), 1: (1.0, 1.0)}),
+        _answer(1, {0: (0.0, 0.0), 1: (1.01, 1.0)}),  # 1's map moved, not its model
+        _answer(2, {1: (1.01, 1.0), 2: (2.0, 2.0)}),  # 0 gone, 2 new
+        _answer(3, {0: (0.0, 0.0), 1: (1.5, 1.5), 2: (2.0, 2.0)}),  # 0 back: sent again
+    ]
+    sent_parts = []
+    for answer in answers:
+        sent = _sent(answer, sender)
+        sent_parts.append((sorted(sent.maps), sorted(sent.models)))
+        got = caller.solved(sent)
+        assert [x.id for x in got.lights] == [x.id for x in answer.lights]
+        for light, expected in zip(got.lights, answer.lights, strict=True):
+            np.testing.assert_array_equal(light.fitted, expected.fitted)
+            np.testing.assert_array_equal(light.visibility, expected.visibility)
+        for light_id, edges in answer.edges.items():
+            np.testing.assert_array_equal(got.edges[light_id].bias, edges.bias)
+            np.testing.assert_array_equal(
+                got.edges[light_id].model.distances, edges.model.distances
+            )
+    # Each answer carried only the maps and models that changed since the last one.
+    assert sent_parts == [([0, 1], [0, 1]), ([1], []), ([2], [2]), ([0, 1], [0, 1])]
