@@ -397,7 +397,13 @@ class LightSolver:
             # A source that lights nothing has no color to tell: white, no temperature.
             colors = np.where(np.isfinite(colors), colors, 1.0)
         clock.lap("color")
-        return shares, colors, kelvin, fit.values[1:] >= self.config.intensity.min_reported
+        config = self.config.intensity
+        reported = fit.values[1:] >= config.min_reported
+        faint = reported & (fit.values[1:] < config.unseen_share)
+        if faint.any():
+            lit = _own_shadows_lit(lights, now.delta, 1.0 - config.min_reported)
+            reported &= ~(faint & lit)
+        return shares, colors, kelvin, reported
 
     def _frame(self, ratios: FrameRatios) -> _Frame:
         delta = np.asarray(ratios.delta, dtype=np.float32)
@@ -974,6 +980,26 @@ class LightSolver:
             return None
         lit = self.lit_by([x for j, x in enumerate(lights) if j != k])
         return self._interior if lit is None else self._interior & lit
+
+
+#: Fewest samples of a light's own shadow that tell whether a frame shows it.
+MIN_OWN_SHADOW = 16
+
+
+def _own_shadows_lit(
+    lights: Sequence[TrackedLight], delta: npt.NDArray[np.float32], level: float
+) -> npt.NDArray[np.bool_]:
+    """(K,) whether each light's shadow, where no other light's map has one, is lit in the
+    ratio ``delta``: its median at or over ``level`` (False where fewer than
+    ``MIN_OWN_SHADOW`` samples tell)."""
+    shadows = np.stack([light.visibility < SHADOW_LEVEL for light in lights])
+    lit = np.zeros(len(lights), dtype=bool)
+    for k in range(len(lights)):
+        own = shadows[k] & ~np.delete(shadows, k, axis=0).any(axis=0)
+        values = delta[own]
+        values = values[np.isfinite(values)]
+        lit[k] = len(values) >= MIN_OWN_SHADOW and float(np.median(values)) >= level
+    return lit
 
 
 def _prior(light: TrackedLight) -> Prior | None:

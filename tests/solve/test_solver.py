@@ -265,6 +265,39 @@ def test_a_faint_shadow_is_tracked_but_not_reported(scene, truth) -> None:
     assert len(faint) == 1 and np.linalg.norm(faint[0].position - lights[1]) < 0.5
 
 
+def test_a_faint_light_whose_own_shadow_is_lit_is_not_reported(scene, truth) -> None:
+    # A light whose shadow lies mostly inside another's takes a small share of that one's
+    # depth (a mesh that does not quite reproduce the real shadow), while where its shadow
+    # is its own the table is lit: another light's shadow completed, not a light. A weak
+    # light whose own shadow the frame shows is reported. The completing map is built by
+    # hand: half of a's shadow, where the frame is deeper, and a patch of its own.
+    a, weak = truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)
+    seen = scene.maps(np.stack([a, weak])).astype(np.float32)
+    shadow_a = seen[0] < 0.5
+    half = shadow_a & (np.cumsum(shadow_a) <= shadow_a.sum() // 2)
+    patch = np.flatnonzero(~shadow_a & (seen[1] > 0.5))[:40]
+    fringe = np.where(half, 0.0, 1.0).astype(np.float32)
+    fringe[patch] = 0.0
+    rng = np.random.default_rng(9)
+    delta = 1.0 - 0.35 * shadow_a - 0.06 * (seen[1] < 0.5) - 0.05 * half
+    delta = (delta + rng.normal(0.0, 0.002, delta.shape)).astype(np.float32)
+    at = truth.light_at(2.2, 58, 34)
+    lights = [TrackedLight(0, a, a, seen[0]), TrackedLight(1, weak, weak, seen[1])]
+    lights.append(TrackedLight(2, at, at, fringe))
+    shown = []
+    for unseen_share in (IntensityConfig().unseen_share, 0.0):
+        config = dataclasses.replace(
+            UNBOUNDED, intensity=IntensityConfig(unseen_share=unseen_share)
+        )
+        solver = LightSolver(scene.bank, scene.render, config=config)
+        estimate = solver.relight(FrameRatios(delta), lights, frame=0, timestamp=0.0)
+        shown.append({x.id: x.intensity for x in estimate.lights})
+    with_check, without = shown
+    assert 0.02 <= without[2] < 0.1  # the completing light: reported without the check
+    assert sorted(with_check) == [0, 1]
+    assert with_check[1] == pytest.approx(0.06, abs=0.02)
+
+
 def test_drift_is_read_clear_of_the_other_lights_shadow_edges(scene, truth) -> None:
     # A real shadow overruns its map by a sample or two where the occluder mesh falls short;
     # next to a moving light's shadow that reads as a move of the static light's probes
