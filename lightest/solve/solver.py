@@ -401,8 +401,7 @@ class LightSolver:
         reported = fit.values[1:] >= config.min_reported
         faint = reported & (fit.values[1:] < config.unseen_share)
         if faint.any():
-            lit = _own_shadows_lit(lights, now.delta, 1.0 - config.min_reported)
-            reported &= ~(faint & lit)
+            reported &= ~_own_shadows_lit(lights, faint, now.delta, 1.0 - config.min_reported)
         return shares, colors, kelvin, reported
 
     def _frame(self, ratios: FrameRatios) -> _Frame:
@@ -987,16 +986,21 @@ MIN_OWN_SHADOW = 16
 
 
 def _own_shadows_lit(
-    lights: Sequence[TrackedLight], delta: npt.NDArray[np.float32], level: float
+    lights: Sequence[TrackedLight],
+    which: npt.NDArray[np.bool_],
+    delta: npt.NDArray[np.float32],
+    level: float,
 ) -> npt.NDArray[np.bool_]:
-    """(K,) whether each light's shadow, where no other light's map has one, is lit in the
-    ratio ``delta``: its median at or over ``level`` (False where fewer than
-    ``MIN_OWN_SHADOW`` samples tell)."""
+    """(K,) whether each of the ``which`` lights' shadow, where no other light's map has
+    one, is lit in the ratio ``delta``: its median at or over ``level`` (False for the
+    others, and where fewer than ``MIN_OWN_SHADOW`` samples tell). Not
+    :meth:`LightSolver.alone`: its clearance from the others' shadow edges leaves nothing
+    of a shadow that lies mostly inside another's, which is the one this asks about."""
     shadows = np.stack([light.visibility < SHADOW_LEVEL for light in lights])
+    only = shadows.sum(axis=0) == 1
     lit = np.zeros(len(lights), dtype=bool)
-    for k in range(len(lights)):
-        own = shadows[k] & ~np.delete(shadows, k, axis=0).any(axis=0)
-        values = delta[own]
+    for k in np.flatnonzero(which):
+        values = delta[shadows[k] & only]
         values = values[np.isfinite(values)]
         lit[k] = len(values) >= MIN_OWN_SHADOW and float(np.median(values)) >= level
     return lit
