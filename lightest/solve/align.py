@@ -76,6 +76,14 @@ def lateral_axes(position: Array, centre: Array | None) -> Array:
     return np.linalg.svd(ray[None])[2][1:]
 
 
+def at_distance(points: npt.ArrayLike, centre: Array, distances: npt.ArrayLike) -> Array:
+    """``points`` (..., 3) moved along their rays from ``centre`` to ``distances`` (...)
+    from it: a light whose shadow gives its direction, at a distance known otherwise."""
+    rays = np.asarray(points, dtype=np.float64) - centre
+    lengths = np.linalg.norm(rays, axis=-1, keepdims=True)
+    return centre + rays * np.asarray(distances, dtype=np.float64)[..., None] / lengths
+
+
 class EdgeModel(NamedTuple):
     """A light's shadow edge linearised about ``position`` (3,), across the ray from the
     scene centre (``axes`` (2, 3)): on the ``samples`` (M,) within ``band`` + 1 of the edge

@@ -48,7 +48,7 @@ import numpy as np
 
 from lightest.color import rgb_to_cct
 from lightest.interfaces import Light, LightEstimate
-from lightest.solve.align import AlignConfig, align_step, lateral_axes
+from lightest.solve.align import AlignConfig, align_step, at_distance, lateral_axes
 from lightest.solve.color import color_shares, light_colors
 from lightest.solve.correlate import SHADOW_LEVEL, sequential_correlations
 from lightest.solve.drift import DriftConfig, make_probes, moved
@@ -498,7 +498,11 @@ class LightSolver:
         tracked = {p.track for p in picks if p.track is not None}
         loose = [k for k, p in enumerate(picks) if p.track is None]
         spare = [light for light in state.lights if light.id not in tracked]
-        matched = match_tracks([picks[k].position for k in loose], spare, self.config.track)
+        # Searches that leave distances to the joint fit take a moved light's (below).
+        centre = self.centre if self.config.refine.lateral else None
+        matched = match_tracks(
+            [picks[k].position for k in loose], spare, self.config.track, centre=centre
+        )
         lights = list(state.lights)
         index = state.index()
         next_id = state.next_id
@@ -540,10 +544,7 @@ class LightSolver:
         better than a grid pick finds it."""
         if not self.config.refine.lateral or self.centre is None or self.render is None:
             return found
-        ray = found.fitted - self.centre
-        position = self.centre + ray * np.linalg.norm(old.fitted - self.centre) / np.linalg.norm(
-            ray
-        )
+        position = at_distance(found.fitted, self.centre, np.linalg.norm(old.fitted - self.centre))
         search = found.search
         if search is not None:
             search = search._replace(position=position, proposal=np.zeros((0, 3)))

@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from lightest.solve.align import at_distance
+
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
@@ -30,13 +32,14 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class TrackConfig:
-    """``gate`` (m): farthest a light found anew is taken for a tracked one that moved;
-    ``moved_gate`` (m): the same for a light chosen in the last frame (None: ``gate``; a
-    wider one keeps ids through jumps at a cost, see docs/tuning.md); ``snap_distance`` (m):
-    a larger change of the fitted position is taken as a move, a smaller one (re-estimation
-    noise) is blended in by ``smoothing`` per frame; ``max_missed``: frames a light survives
-    unseen (its map stays in the selection pool, so a light switched back on keeps its
-    id)."""
+    """``gate`` (m): farthest a light found anew is taken for a tracked one that moved (at
+    the tracked one's distance from the centre where searches leave distances to the joint
+    fit, :func:`match_tracks`); ``moved_gate`` (m): the same for a light chosen in the last
+    frame (None: ``gate``; a wider one keeps ids through jumps at a cost, see
+    docs/tuning.md); ``snap_distance`` (m): a larger change of the fitted position is taken
+    as a move, a smaller one (re-estimation noise) is blended in by ``smoothing`` per frame;
+    ``max_missed``: frames a light survives unseen (its map stays in the selection pool, so
+    a light switched back on keeps its id)."""
 
     gate: float = 0.5
     moved_gate: float | None = None
@@ -120,16 +123,23 @@ class SolverState:
 
 
 def match_tracks(
-    positions: Sequence[Array], lights: Sequence[TrackedLight], config: TrackConfig
+    positions: Sequence[Array],
+    lights: Sequence[TrackedLight],
+    config: TrackConfig,
+    centre: Array | None = None,
 ) -> dict[int, int]:
     """Hungarian matching of lights found anew at ``positions`` to ``lights`` not chosen
-    this frame, on distance within their gates: {position index: light id}."""
+    this frame, on distance within their gates: {position index: light id}. With a
+    ``centre``, each position is taken at each light's distance from it, as a light
+    matched so keeps its distance (a grid pick's distance is its shell's, the direction is
+    what the shadow tells)."""
     if not len(positions) or not len(lights):
         return {}
-    cost = np.linalg.norm(
-        np.stack(positions)[:, None] - np.stack([light.position for light in lights])[None],
-        axis=2,
-    )
+    tracked = np.stack([light.position for light in lights])
+    found = np.stack(positions)[:, None]  # (P, 1, 3), or (P, L, 3) at each light's distance
+    if centre is not None:
+        found = at_distance(found, centre, np.linalg.norm(tracked - centre, axis=1)[None])
+    cost = np.linalg.norm(found - tracked[None], axis=2)
     moved = config.gate if config.moved_gate is None else config.moved_gate
     gates = np.array([moved if x.missed == 0 else config.gate for x in lights])
     rows, cols = linear_sum_assignment(np.where(cost <= gates, cost, 1e6))

@@ -41,6 +41,19 @@ def test_a_light_chosen_in_the_last_frame_has_the_moved_gate() -> None:
     assert match_tracks(positions, lights, TrackConfig(gate=0.5)) == {}
 
 
+def test_with_a_centre_a_light_found_anew_is_matched_at_the_tracks_distance() -> None:
+    # A grid pick on a shell 1 m nearer than the track, 5 cm across its ray: 1 m off in
+    # space, 5 cm at the track's distance.
+    centre = np.zeros(3)
+    lights = [_tracked(4, [0.0, 0.0, 2.0])]
+    positions = [np.array([0.025, 0.0, 1.0])]
+    assert match_tracks(positions, lights, TrackConfig(gate=0.5)) == {}
+    assert match_tracks(positions, lights, TrackConfig(gate=0.5), centre=centre) == {0: 4}
+    # Across the ray the gate holds as before.
+    across = [np.array([0.4, 0.0, 1.0])]
+    assert match_tracks(across, lights, TrackConfig(gate=0.5), centre=centre) == {}
+
+
 def test_nothing_to_match() -> None:
     assert match_tracks([], [_tracked(0, [0.0, 0.0, 0.0])], TrackConfig()) == {}
     assert match_tracks([np.zeros(3)], [], TrackConfig()) == {}
