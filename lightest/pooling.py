@@ -32,6 +32,20 @@ class BlockPooling:
             return values
         return finite_mean(values[self.members])
 
+    def mean_of_maps(self, maps: npt.NDArray[np.generic]) -> npt.NDArray[np.float32]:
+        """Per map and block, the mean of the block's members in the (C, N) ``maps``, all
+        finite (a bank of visibility maps): (C, n), where :meth:`mean` would gather
+        sample-major."""
+        count, size = self.members.shape
+        members = np.take(maps, self.members.ravel(), axis=1).reshape(len(maps), count, size)
+        return members.mean(axis=2, dtype=np.float32)
+
+    def then(self, coarser: BlockPooling) -> BlockPooling:
+        """These blocks merged again by ``coarser`` (a pooling of this one's ``mask``), as one
+        pooling of the fine samples."""
+        members = self.members[coarser.members].reshape(len(coarser.members), -1)
+        return BlockPooling(coarser.mask, members)
+
 
 def finite_mean(blocks: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
     """Mean over axis 1 of the finite values of (n, m) or (n, m, C) ``blocks``; NaN if none."""

@@ -34,6 +34,22 @@ def test_factor_one_is_the_identity() -> None:
     np.testing.assert_allclose(pooling.mean(values), values.astype(np.float32))
 
 
+def test_blocks_of_blocks_are_one_pooling_and_maps_pool_as_values_do() -> None:
+    mask = np.random.default_rng(2).random((12, 16)) > 0.1
+    fine = block_pooling(mask, 2)
+    coarse = block_pooling(fine.mask, 2)
+    values = np.random.default_rng(3).random(int(mask.sum())).astype(np.float32)
+    # No member unknown: the mean of the means of equal blocks is the mean of all, up to
+    # float32 rounding of sums of 16 terms in [0, 1) (16 x 2^-24 relative, under 1e-5).
+    np.testing.assert_allclose(
+        fine.then(coarse).mean(values), coarse.mean(fine.mean(values)), rtol=1e-5
+    )
+    maps = np.random.default_rng(4).random((3, int(mask.sum()))).astype(np.float32)
+    pooled = fine.mean_of_maps(maps)
+    assert pooled.shape == (3, int(fine.mask.sum()))
+    np.testing.assert_allclose(pooled, fine.mean(maps.T).T, rtol=1e-5)
+
+
 def test_factor_must_be_positive() -> None:
     with pytest.raises(ValueError, match="positive"):
         block_pooling(np.ones((4, 4), dtype=bool), 0)

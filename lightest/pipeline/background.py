@@ -14,9 +14,9 @@ A light that moves keeps its old shadow for as long as the solver takes on the f
 shows the move, but not its old position: one moving steadily is carried on at its velocity
 (:mod:`lightest.solve.predict`), and across the ray it goes where the frame's own shadow
 edges put it (:mod:`lightest.solve.follow`: the solver's process builds each map's edges);
-with a discovery, one whose shadow jumped off its edges is found in its new direction
-(:mod:`lightest.solve.discover`). A light that goes out has a share near 0 at once and is
-not reported.
+one that jumped is found in its new direction in the frame of the jump, from where that
+frame darkened since the last (:mod:`lightest.solve.discover`). A light that goes out has
+a share near 0 at once and is not reported.
 Taking the newest frame when free (``lightest serve``), which frames the solver solves
 depends on the timing; on a fixed schedule (``lightest estimate --lag``) it does not, and a
 run repeats exactly.
@@ -321,10 +321,10 @@ class LiveEstimator:
     is reported where its velocity carries it by the frame's time (``predict``,
     :mod:`lightest.solve.predict`): the answer is some frames old when it is used; with
     ``follow`` (on by default), its position across the ray is where the frame's shadow
-    edges put it (:mod:`lightest.solve.follow`). With a ``discovery``, a frame in which a
-    light's edges were lost (without the follow: whose shadows moved) is searched for a
-    light that jumped (:mod:`lightest.solve.discover`), which is reported in its new
-    direction until the solver answers for that frame. Each estimate's ``timing_ms`` has
+    edges put it (:mod:`lightest.solve.follow`). With a ``discovery`` (on by default in
+    :func:`open_live`), each frame's change from the last is searched for a light that
+    jumped (:mod:`lightest.solve.discover`), which is reported in its new direction until
+    the solver answers for that frame or a later one. Each estimate's ``timing_ms`` has
     ``ratio``, the frame path's stages, ``wait`` (handing the frame to the solver, and
     waiting for it), with the follow ``follow`` and with a discovery ``discover``.
     :attr:`solved_frame`: the frame whose solution the last estimate's lights come from;
@@ -382,10 +382,9 @@ class LiveEstimator:
         wait_ms = 1e3 * (time.perf_counter() - start) - ratio_ms
         lights = self._current(frame.timestamp)
         solver = self.estimator.solver
-        lost: frozenset[int] = frozenset()
         followed_at = time.perf_counter()
         if self.follow.enabled:
-            lights, lost = follow(
+            lights = follow(
                 solver,
                 self._lights or [],
                 lights,
@@ -394,17 +393,16 @@ class LiveEstimator:
                 self._velocity,
                 self.follow,
             )
-        follow_ms = 1e3 * (time.perf_counter() - followed_at)
-        estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         found_at = time.perf_counter()
-        if self.discovery is not None and self._rediscovered(ratios, lights, frame.index, lost):
+        if self.discovery is not None and self._rediscovered(ratios, lights, frame.index):
             lights = self._with_jumped(lights)
-            estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
+        relit_at = time.perf_counter()
+        estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
         if self.follow.enabled:
-            timing["follow"] = follow_ms
+            timing["follow"] = 1e3 * (found_at - followed_at)
         if self.discovery is not None:
-            timing["discover"] = 1e3 * (time.perf_counter() - found_at)
+            timing["discover"] = 1e3 * (relit_at - found_at)
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return dataclasses.replace(estimate, timing_ms=timing)
 
@@ -452,32 +450,28 @@ class LiveEstimator:
         """``lights`` with those that jumped where the frame path found them."""
         return [self._jumped[x.id][1] if x.id in self._jumped else x for x in lights]
 
-    def _rediscovered(
-        self, ratios: FrameRatios, lights: list[TrackedLight], frame: int, lost: frozenset[int]
-    ) -> bool:
-        """Whether a light's map explained the frame's shadows worse than a direction of the
-        discovery's bank, which it was moved to (:mod:`lightest.solve.discover`): searched
-        where a light's edges were ``lost`` (with the follow on), else where the frame's
-        shadows moved since the last frame's."""
+    def _rediscovered(self, ratios: FrameRatios, lights: list[TrackedLight], frame: int) -> bool:
+        """Whether a light jumped since the last frame (:mod:`lightest.solve.discover`): it
+        is then where the frame's change puts it, until the solver answers for this frame."""
         assert self.discovery is not None
-        render = self.estimator.solver.render
-        if render is None or (self.follow.enabled and not lost - set(self._jumped)):
-            return False
         ratio = self.discovery.blocks(ratios.delta)
-        if not self.follow.enabled:  # searched where the frame's shadows moved
-            before, self._blocks = self._blocks, ratio
-            if before is None or not self.discovery.changed(ratio, before):
-                return False
+        before, self._blocks = self._blocks, ratio
+        render = self.estimator.solver.render
+        if before is None or render is None or not lights:
+            return False
         key = tuple((x.id, x.fitted.tobytes()) for x in lights)
         if self._lit is None or self._lit[0] != key:
             self._lit = (key, self.discovery.lit([x.visibility for x in lights]))
-        found = self.discovery.moved(ratio, self._lit[1])
-        if found is None:
+        centre = self.discovery.bank.centre
+        directions = np.stack([x.position - centre for x in lights])
+        jump = self.discovery.jumped(ratio, before, self._lit[1], directions)
+        if jump is None:
             return False
-        light = lights[found[0]]
-        position = self.discovery.position(found[1], light.fitted)
+        light = lights[jump.light]
+        position = self.discovery.position(jump.direction, light.position)
         visibility = render(position[None])[0].astype(np.float32)
         self._jumped[light.id] = (frame, TrackedLight(light.id, position, position, visibility))
+        log.debug("frame %d: light %d jumped to %s", frame, light.id, np.round(position, 3))
         return True
 
 
@@ -495,7 +489,7 @@ def open_live(
     """A :class:`LiveEstimator` of ``scene``: the frame path's estimator first, so that the
     solver's, in its process, reads the shadow maps this one computed from the cache; both
     closed on the way out. ``predict``, ``follow`` and ``discover``: options of the frame
-    path's prediction and follow (on by default) and discovery (off by default),
+    path's prediction, follow and discovery (all on by default),
     :mod:`lightest.solve.predict`, :mod:`lightest.solve.follow` and
     :mod:`lightest.solve.discover`."""
     discover = DiscoverConfig() if discover is None else discover

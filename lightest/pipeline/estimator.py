@@ -147,13 +147,17 @@ class LightEstimator:
         clock = _lap(timing, "mesh", clock)
         self.renderer = ShadowRenderer(self.mesh, plane.normal, plane.offset, self.samples)
         self.search_renderer: ShadowRenderer | None = None
+        self.search_mesh = self.mesh
         # The working samples pooled into the search level's blocks (themselves if none).
         self.search_blocks = search_blocks = block_pooling(
             self.pooling.mask, config.search_pool or 1
         )
         if config.search_pool is not None or config.search_faces is not None:
+            self.search_mesh = simplify_mesh(
+                self.mesh, max_faces=config.search_faces or config.max_faces
+            )
             self.search_renderer = ShadowRenderer(
-                simplify_mesh(self.mesh, max_faces=config.search_faces or config.max_faces),
+                self.search_mesh,
                 plane.normal,
                 plane.offset,
                 plane_samples(
@@ -214,26 +218,35 @@ class LightEstimator:
         )
 
     def discovery(self, config: DiscoverConfig | None = None) -> Discovery:
-        """The frame path's bank of directions (:mod:`lightest.solve.discover`), its shadows
-        rendered on the search level's samples when there is one (several times cheaper)
-        at the candidates' median distance."""
+        """The frame path's bank of directions (:mod:`lightest.solve.discover`) at the
+        candidates' median distance, its shadows rendered on the search level's samples
+        when there is one (several times cheaper), from the cache when present."""
         config = DiscoverConfig() if config is None else config
-        step = self.config.search_pool or 1
         renderer = self.search_renderer or self.renderer
-        search = self.search_blocks
-        blocks = block_pooling(search.mask, max(1, config.block // step))
+        blocks = block_pooling(
+            self.search_blocks.mask, max(1, config.block // (self.config.search_pool or 1))
+        )
         plane = self.scene.geometry.plane
         centre = self.space.centre
         radius = float(np.median(np.linalg.norm(self.bank.positions - centre, axis=1)))
-        bank = DirectionBank.build(
-            functools.partial(self._render, renderer=renderer),
-            blocks.mean,
-            (plane.normal, plane.offset),
-            centre,
-            radius,
-            config,
+        plane_equation = (plane.normal, plane.offset)
+        positions = DirectionBank.positions(plane_equation, centre, radius, config.count)
+        maps = candidate_shadow_maps(
+            self.search_mesh,
+            plane.normal,
+            plane.offset,
+            renderer.samples,
+            positions,
+            cache_dir=self.config.cache_dir,
+            renderer=renderer,
         )
-        return Discovery(bank, lambda values: blocks.mean(search.mean(values)), config)
+        inside = self.space.contains(positions)
+        visibility = np.where(inside[:, None], maps.visibility, np.uint8(1))
+        bank = DirectionBank.of_visibility(positions, visibility, blocks.mean_of_maps, centre)
+        # The first draw compiles the renderer's shaders (tens of ms on llvmpipe): here,
+        # not in the frame of the first jump.
+        self.renderer.render(self.bank.positions[:1])
+        return Discovery(bank, self.search_blocks.then(blocks), config)
 
     def _render(
         self, positions: npt.NDArray[np.floating], *, renderer: ShadowRenderer | None = None

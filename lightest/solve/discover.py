@@ -1,13 +1,21 @@
-"""Where a light that jumped went, on the frame path: a dense bank of directions.
+"""Where a light that jumped went, in the frame of its jump: the frame-to-frame change.
 
 The live solver (:mod:`lightest.pipeline.background`) answers for a frame some frames after
 it was taken; a lamp that jumps meanwhile leaves its old map, which explains little, and
 the frame path reports it at its old position, or not at all, until the answer comes.
-Shadows pin a light's direction from the scene far better than its distance, and a shadow's
-shape hardly depends on the distance: so a bank of a few thousand directions at one radius,
-their shadows pooled into blocks, finds the new direction with one product per frame (a few
-milliseconds), and the light keeps the distance it had until the solver's answer gives a
-better one.
+
+What the frame itself shows is a change from the last frame: shadow where there was none,
+and the old shadow lit. The change of the block ratios between two frames holds only what
+moved, so the shadows of still lights and their maps' errors (a penumbra, a map a little
+off) cancel out of it, where they would dominate a fit of the frame itself. A bank of a few
+thousand directions at one radius, their shadows pooled into the same blocks and computed
+once (cached with the candidates' maps), is correlated with that change over the blocks
+that darkened, one product a frame; a direction far from every light's whose shadow darkens
+where the frame darkened is a jump, and the light it replaces is the one whose own map a
+fit of the frame no longer needs once that shadow is added (the fit without it is as
+good). Shadows pin a light's direction from the scene centre far better than its distance,
+and a shadow's shape hardly depends on the distance, so the light keeps the distance it
+had until the solver's answer gives a better one.
 """
 
 from __future__ import annotations
@@ -25,151 +33,170 @@ if TYPE_CHECKING:
 
     import numpy.typing as npt
 
+    from lightest.pooling import BlockPooling
+
     Array = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
 class DiscoverConfig:
     """``count`` directions, spread evenly over the sky above the plane; their shadows
-    pooled into blocks of ``block`` x ``block`` working samples. ``min_correlation``: least
-    Pearson coefficient of a direction's shadow with the ratio map (over the blocks no other
-    light shadows) for it to be taken, and ``margin``: by how much it must beat the light's
-    own map there; ``max_own``: a light whose own map explains its shadow better than this
-    moved a little if at all, and is left to the solver (no search); ``change``: least
-    change of a block's mean ratio between frames that starts a search; ``clear``: least
-    mean visibility of a block under another light for it to count as lit by them all.
-    ``enabled`` (off by default, see docs/tuning.md: searched on every frame whose shadows
-    moved, it cost the live frame path 4-6 ms at the median; searched only for a light
-    whose edges the follow lost (:mod:`lightest.solve.follow`), it found one jump of the
-    motion bench's twelve in its own frame, and its bank takes 2.7 s to build): off, a
-    jumped light keeps its old position, or goes unreported, until the solver has seen the
-    jump."""
+    pooled into blocks of ``block`` x ``block`` working samples.
+
+    A block darkened where its mean ratio fell by more than ``change`` and by more than
+    ``noise`` times the robust spread of all blocks' changes (sensor noise, exposure
+    wander); a search starts where at least ``min_blocks`` blocks darkened. There is a new
+    shadow where the direction whose shadow correlates best with the darkening does so by
+    ``min_correlation`` or more, and lies more than ``apart_deg`` from every light's
+    (nearer, it is that light moving, which the follow tracks, or one dimming). Of the
+    ``shortlist`` directions that correlate best and lie apart, the one taken casts the
+    shadow in place of the light whose map the frame then needs least: the fit of the frame
+    without that map leaves at most ``worse`` times the residual of the fit with both
+    (otherwise the new shadow is of a light that came on, which the solver finds; shares
+    do not tell, as the map of a light whose shadow is small trades its share with the
+    ambient's). A light of a share under ``min_share`` in the last frame is not taken to
+    have jumped (it was out, or faint). ``enabled``: off, a jumped light keeps its old
+    position, or goes unreported, until the solver has seen the jump."""
 
     count: int = 4096
     block: int = 8
-    min_correlation: float = 0.9
-    margin: float = 0.05
-    max_own: float = 0.7
     change: float = 0.02
-    clear: float = 0.95
-    enabled: bool = False
+    noise: float = 5.0
+    min_blocks: int = 4
+    min_correlation: float = 0.7
+    apart_deg: float = 6.0
+    shortlist: int = 64
+    worse: float = 1.1
+    min_share: float = 0.02
+    enabled: bool = True
 
 
-class Found(NamedTuple):
-    """A direction (3,) unit vector from the centre and its ``correlation``."""
+class Jump(NamedTuple):
+    """The ``light`` (index among those given) that jumped, its new ``direction`` (3,) unit
+    vector from the centre, and that direction's ``correlation`` with where the frame
+    darkened."""
 
+    light: int
     direction: Array
     correlation: float
 
 
 @dataclass(frozen=True)
 class DirectionBank:
-    """(D, 3) unit ``directions`` from ``centre`` and their ``shadows`` (D, B): one minus
-    the mean visibility of each of B blocks of the samples, and their squares."""
+    """(D, 3) unit ``directions`` from ``centre`` and their shadows ``by_block`` (B, D): one
+    minus the mean visibility of each of B blocks of the samples, block-major, so that the
+    blocks that darkened are a gather of rows; ``sums`` (2, D): each shadow's sum and sum
+    of squares over all blocks."""
 
     centre: Array
     directions: Array
-    shadows: npt.NDArray[np.float32]
-    squares: npt.NDArray[np.float32]
+    by_block: npt.NDArray[np.float32]
+    sums: Array
+
+    @staticmethod
+    def positions(plane: tuple[Array, float], centre: Array, radius: float, count: int) -> Array:
+        """The (count, 3) lights whose shadows a bank holds: ``radius`` (m) from ``centre``
+        over the ``plane`` (normal, offset)."""
+        normal, offset = plane
+        return candidate_lights(
+            normal, offset, centre, count=count, radii=(radius,), weights=None
+        ).astype(np.float64)
 
     @classmethod
-    def build(
+    def of_visibility(
         cls,
-        render: Callable[[Array], npt.NDArray[np.generic]],
-        pool: Callable[[npt.NDArray[np.floating]], npt.NDArray[np.floating]],
-        plane: tuple[Array, float],
+        positions: Array,
+        visibility: npt.NDArray[np.generic],
+        pool: Callable[[npt.NDArray[np.generic]], npt.NDArray[np.floating]],
         centre: Array,
-        radius: float,
-        config: DiscoverConfig,
     ) -> DirectionBank:
-        """The bank of a scene: ``render`` gives the visibility (K, M) of (K, 3) positions
-        on the samples, ``pool`` takes (M, ...) values of them to the B blocks; ``plane``:
-        its (normal, offset); the directions' shadows are those of lights ``radius`` (m)
-        from ``centre``."""
-        normal, offset = plane
-        positions = candidate_lights(
-            normal, offset, centre, count=config.count, radii=(radius,), weights=None
-        ).astype(np.float64)
+        """The bank of (D, 3) ``positions`` from their (D, M) ``visibility`` on the samples,
+        which ``pool`` takes to (D, B) block means."""
         rays = positions - centre
         directions = rays / np.linalg.norm(rays, axis=1)[:, None]
-        visibility = np.asarray(render(positions), dtype=np.float32)
-        shadows = np.ascontiguousarray(1.0 - np.asarray(pool(visibility.T), np.float32).T)
+        shadows = 1.0 - np.asarray(pool(visibility), np.float32).T
         # Blocks the plane mask leaves empty read as lit.
-        shadows = np.nan_to_num(shadows, nan=0.0)
-        return cls(np.asarray(centre, np.float64), directions, shadows, np.square(shadows))
-
-    def best(self, ratio: npt.NDArray[np.floating], usable: npt.NDArray[np.bool_]) -> Found | None:
-        """The direction whose shadow best explains the (B,) block ``ratio`` over the
-        ``usable`` blocks (finite ones only), or None without two of them."""
-        usable = usable & np.isfinite(ratio)
-        if usable.sum() < 2:
-            return None
-        inside = usable.astype(np.float32)
-        values = np.where(usable, ratio, 0.0).astype(np.float32)
-        # Three products with vectors: on two cores faster than one with a (B, 2) matrix.
-        c, e, q = self.shadows @ inside, self.shadows @ values, self.squares @ inside
-        n, d_sum = float(inside.sum()), float(values.sum(dtype=np.float64))
-        d_squares = float(np.square(values, dtype=np.float64).sum())
-        r = pearson(c, e, q, n, d_sum, d_squares)
-        best = int(np.argmax(r))
-        return Found(self.directions[best], float(r[best]))
+        by_block = np.ascontiguousarray(np.nan_to_num(shadows, nan=0.0))
+        sums = np.stack([by_block.sum(axis=0, dtype=np.float64), _squares(by_block)])
+        return cls(np.asarray(centre, np.float64), directions, by_block, sums)
 
 
 class Discovery:
-    """A scene's :class:`DirectionBank` and ``to_blocks``, which takes (N, ...) values of the
-    working samples to its blocks: where a light whose map no longer explains its shadow
-    went."""
+    """A scene's :class:`DirectionBank` and the ``pooling`` of the working samples into its
+    blocks: where a light that jumped between two frames went."""
 
-    def __init__(
-        self,
-        bank: DirectionBank,
-        to_blocks: Callable[[npt.NDArray[np.floating]], npt.NDArray[np.floating]],
-        config: DiscoverConfig,
-    ) -> None:
+    def __init__(self, bank: DirectionBank, pooling: BlockPooling, config: DiscoverConfig) -> None:
         self.bank = bank
-        self.to_blocks = to_blocks
+        self.pooling = pooling
         self.config = config
 
     def blocks(self, delta: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
         """The (B,) block means of a (N,) ratio map."""
-        return np.asarray(self.to_blocks(delta), dtype=np.float32)
-
-    def changed(self, ratio: npt.NDArray[np.float32], before: npt.NDArray[np.float32]) -> bool:
-        """Whether a shadow moved between two frames' block ratios: a block's mean changed
-        by more than ``config.change`` (a light of the least reported share moving off or
-        onto a whole block changes it by that share; sensor noise averages out)."""
-        return bool(np.nanmax(np.abs(ratio - before), initial=0.0) > self.config.change)
+        return self.pooling.mean(delta)
 
     def lit(self, maps: list[npt.NDArray[np.floating]]) -> npt.NDArray[np.float32]:
-        """(B, K) mean visibility per block of K lights' (N,) ``maps`` (1 where unknown):
-        computed once per set of maps, the caller keeps it while they stay."""
+        """(B, K) mean visibility per block of K lights' (N,) ``maps``: computed once per
+        set of maps, the caller keeps it while they stay."""
         if not maps:
-            return np.ones((len(self.bank.shadows[0]), 0), dtype=np.float32)
-        pooled = np.asarray(self.to_blocks(np.stack(maps, axis=1)), np.float32)
-        return np.nan_to_num(pooled, nan=1.0)
+            return np.ones((self.bank.by_block.shape[0], 0), dtype=np.float32)
+        return self.pooling.mean_of_maps(np.stack(maps)).T
 
-    def moved(
-        self, ratio: npt.NDArray[np.float32], lit: npt.NDArray[np.float32]
-    ) -> tuple[int, Array] | None:
-        """Of the lights whose block visibility ``lit`` (B, K) is given (:meth:`lit`), the
-        one whose own shadow explains the (B,) block ``ratio`` least, and the direction (3,)
-        from the centre of a shadow that explains it by ``config.margin`` better, where no
-        other light shadows the plane; None if there is none."""
-        if not lit.shape[1]:
+    def jumped(
+        self,
+        ratio: npt.NDArray[np.float32],
+        before: npt.NDArray[np.float32],
+        lit: npt.NDArray[np.float32],
+        directions: Array,
+    ) -> Jump | None:
+        """The light that jumped between the frames of the (B,) block ratios ``before``
+        and ``ratio``, of the K lights whose block visibility ``lit`` (B, K) is given
+        (:meth:`lit`) and whose (K, 3) ``directions`` from the centre are now where the
+        frame path has them; None if none did."""
+        config = self.config
+        known = np.isfinite(ratio) & np.isfinite(before)
+        if not lit.shape[1] or known.sum() < 2:
             return None
-        clear = lit >= self.config.clear
-        # (K, B): the blocks no light but the k-th shadows.
-        alone = np.stack([np.delete(clear, k, axis=1).all(axis=1) for k in range(lit.shape[1])])
-        alone &= np.isfinite(ratio)
-        own = [_correlation(1.0 - lit[mask, k], ratio[mask]) for k, mask in enumerate(alone)]
-        worst = int(np.argmin(own))
-        if own[worst] > self.config.max_own:  # moved a little, if at all: the solver's
+        change = np.where(known, ratio - before, 0.0)
+        spread = 1.4826 * float(np.median(np.abs(change[known] - np.median(change[known]))))
+        floor = max(config.change, config.noise * spread)
+        # Where the frame darkened by more than noise: the new shadow (the old one, lit now,
+        # would cap the correlation of even the right direction's shadow at 0.7).
+        darker = np.flatnonzero(change < -floor)
+        if len(darker) < config.min_blocks:
             return None
-        least = max(self.config.min_correlation, own[worst] + self.config.margin)
-        found = self.bank.best(ratio, alone[worst])
-        if found is None or found.correlation < least:
+        values = change[darker].astype(np.float32)
+        c, q = self._shadow_sums(known)
+        e = values @ self.bank.by_block[darker]
+        d_sum, d_squares = float(values.sum()), float(np.square(values, dtype=np.float64).sum())
+        r = pearson(c, e, q, float(known.sum()), d_sum, d_squares)
+        best = int(np.argmax(r))
+        if r[best] < config.min_correlation:
+            return None  # no new shadow
+        unit = directions / np.linalg.norm(directions, axis=1)[:, None]
+        apart = np.max(self.bank.directions @ unit.T, axis=1) < np.cos(np.radians(config.apart_deg))
+        if not apart[best]:
+            return None  # one of the lights moving or dimming
+        eligible = np.where(apart, r, -np.inf)
+        shortlist = np.argsort(-eligible)[: config.shortlist]
+        shortlist = shortlist[np.isfinite(eligible[shortlist])]
+        found = _replaced(
+            ratio[known],
+            before[known],
+            lit[known],
+            1.0 - self.bank.by_block[:, shortlist][known].T,
+            config,
+        )
+        if found is None:
             return None
-        return worst, found.direction
+        m = int(shortlist[found[1]])
+        return Jump(found[0], self.bank.directions[m], float(r[m]))
+
+    def _shadow_sums(self, known: npt.NDArray[np.bool_]) -> tuple[Array, Array]:
+        """The bank's shadow sums ``c = Σs`` and ``q = Σs²`` (D,) over the ``known``
+        blocks: those over all blocks less the few unknown ones'."""
+        unknown = self.bank.by_block[~known]
+        c = self.bank.sums[0] - unknown.sum(axis=0, dtype=np.float64)
+        return c, self.bank.sums[1] - _squares(unknown)
 
     def position(self, direction: Array, old: Array) -> Array:
         """A light at ``old`` moved to ``direction`` from the centre, at the same distance."""
@@ -177,8 +204,55 @@ class Discovery:
         return centre + direction * float(np.linalg.norm(old - centre))
 
 
-def _correlation(shadow: npt.NDArray[np.floating], ratio: npt.NDArray[np.floating]) -> float:
-    """Pearson coefficient of a shadow with darkness (0 without two distinct values)."""
-    if len(ratio) < 2 or np.ptp(shadow) == 0 or np.ptp(ratio) == 0:
-        return 0.0
-    return float(-np.corrcoef(shadow, ratio)[0, 1])
+def _squares(by_block: npt.NDArray[np.float32]) -> Array:
+    """Per direction, the sum of the squares of its shadow over the (B, D) blocks."""
+    return np.einsum("bd,bd->d", by_block, by_block, dtype=np.float64)
+
+
+def _replaced(
+    ratio: npt.NDArray[np.float32],
+    before: npt.NDArray[np.float32],
+    lit: npt.NDArray[np.float32],
+    new: npt.NDArray[np.float32],
+    config: DiscoverConfig,
+) -> tuple[int, int] | None:
+    """Of the (S, B) ``new`` maps of the shortlist, over the known blocks of the frame's
+    ``ratio`` (B,), the one that best explains it in place of one of the lights (their
+    ``lit`` (B, K)), and that light: ``(light, shortlisted)``, None if none does. The
+    change points at where the frame darkened, which a shadow that overlaps the old one
+    leaves a crescent of; the frame itself says which of the shortlist casts it."""
+    base = np.hstack([np.ones((len(ratio), 1)), lit])
+    shares = np.linalg.lstsq(base, before, rcond=None)[0][1:]
+    columns: Array = np.asarray(new, dtype=np.float64)
+    squares = np.einsum("sb,sb->s", columns, columns)
+    both = _residuals(ratio, base, columns, squares)
+    out, least = None, np.inf
+    for k in np.flatnonzero(shares >= config.min_share):
+        alone = _residuals(ratio, np.delete(base, k + 1, axis=1), columns, squares)
+        alone[alone > config.worse * both] = np.inf
+        pick = int(np.argmin(alone))
+        if alone[pick] < least:
+            out, least = (int(k), pick), alone[pick]
+    return out
+
+
+def _residuals(
+    ratio: npt.NDArray[np.floating],
+    base: npt.NDArray[np.floating],
+    columns: Array,
+    squares: Array,
+) -> Array:
+    """(S,) residual sums of squares of the least squares of the (B,) ``ratio`` on the
+    (B, P) ``base`` and each of the (S, B) ``columns`` (their ``squares``: (S,) sums of
+    squares) in turn: the base's residual less what each column's part off the base
+    explains of it, all columns at once."""
+    u, singular, _ = np.linalg.svd(np.asarray(base, np.float64), full_matrices=False)
+    u = u[:, singular > singular[0] * 1e-9]  # a map all lit where known is the constant
+    ratio = np.asarray(ratio, np.float64)
+    residual = ratio - u @ (u.T @ ratio)
+    # The residual is orthogonal to the base: a column's part off it explains what the
+    # column itself does, over the column's squares off the base.
+    off = squares - np.square(columns @ u).sum(axis=1)
+    inside = off > 1e-9 * squares  # a column (nearly) in the base's span explains nothing
+    explained = np.divide(np.square(columns @ residual), off, out=np.zeros(len(off)), where=inside)
+    return float(residual @ residual) - explained

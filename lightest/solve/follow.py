@@ -97,15 +97,6 @@ def answer_edges(
     return out
 
 
-class Follow(NamedTuple):
-    """The ``lights`` as their edges have them now, and the ids of those ``lost``: edges
-    seen on the answer's frame, too few of them now (the shadow left the band its map's
-    edge model covers: a jump, or a light gone out)."""
-
-    lights: list[TrackedLight]
-    lost: frozenset[int]
-
-
 def follow(
     solver: LightSolver,
     answered: Sequence[TrackedLight],
@@ -114,29 +105,27 @@ def follow(
     delta: npt.NDArray[np.float32],
     moving: Container[int],
     config: FollowConfig,
-) -> Follow:
+) -> list[TrackedLight]:
     """``lights`` (the ``answered`` ones as of now: carried on, some found elsewhere) with
     their positions across the ray taken from the frame's edges on ``delta``: a light that
     is ``moving`` (by id: its answers moved it) where its edges put it, one that is not
     by how far its edges moved since its answer, past ``config.dead_zone``."""
     align = config.align(solver.config.align)
-    out, lost = list(lights), set()
+    out = list(lights)
     for k, light in enumerate(lights):
         known = edges.get(light.id)
         if known is None or _off(light, known.model) > config.rebuild:
             continue  # no edges, or found elsewhere since
         move, count = edge_move(known.model, delta, alone=solver.alone(answered, k), config=align)
         if count < align.min_edge:
-            if known.bias is not None:
-                lost.add(light.id)
-            continue
+            continue  # the shadow left the band its edge model covers: a jump, or out
         axes, origin = known.model.axes, known.model.position
         if light.id not in moving:
             if known.bias is None or np.linalg.norm(move - known.bias) < config.dead_zone:
                 continue
             move, origin = move - known.bias, answered[k].position
         out[k] = dataclasses.replace(light, position=followed(light.position, origin, move, axes))
-    return Follow(out, frozenset(lost))
+    return out
 
 
 def _off(light: TrackedLight, model: EdgeModel) -> float:

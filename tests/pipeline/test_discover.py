@@ -1,5 +1,5 @@
 """The frame path's bank of directions on a rendered recording: where a light that jumped
-went, and that a static frame starts no search."""
+went, and that neither a static frame nor a light moving on between frames is a jump."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pytest
 
-from lightest.pipeline import EstimatorConfig, open_replay
+from lightest.pipeline import EstimatorConfig, open_live, open_replay
 from lightest.pipeline.estimator import LightEstimator
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
@@ -44,6 +44,7 @@ def jump(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
             "discovery": estimator.discovery(),
             "frames": frames,
             "truth": load_truth(root),
+            "live": (scene, intrinsics, config),
         }
 
 
@@ -52,31 +53,53 @@ def _ratio(jump: dict[str, Any], index: int) -> np.ndarray:
     return jump["discovery"].blocks(ratios.delta)
 
 
-def _map(jump: dict[str, Any], index: int) -> np.ndarray:
-    """The shadow map of the light where it truly is in frame ``index``."""
+def _light(jump: dict[str, Any], index: int) -> tuple[np.ndarray, np.ndarray]:
+    """The block visibility (B, 1) of the light where it truly is in frame ``index``, and
+    its direction (1, 3) from the centre."""
     position = np.asarray(jump["truth"].frames[index].lights[0].position, dtype=np.float64)
-    return jump["estimator"].solver.render(position[None])[0].astype(np.float32)
+    visibility = jump["estimator"].solver.render(position[None])[0].astype(np.float32)
+    discovery = jump["discovery"]
+    return discovery.lit([visibility]), (position - discovery.bank.centre)[None]
+
+
+def _angle(direction: np.ndarray, ray: np.ndarray) -> float:
+    cosine = direction @ ray / np.linalg.norm(ray)
+    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
 
 
 def test_a_jumped_light_is_found_in_its_new_direction(jump: dict[str, Any]) -> None:
     truth, discovery = jump["truth"], jump["discovery"]
     home = next(s for s in truth.segments if s.name == "switch").start
     before = home - 1
-    assert discovery.changed(_ratio(jump, home), _ratio(jump, before))
-    found = discovery.moved(_ratio(jump, home), discovery.lit([_map(jump, before)]))
+    found = discovery.jumped(_ratio(jump, home), _ratio(jump, before), *_light(jump, before))
     assert found is not None
-    index, direction = found
-    assert index == 0
+    assert found.light == 0
     ray = np.asarray(truth.frames[home].lights[0].position) - discovery.bank.centre
-    # The bank's directions lie about 2 degrees apart (4096 over the sky above the plane).
-    angle = np.degrees(np.arccos(np.clip(direction @ ray / np.linalg.norm(ray), -1.0, 1.0)))
-    assert angle < 3.0, angle
+    old = np.asarray(truth.frames[before].lights[0].position) - discovery.bank.centre
+    # The bank's directions lie about 2 degrees apart (4096 over the sky above the plane):
+    # within two of them.
+    assert _angle(found.direction, ray) < 4.0 < 10.0 < _angle(found.direction, old)
 
 
-def test_a_static_frame_starts_no_search(jump: dict[str, Any]) -> None:
+def test_a_static_frame_and_a_light_moving_on_start_no_jump(jump: dict[str, Any]) -> None:
     truth, discovery = jump["truth"], jump["discovery"]
     static = next(s for s in truth.segments if s.name == "static")
-    first, second = static.start, static.start + 1
-    assert not discovery.changed(_ratio(jump, second), _ratio(jump, first))
-    # Where the light is, its own map explains its shadow as well as any direction does.
-    assert discovery.moved(_ratio(jump, second), discovery.lit([_map(jump, second)])) is None
+    move = next(s for s in truth.segments if s.name == "move")
+    for first in (static.start, (move.start + move.stop) // 2):
+        second = first + 1
+        found = discovery.jumped(_ratio(jump, second), _ratio(jump, first), *_light(jump, first))
+        assert found is None, first
+
+
+def test_the_frame_path_reports_a_jump_in_its_own_frame(jump: dict[str, Any]) -> None:
+    # The solver's answers three frames late, as `lightest estimate --lag 3` uses them.
+    truth, frames = jump["truth"], jump["frames"]
+    home = next(s for s in truth.segments if s.name == "switch").start
+    with open_live(*jump["live"], lag=3) as live:
+        estimates = [live.estimate(frames[index]) for index in sorted(frames) if index <= home]
+    assert live.solved_frame < home
+    position = np.asarray(truth.frames[home].lights[0].position)
+    jumped = np.linalg.norm(position - np.asarray(truth.frames[home - 1].lights[0].position))
+    errors = [np.linalg.norm(light.position - position) for light in estimates[-1].lights]
+    assert jumped > 0.3
+    assert min(errors, default=np.inf) < 0.15

@@ -62,8 +62,7 @@ def test_a_still_light_keeps_its_answer_and_a_moving_one_is_followed(scene, trut
     assert edges[0].bias is not None and np.linalg.norm(edges[0].bias) > 0.01
     later = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
     kept = follow(solver, answered, answered, edges, later, set(), FollowConfig())
-    np.testing.assert_array_equal(kept.lights[0].position, answered[0].position)
-    assert not kept.lost
+    np.testing.assert_array_equal(kept[0].position, answered[0].position)
     # Moved 12 cm since: a light the answers had moving goes where its edges put it, one
     # they had still by how far its edges moved since (keeping its answer's 2.5 cm). One
     # step at least halves the error (see above).
@@ -71,7 +70,7 @@ def test_a_still_light_keeps_its_answer_and_a_moving_one_is_followed(scene, trut
     frame = truth.ratio_map(scene.maps(moved[None]), [0.4], rng)
     before = _lateral_error(answered[0].position, moved)
     for moving, kept_off in ((set(), 0.025), ({0}, 0.0)):
-        found = follow(solver, answered, answered, edges, frame, moving, FollowConfig()).lights
+        found = follow(solver, answered, answered, edges, frame, moving, FollowConfig())
         assert _lateral_error(found[0].position, moved) < 0.5 * 0.12 + kept_off < before
 
 
@@ -80,15 +79,14 @@ def test_a_light_found_elsewhere_since_its_answer_is_left_alone(scene, truth) ->
     elsewhere = [_tracked(scene, 0, truth.light_at(2.0, 50, 200))]
     frame = truth.ratio_map(scene.maps(elsewhere[0].position[None]), [0.4], rng)
     out = follow(solver, answered, elsewhere, edges, frame, {0}, FollowConfig())
-    assert out.lights[0] is elsewhere[0] and not out.lost
+    assert out[0] is elsewhere[0]
 
 
-def test_a_light_whose_shadow_left_its_edges_is_lost(scene, truth) -> None:
+def test_a_light_whose_shadow_left_its_edges_stays_where_it_was(scene, truth) -> None:
     # A jump of 60 degrees in azimuth takes the shadow far from the band the answer's edge
-    # model covers: too few edges there, which the frame path searches the sky for.
+    # model covers: too few edges there to move it by (the discovery's, then).
     solver, _, answered, edges, rng = _answered(scene, truth, 6)
     jumped = truth.light_at(2.0, 60, 90)
     frame = truth.ratio_map(scene.maps(jumped[None]), [0.4], rng)
     out = follow(solver, answered, answered, edges, frame, set(), FollowConfig())
-    assert out.lost == {0}
-    np.testing.assert_array_equal(out.lights[0].position, answered[0].position)
+    np.testing.assert_array_equal(out[0].position, answered[0].position)

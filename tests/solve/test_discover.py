@@ -1,0 +1,83 @@
+"""The jump test of the frame path on a bank of disc shadows: a light that jumped is found
+where it went; one that comes on, dims or stays is no jump."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lightest.pooling import BlockPooling
+from lightest.solve.discover import DirectionBank, DiscoverConfig, Discovery
+
+#: Blocks on a side of the plane, and the radius (blocks) of each direction's shadow.
+SIDE, RADIUS = 40, 3.5
+
+
+def _sky(elevation: np.ndarray | float, azimuth: np.ndarray | float) -> np.ndarray:
+    """Unit directions (..., 3) at elevations and azimuths in degrees."""
+    e, a = np.radians(elevation), np.radians(azimuth)
+    return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1)
+
+
+def _directions() -> np.ndarray:
+    """(D, 3) unit directions over the sky: elevations 20-80 degrees by 3, azimuths by 3."""
+    elevation, azimuth = np.meshgrid(np.arange(20, 81, 3), np.arange(0, 360, 3))
+    return _sky(elevation.ravel(), azimuth.ravel())
+
+
+def _shadow(direction: np.ndarray) -> np.ndarray:
+    """(B,) a disc shadow opposite the light, farther out the lower the light."""
+    rows, columns = np.mgrid[:SIDE, :SIDE]
+    reach = 0.4 * SIDE * np.hypot(direction[0], direction[1])
+    centre = SIDE / 2 - reach * direction[:2] / max(np.hypot(direction[0], direction[1]), 1e-9)
+    return (np.hypot(columns - centre[0], rows - centre[1]) <= RADIUS).ravel().astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def discovery() -> Discovery:
+    directions = _directions()
+    visibility = 1.0 - np.stack([_shadow(d) for d in directions])
+    bank = DirectionBank.of_visibility(2.0 * directions, visibility, lambda maps: maps, np.zeros(3))
+    pooling = BlockPooling(np.ones((SIDE, SIDE), bool), np.arange(SIDE * SIDE)[:, None])
+    return Discovery(bank, pooling, DiscoverConfig())
+
+
+def _frame(lights: list[tuple[np.ndarray, float]], rng: np.random.Generator) -> np.ndarray:
+    """Block ratios of lights (direction, share of the light) with sensor noise."""
+    shadows = sum(share * _shadow(d) for d, share in lights)
+    return (1.0 - shadows + rng.normal(0, 0.003, SIDE * SIDE)).astype(np.float32)
+
+
+def _lit(discovery: Discovery, directions: list[np.ndarray]) -> np.ndarray:
+    return discovery.lit([1.0 - _shadow(d) for d in directions])
+
+
+A, B, ELSEWHERE = _sky(50, 30), _sky(40, 200), _sky(35, 110)
+
+
+def test_a_light_that_jumped_is_found_where_it_went(discovery: Discovery) -> None:
+    rng = np.random.default_rng(1)
+    before = _frame([(A, 0.4), (B, 0.3)], rng)
+    after = _frame([(ELSEWHERE, 0.4), (B, 0.3)], rng)
+    found = discovery.jumped(after, before, _lit(discovery, [A, B]), np.stack([A, B]))
+    assert found is not None
+    assert found.light == 0
+    # The bank is 3 degrees apart in elevation and azimuth: its nearest, or a neighbour.
+    assert np.degrees(np.arccos(min(1.0, found.direction @ ELSEWHERE))) < 3.5
+    assert discovery.position(found.direction, 1.5 * A) == pytest.approx(1.5 * found.direction)
+
+
+@pytest.mark.parametrize(
+    "after",
+    [
+        pytest.param([(A, 0.4), (B, 0.3), (ELSEWHERE, 0.3)], id="a third comes on"),
+        pytest.param([(A, 0.2), (B, 0.45)], id="one dims, the other's shadow deepens"),
+        pytest.param([(A, 0.4), (B, 0.3)], id="nothing changes"),
+        pytest.param([(_sky(52, 33), 0.4), (B, 0.3)], id="one moves a little"),
+    ],
+)
+def test_what_is_no_jump(discovery: Discovery, after: list[tuple[np.ndarray, float]]) -> None:
+    rng = np.random.default_rng(2)
+    before = _frame([(A, 0.4), (B, 0.3)], rng)
+    lit = _lit(discovery, [A, B])
+    assert discovery.jumped(_frame(after, rng), before, lit, np.stack([A, B])) is None
