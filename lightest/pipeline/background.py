@@ -15,8 +15,9 @@ shows the move, but not its old position: one moving steadily is carried on at i
 (:mod:`lightest.solve.predict`), and across the ray it goes where the frame's own shadow
 edges put it (:mod:`lightest.solve.follow`: the solver's process builds each map's edges);
 one that jumped is found in its new direction in the frame of the jump, from where that
-frame darkened since the last (:mod:`lightest.solve.discover`). A light that goes out has
-a share near 0 at once and is not reported.
+frame darkened since the last (:mod:`lightest.solve.discover`), and placed on its new
+shadow's edges (:func:`~lightest.solve.follow.placed`). A light that goes out has a share
+near 0 at once and is not reported.
 Taking the newest frame when free (``lightest serve``), which frames the solver solves
 depends on the timing; on a fixed schedule (``lightest estimate --lag``) it does not, and a
 run repeats exactly.
@@ -36,7 +37,7 @@ import numpy as np
 
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.solve.discover import DiscoverConfig
-from lightest.solve.follow import Edges, FollowConfig, answer_edges, follow
+from lightest.solve.follow import Edges, FollowConfig, answer_edges, follow, placed
 from lightest.solve.predict import Answer, PredictConfig, predicted, steady, velocities
 from lightest.solve.state import TrackedLight
 
@@ -456,8 +457,8 @@ class LiveEstimator:
         assert self.discovery is not None
         ratio = self.discovery.blocks(ratios.delta)
         before, self._blocks = self._blocks, ratio
-        render = self.estimator.solver.render
-        if before is None or render is None or not lights:
+        solver = self.estimator.solver
+        if before is None or solver.render is None or not lights:
             return False
         key = tuple((x.id, x.fitted.tobytes()) for x in lights)
         if self._lit is None or self._lit[0] != key:
@@ -468,8 +469,8 @@ class LiveEstimator:
         if jump is None:
             return False
         light = lights[jump.light]
-        position = self.discovery.position(jump.direction, light.position)
-        visibility = render(position[None])[0].astype(np.float32)
+        coarse = self.discovery.position(jump.direction, light.position)
+        position, visibility = placed(solver, lights, jump.light, coarse, ratios.delta, self.follow)
         self._jumped[light.id] = (frame, TrackedLight(light.id, position, position, visibility))
         log.debug("frame %d: light %d jumped to %s", frame, light.id, np.round(position, 3))
         return True

@@ -15,7 +15,9 @@ where the frame darkened is a jump, and the light it replaces is the one whose o
 fit of the frame no longer needs once that shadow is added (the fit without it is as
 good). Shadows pin a light's direction from the scene centre far better than its distance,
 and a shadow's shape hardly depends on the distance, so the light keeps the distance it
-had until the solver's answer gives a better one.
+had until the solver's answer gives a better one; across the ray, where the bank's
+directions lie degrees apart, the frame path places it on its new shadow's edges
+(:func:`~lightest.solve.follow.placed`).
 """
 
 from __future__ import annotations

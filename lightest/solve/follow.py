@@ -139,3 +139,29 @@ def followed(predicted: Array, origin: Array, move: Array, axes: Array) -> Array
     the ray, the prediction's."""
     ahead = predicted - origin
     return origin + move + ahead - axes.T @ (axes @ ahead)
+
+
+def placed(
+    solver: LightSolver,
+    lights: Sequence[TrackedLight],
+    k: int,
+    position: Array,
+    delta: npt.NDArray[np.float32],
+    config: FollowConfig,
+) -> tuple[Array, npt.NDArray[np.float32]]:
+    """The ``k``-th of ``lights``, found anew at a coarse ``position`` (a jump's direction
+    on a bank of them), moved across its ray by one Gauss-Newton step of its shadow's edges
+    onto the (N,) ``delta``'s where the others cast none, and its map there: a bank's
+    directions are degrees apart, centimetres at the lamps' distances, which edges resolve."""
+    assert solver.render is not None
+    if not config.enabled or solver.grid is None:
+        return position, solver.render(position[None])[0].astype(np.float32)
+    align = config.align(solver.config.align)
+    axes, off = edge_maps(position, solver.centre, align.offset)
+    maps = solver.render(np.vstack([position[None], off]))
+    model = edge_model(position, axes, maps, solver.grid, align)
+    move, count = edge_move(model, delta, alone=solver.alone(lights, k), config=align)
+    if count < align.min_edge:
+        return position, maps[0].astype(np.float32)
+    position = position + move
+    return position, solver.render(position[None])[0].astype(np.float32)

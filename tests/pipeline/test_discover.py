@@ -10,6 +10,9 @@ import pytest
 
 from lightest.pipeline import EstimatorConfig, open_live, open_replay
 from lightest.pipeline.estimator import LightEstimator
+from lightest.solve.align import lateral_axes
+from lightest.solve.follow import FollowConfig, placed
+from lightest.solve.state import TrackedLight
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:
@@ -79,6 +82,24 @@ def test_a_jumped_light_is_found_in_its_new_direction(jump: dict[str, Any]) -> N
     # The bank's directions lie about 2 degrees apart (4096 over the sky above the plane):
     # within two of them.
     assert _angle(found.direction, ray) < 4.0 < 10.0 < _angle(found.direction, old)
+
+
+def test_a_coarse_direction_is_placed_on_the_frames_shadow_edges(jump: dict[str, Any]) -> None:
+    # A bank's direction is a degree or two off the light's, and its shadow maps are at
+    # the bank's radius: 3 degrees off, each way across the ray, the edges' step more than
+    # halves the error (on this scene, to 1-3 cm).
+    truth, solver = jump["truth"], jump["estimator"].solver
+    home = next(s for s in truth.segments if s.name == "switch").start
+    position = np.asarray(truth.frames[home].lights[0].position, dtype=np.float64)
+    old = np.asarray(truth.frames[home - 1].lights[0].position, dtype=np.float64)
+    lights = [TrackedLight(0, old, old, solver.render(old[None])[0].astype(np.float32))]
+    delta = jump["estimator"].sample_ratios(jump["frames"][home].color).delta
+    off = np.radians(3.0) * np.linalg.norm(position - solver.centre)
+    for axis in (*lateral_axes(position, solver.centre), *-lateral_axes(position, solver.centre)):
+        coarse = position + off * axis
+        at, visibility = placed(solver, lights, 0, coarse, delta, FollowConfig())
+        assert np.linalg.norm(at - position) < 0.5 * np.linalg.norm(coarse - position)
+        assert np.array_equal(visibility, solver.render(at[None])[0].astype(np.float32))
 
 
 def test_a_static_frame_and_a_light_moving_on_start_no_jump(jump: dict[str, Any]) -> None:
