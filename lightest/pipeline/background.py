@@ -360,6 +360,7 @@ class LiveEstimator:
         self._jumped: dict[int, tuple[int, TrackedLight]] = {}
         self._blocks: npt.NDArray[np.float32] | None = None  # the last frame's, in blocks
         self._lit: tuple[tuple[tuple[int, bytes], ...], npt.NDArray[np.float32]] | None = None
+        self._shares: dict[int, float] = {}  # the last estimate's, by id
         self._count = 0  # frames since the start or the last reset
         self.solved_frame = -1
         self.waited = False
@@ -399,6 +400,7 @@ class LiveEstimator:
             lights = self._with_jumped(lights)
         relit_at = time.perf_counter()
         estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
+        self._shares = {x.id: x.intensity for x in estimate.lights}
         timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
         if self.follow.enabled:
             timing["follow"] = 1e3 * (found_at - followed_at)
@@ -413,7 +415,7 @@ class LiveEstimator:
         self._lights = None
         self._answer = None
         self._velocity, self._steady, self._edges = {}, {}, {}
-        self._jumped, self._blocks, self._lit = {}, None, None
+        self._jumped, self._blocks, self._lit, self._shares = {}, None, None, {}
         self._count = 0
         self.solved_frame = -1
 
@@ -465,7 +467,8 @@ class LiveEstimator:
             self._lit = (key, self.discovery.lit([x.visibility for x in lights]))
         centre = self.discovery.bank.centre
         directions = np.stack([x.position - centre for x in lights])
-        jump = self.discovery.jumped(ratio, before, self._lit[1], directions)
+        shares = np.array([self._shares.get(x.id, 0.0) for x in lights])
+        jump = self.discovery.jumped(ratio, before, self._lit[1], directions, shares)
         if jump is None:
             return False
         light = lights[jump.light]

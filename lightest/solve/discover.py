@@ -56,9 +56,11 @@ class DiscoverConfig:
     without that map leaves at most ``worse`` times the residual of the fit with both
     (otherwise the new shadow is of a light that came on, which the solver finds; shares
     do not tell, as the map of a light whose shadow is small trades its share with the
-    ambient's). A light of a share under ``min_share`` in the last frame is not taken to
-    have jumped (it was out, or faint). ``enabled``: off, a jumped light keeps its old
-    position, or goes unreported, until the solver has seen the jump."""
+    ambient's). A light of a share under ``min_share`` in the last frame, as reported and in
+    a fit of that frame with the maps the frame path holds (which gives a light that moved
+    on from its map a share below 0), is not taken to have jumped (it was out, or faint).
+    ``enabled``: off, a jumped light keeps its old position, or goes unreported, until the
+    solver has seen the jump."""
 
     count: int = 4096
     block: int = 8
@@ -149,11 +151,13 @@ class Discovery:
         before: npt.NDArray[np.float32],
         lit: npt.NDArray[np.float32],
         directions: Array,
+        shares: Array,
     ) -> Jump | None:
         """The light that jumped between the frames of the (B,) block ratios ``before``
         and ``ratio``, of the K lights whose block visibility ``lit`` (B, K) is given
-        (:meth:`lit`) and whose (K, 3) ``directions`` from the centre are now where the
-        frame path has them; None if none did."""
+        (:meth:`lit`), whose (K, 3) ``directions`` from the centre are now where the frame
+        path has them and whose (K,) ``shares`` were the last frame's (0: not reported);
+        None if none did."""
         config = self.config
         known = np.isfinite(ratio) & np.isfinite(before)
         if not lit.shape[1] or known.sum() < 2:
@@ -181,13 +185,8 @@ class Discovery:
         eligible = np.where(apart, r, -np.inf)
         shortlist = np.argsort(-eligible)[: config.shortlist]
         shortlist = shortlist[np.isfinite(eligible[shortlist])]
-        found = _replaced(
-            ratio[known],
-            before[known],
-            lit[known],
-            1.0 - self.bank.by_block[:, shortlist][known].T,
-            config,
-        )
+        new = 1.0 - self.bank.by_block[:, shortlist][known].T
+        found = _replaced(ratio[known], before[known], lit[known], new, shares, config)
         if found is None:
             return None
         m = int(shortlist[found[1]])
@@ -216,15 +215,19 @@ def _replaced(
     before: npt.NDArray[np.float32],
     lit: npt.NDArray[np.float32],
     new: npt.NDArray[np.float32],
+    shares: Array,
     config: DiscoverConfig,
 ) -> tuple[int, int] | None:
     """Of the (S, B) ``new`` maps of the shortlist, over the known blocks of the frame's
     ``ratio`` (B,), the one that best explains it in place of one of the lights (their
-    ``lit`` (B, K)), and that light: ``(light, shortlisted)``, None if none does. The
-    change points at where the frame darkened, which a shadow that overlaps the old one
-    leaves a crescent of; the frame itself says which of the shortlist casts it."""
+    ``lit`` (B, K)) that were on ``before`` (B,), and that light: ``(light, shortlisted)``,
+    None if none does. The change points at where the frame darkened, which a shadow that
+    overlaps the old one leaves a crescent of; the frame itself says which of the
+    shortlist casts it. A light was on where its reported ``shares`` (K,) say so, or a fit
+    of ``before`` does (a light the solver's last answer brought has no report)."""
     base = np.hstack([np.ones((len(ratio), 1)), lit])
-    shares = np.linalg.lstsq(base, before, rcond=None)[0][1:]
+    fitted = np.linalg.lstsq(base, before, rcond=None)[0][1:]
+    shares = np.maximum(fitted, shares)
     columns: Array = np.asarray(new, dtype=np.float64)
     squares = np.einsum("sb,sb->s", columns, columns)
     both = _residuals(ratio, base, columns, squares)

@@ -56,13 +56,14 @@ def _ratio(jump: dict[str, Any], index: int) -> np.ndarray:
     return jump["discovery"].blocks(ratios.delta)
 
 
-def _light(jump: dict[str, Any], index: int) -> tuple[np.ndarray, np.ndarray]:
-    """The block visibility (B, 1) of the light where it truly is in frame ``index``, and
-    its direction (1, 3) from the centre."""
+def _light(jump: dict[str, Any], index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The block visibility (B, 1) of the light where it truly is in frame ``index``, its
+    direction (1, 3) from the centre and its share (1,) then."""
     position = np.asarray(jump["truth"].frames[index].lights[0].position, dtype=np.float64)
     visibility = jump["estimator"].solver.render(position[None])[0].astype(np.float32)
     discovery = jump["discovery"]
-    return discovery.lit([visibility]), (position - discovery.bank.centre)[None]
+    share = jump["truth"].frames[index].lights[0].intensity
+    return discovery.lit([visibility]), (position - discovery.bank.centre)[None], np.array([share])
 
 
 def _angle(direction: np.ndarray, ray: np.ndarray) -> float:

@@ -53,13 +53,15 @@ def _lit(discovery: Discovery, directions: list[np.ndarray]) -> np.ndarray:
 
 
 A, B, ELSEWHERE = _sky(50, 30), _sky(40, 200), _sky(35, 110)
+#: The lights' shares in the frame before, as the frame path reported them.
+SHARES = np.array([0.4, 0.3])
 
 
 def test_a_light_that_jumped_is_found_where_it_went(discovery: Discovery) -> None:
     rng = np.random.default_rng(1)
     before = _frame([(A, 0.4), (B, 0.3)], rng)
     after = _frame([(ELSEWHERE, 0.4), (B, 0.3)], rng)
-    found = discovery.jumped(after, before, _lit(discovery, [A, B]), np.stack([A, B]))
+    found = discovery.jumped(after, before, _lit(discovery, [A, B]), np.stack([A, B]), SHARES)
     assert found is not None
     assert found.light == 0
     # The bank is 3 degrees apart in elevation and azimuth: its nearest, or a neighbour.
@@ -80,4 +82,21 @@ def test_what_is_no_jump(discovery: Discovery, after: list[tuple[np.ndarray, flo
     rng = np.random.default_rng(2)
     before = _frame([(A, 0.4), (B, 0.3)], rng)
     lit = _lit(discovery, [A, B])
-    assert discovery.jumped(_frame(after, rng), before, lit, np.stack([A, B])) is None
+    assert discovery.jumped(_frame(after, rng), before, lit, np.stack([A, B]), SHARES) is None
+
+
+def test_a_light_that_moved_on_from_its_map_and_jumped_is_found(discovery: Discovery) -> None:
+    # The frame path holds the map of the solver's answer, frames old: the light moved on
+    # from it (the follow has its direction), so a fit of the frame before with that map
+    # gives it a share below 0. The share it was reported at tells it was on.
+    rng = np.random.default_rng(3)
+    on = _sky(50, 90)
+    before = _frame([(on, 0.4), (B, 0.3)], rng)
+    after = _frame([(ELSEWHERE, 0.4), (B, 0.3)], rng)
+    lit = _lit(discovery, [A, B])
+    found = discovery.jumped(after, before, lit, np.stack([on, B]), SHARES)
+    assert found is not None
+    assert found.light == 0
+    # Not reported in the frame before, nor on by a fit of it: out, and the shadow that
+    # appears is not its.
+    assert discovery.jumped(after, before, lit, np.stack([on, B]), np.array([0.0, 0.3])) is None
