@@ -17,7 +17,9 @@ edges put it (:mod:`lightest.solve.follow`: the solver's process builds each map
 one that jumped is found in its new direction in the frame of the jump, from where that
 frame darkened since the last (:mod:`lightest.solve.discover`), and placed on its new
 shadow's edges (:func:`~lightest.solve.follow.placed`). A light that goes out has a share
-near 0 at once and is not reported.
+near 0 at once and is not reported; one that comes back on after the answers dropped it is
+reported in the frame it comes on, where it was and with its id, as its own shadow is
+where that frame darkened.
 Taking the newest frame when free (``lightest serve``), which frames the solver solves
 depends on the timing; on a fixed schedule (``lightest estimate --lag``) it does not, and a
 run repeats exactly.
@@ -324,8 +326,9 @@ class LiveEstimator:
     ``follow`` (on by default), its position across the ray is where the frame's shadow
     edges put it (:mod:`lightest.solve.follow`). With a ``discovery`` (on by default in
     :func:`open_live`), each frame's change from the last is searched for a light that
-    jumped (:mod:`lightest.solve.discover`), which is reported in its new direction until
-    the solver answers for that frame or a later one. Each estimate's ``timing_ms`` has
+    jumped (:mod:`lightest.solve.discover`), which is reported in its new direction, or
+    one the answers dropped that came back on, reported where it was, until the solver
+    answers for that frame or a later one. Each estimate's ``timing_ms`` has
     ``ratio``, the frame path's stages, ``wait`` (handing the frame to the solver, and
     waiting for it), with the follow ``follow`` and with a discovery ``discover``.
     :attr:`solved_frame`: the frame whose solution the last estimate's lights come from;
@@ -356,8 +359,10 @@ class LiveEstimator:
         self.follow = FollowConfig() if follow is None else follow
         self._edges: dict[int, Edges] = {}  # the last answer's
         self.discovery = discovery
-        # Lights that jumped, found here: by id, the frame they were found in and the light.
-        self._jumped: dict[int, tuple[int, TrackedLight]] = {}
+        # Lights that jumped or came back on, found here: by id, the frame they were found
+        # in and the light; and those the answers dropped, by id, since which answer's frame.
+        self._found: dict[int, tuple[int, TrackedLight]] = {}
+        self._gone: dict[int, tuple[int, TrackedLight]] = {}
         self._blocks: npt.NDArray[np.float32] | None = None  # the last frame's, in blocks
         self._lit: tuple[tuple[tuple[int, bytes], ...], npt.NDArray[np.float32]] | None = None
         self._shares: dict[int, float] = {}  # the last estimate's, by id
@@ -397,7 +402,7 @@ class LiveEstimator:
             )
         found_at = time.perf_counter()
         if self.discovery is not None and self._rediscovered(ratios, lights, frame.index):
-            lights = self._with_jumped(lights)
+            lights = self._with_found(lights)
         relit_at = time.perf_counter()
         estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         self._shares = {x.id: x.intensity for x in estimate.lights}
@@ -415,7 +420,7 @@ class LiveEstimator:
         self._lights = None
         self._answer = None
         self._velocity, self._steady, self._edges = {}, {}, {}
-        self._jumped, self._blocks, self._lit, self._shares = {}, None, None, {}
+        self._found, self._gone, self._blocks, self._lit, self._shares = {}, {}, None, None, {}
         self._count = 0
         self.solved_frame = -1
 
@@ -429,53 +434,92 @@ class LiveEstimator:
         if self._answer is not None:
             velocity = velocities(self._answer, answer, self.predict)
             self._velocity, self._steady = velocity, steady(self._velocity, velocity, self.predict)
+        ids = {x.id for x in solved.lights}
+        # A light dropped is one gone out (or lost) for as long as the solver keeps its track.
+        kept = self.estimator.solver.config.track.max_missed
+        dropped = {x.id: (solved.frame, x) for x in self._lights or [] if x.id not in ids}
+        self._gone = {
+            light_id: (left, light)
+            for light_id, (left, light) in (self._gone | dropped).items()
+            if light_id not in ids and solved.frame - left <= kept
+        }
         self._lights, self._answer = solved.lights, answer
         self.solved_frame = solved.frame
         self._edges = solved.edges
         # A light found here stays found until the solver answers for a frame that shows
-        # its jump (its answer then has it, or knows better).
-        self._jumped = {
+        # its jump or its return (its answer then has it, or knows better).
+        self._found = {
             light_id: (seen, found)
-            for light_id, (seen, found) in self._jumped.items()
+            for light_id, (seen, found) in self._found.items()
             if solved.frame < seen
         }
 
     def _current(self, timestamp: float) -> list[TrackedLight]:
         """The last answer's lights as of ``timestamp``: those moving carried on at their
-        velocities, those that jumped where the frame path found them."""
+        velocities, those that jumped or came back on where the frame path found them."""
         lights = self._lights or []
         if self._steady and self._answer is not None:
             elapsed = timestamp - self._answer.timestamp
             lights = predicted(lights, self._steady, elapsed, self.predict)
-        return self._with_jumped(lights)
+        return self._with_found(lights)
 
-    def _with_jumped(self, lights: list[TrackedLight]) -> list[TrackedLight]:
-        """``lights`` with those that jumped where the frame path found them."""
-        return [self._jumped[x.id][1] if x.id in self._jumped else x for x in lights]
+    def _with_found(self, lights: list[TrackedLight]) -> list[TrackedLight]:
+        """``lights`` with those that jumped where the frame path found them, and those it
+        found back on."""
+        found = {light_id: light for light_id, (_, light) in self._found.items()}
+        return [found.pop(x.id, x) for x in lights] + list(found.values())
 
     def _rediscovered(self, ratios: FrameRatios, lights: list[TrackedLight], frame: int) -> bool:
-        """Whether a light jumped since the last frame (:mod:`lightest.solve.discover`): it
-        is then where the frame's change puts it, until the solver answers for this frame."""
+        """Whether a light jumped since the last frame, or came back on
+        (:mod:`lightest.solve.discover`): it is then where the frame's change puts it, or
+        where it was, until the solver answers for this frame."""
         assert self.discovery is not None
         ratio = self.discovery.blocks(ratios.delta)
         before, self._blocks = self._blocks, ratio
         solver = self.estimator.solver
-        if before is None or solver.render is None or not lights:
+        if before is None or solver.render is None or not (lights or self._gone):
             return False
         key = tuple((x.id, x.fitted.tobytes()) for x in lights)
         if self._lit is None or self._lit[0] != key:
             self._lit = (key, self.discovery.lit([x.visibility for x in lights]))
         centre = self.discovery.bank.centre
-        directions = np.stack([x.position - centre for x in lights])
+        directions = np.array([x.position - centre for x in lights]).reshape(-1, 3)
         shares = np.array([self._shares.get(x.id, 0.0) for x in lights])
         jump = self.discovery.jumped(ratio, before, self._lit[1], directions, shares)
         if jump is None:
             return False
+        # A new shadow: a light known to be out whose own shadow it is came back on,
+        # which explains it more simply than a jump.
+        if self._returned(ratio, before, {x.id for x in lights}, frame):
+            return True
+        if jump.light is None:
+            return False
         light = lights[jump.light]
         coarse = self.discovery.position(jump.direction, light.position)
         position, visibility = placed(solver, lights, jump.light, coarse, ratios.delta, self.follow)
-        self._jumped[light.id] = (frame, TrackedLight(light.id, position, position, visibility))
+        self._found[light.id] = (frame, TrackedLight(light.id, position, position, visibility))
         log.debug("frame %d: light %d jumped to %s", frame, light.id, np.round(position, 3))
+        return True
+
+    def _returned(
+        self,
+        ratio: npt.NDArray[np.float32],
+        before: npt.NDArray[np.float32],
+        shown: set[int],
+        frame: int,
+    ) -> bool:
+        """Whether a light the answers dropped (one of those not ``shown``) came back on
+        between the frames of the block ratios ``before`` and ``ratio``: its own shadow is
+        where the frame darkened. It is then where it was, with its id and its map, until
+        the solver answers for this frame."""
+        assert self.discovery is not None
+        gone = [light for light_id, (_, light) in self._gone.items() if light_id not in shown]
+        lit = self.discovery.lit([x.visibility for x in gone])
+        back = self.discovery.came_on(ratio, before, lit)
+        if back is None:
+            return False
+        self._found[gone[back].id] = (frame, gone[back])
+        log.debug("frame %d: light %d came back on", frame, gone[back].id)
         return True
 
 

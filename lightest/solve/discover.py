@@ -54,11 +54,12 @@ class DiscoverConfig:
     ``shortlist`` directions that correlate best and lie apart, the one taken casts the
     shadow in place of the light whose map the frame then needs least: the fit of the frame
     without that map leaves at most ``worse`` times the residual of the fit with both
-    (otherwise the new shadow is of a light that came on, which the solver finds; shares
-    do not tell, as the map of a light whose shadow is small trades its share with the
-    ambient's). A light of a share under ``min_share`` in the last frame, as reported and in
-    a fit of that frame with the maps the frame path holds (which gives a light that moved
-    on from its map a share below 0), is not taken to have jumped (it was out, or faint).
+    (otherwise the new shadow is of a light that came on, in the direction that correlates
+    best; shares do not tell, as the map of a light whose shadow is small trades its share
+    with the ambient's). A light of a share under ``min_share`` in the last frame, as
+    reported and in a fit of that frame with the maps the frame path holds (which gives a
+    light that moved on from its map a share below 0), is not taken to have jumped (it was
+    out, or faint).
     ``enabled``: off, a jumped light keeps its old position, or goes unreported, until the
     solver has seen the jump."""
 
@@ -78,9 +79,10 @@ class DiscoverConfig:
 class Jump(NamedTuple):
     """The ``light`` (index among those given) that jumped, its new ``direction`` (3,) unit
     vector from the centre, and that direction's ``correlation`` with where the frame
-    darkened."""
+    darkened; ``light`` None: a new shadow in that direction that none of them casts now (a
+    light came on)."""
 
-    light: int
+    light: int | None
     direction: Array
     correlation: float
 
@@ -157,10 +159,60 @@ class Discovery:
         and ``ratio``, of the K lights whose block visibility ``lit`` (B, K) is given
         (:meth:`lit`), whose (K, 3) ``directions`` from the centre are now where the frame
         path has them and whose (K,) ``shares`` were the last frame's (0: not reported);
-        None if none did."""
+        None if none did, and no light came on."""
+        config = self.config
+        darkened = self._darkened(ratio, before)
+        if darkened is None:
+            return None
+        known, darker, values = darkened
+        c, q = self._shadow_sums(known)
+        r = _correlations(values, self.bank.by_block[darker], c, q, known)
+        best = int(np.argmax(r))
+        if r[best] < config.min_correlation:
+            return None  # no new shadow
+        unit = directions / np.linalg.norm(directions, axis=1)[:, None]
+        nearest = (self.bank.directions @ unit.T).max(axis=1, initial=-1.0)
+        apart = nearest < np.cos(np.radians(config.apart_deg))
+        if not apart[best]:
+            return None  # one of the lights moving or dimming
+        eligible = np.where(apart, r, -np.inf)
+        shortlist = np.argsort(-eligible)[: config.shortlist]
+        shortlist = shortlist[np.isfinite(eligible[shortlist])]
+        new = 1.0 - self.bank.by_block[:, shortlist][known].T
+        found = _replaced(ratio[known], before[known], lit[known], new, shares, config)
+        if found is None:  # every light's map is still needed: one came on
+            return Jump(None, self.bank.directions[best], float(r[best]))
+        m = int(shortlist[found[1]])
+        return Jump(found[0], self.bank.directions[m], float(r[m]))
+
+    def came_on(
+        self,
+        ratio: npt.NDArray[np.float32],
+        before: npt.NDArray[np.float32],
+        lit: npt.NDArray[np.float32],
+    ) -> int | None:
+        """Which of K lights out in the frame of the (B,) block ratios ``before``, whose
+        block visibility ``lit`` (B, K) is given, came back on in that of ``ratio``: the
+        one whose shadow correlates best with where the frame darkened, by
+        ``min_correlation`` or more; None if none did."""
+        darkened = self._darkened(ratio, before)
+        if darkened is None or not lit.shape[1]:
+            return None
+        known, darker, values = darkened
+        shadows = np.where(known[:, None], 1.0 - lit, 0.0)
+        sums = shadows.sum(axis=0, dtype=np.float64), _squares(shadows.astype(np.float32))
+        r = _correlations(values, shadows[darker].astype(np.float32), *sums, known)
+        best = int(np.argmax(r))
+        return best if r[best] >= self.config.min_correlation else None
+
+    def _darkened(
+        self, ratio: npt.NDArray[np.float32], before: npt.NDArray[np.float32]
+    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.intp], npt.NDArray[np.float32]] | None:
+        """The blocks known in both frames, those of them that darkened past the noise
+        and by how much (negative); None where too few did."""
         config = self.config
         known = np.isfinite(ratio) & np.isfinite(before)
-        if not lit.shape[1] or known.sum() < 2:
+        if known.sum() < 2:
             return None
         change = np.where(known, ratio - before, 0.0)
         spread = 1.4826 * float(np.median(np.abs(change[known] - np.median(change[known]))))
@@ -170,27 +222,7 @@ class Discovery:
         darker = np.flatnonzero(change < -floor)
         if len(darker) < config.min_blocks:
             return None
-        values = change[darker].astype(np.float32)
-        c, q = self._shadow_sums(known)
-        e = values @ self.bank.by_block[darker]
-        d_sum, d_squares = float(values.sum()), float(np.square(values, dtype=np.float64).sum())
-        r = pearson(c, e, q, float(known.sum()), d_sum, d_squares)
-        best = int(np.argmax(r))
-        if r[best] < config.min_correlation:
-            return None  # no new shadow
-        unit = directions / np.linalg.norm(directions, axis=1)[:, None]
-        apart = np.max(self.bank.directions @ unit.T, axis=1) < np.cos(np.radians(config.apart_deg))
-        if not apart[best]:
-            return None  # one of the lights moving or dimming
-        eligible = np.where(apart, r, -np.inf)
-        shortlist = np.argsort(-eligible)[: config.shortlist]
-        shortlist = shortlist[np.isfinite(eligible[shortlist])]
-        new = 1.0 - self.bank.by_block[:, shortlist][known].T
-        found = _replaced(ratio[known], before[known], lit[known], new, shares, config)
-        if found is None:
-            return None
-        m = int(shortlist[found[1]])
-        return Jump(found[0], self.bank.directions[m], float(r[m]))
+        return known, darker, change[darker].astype(np.float32)
 
     def _shadow_sums(self, known: npt.NDArray[np.bool_]) -> tuple[Array, Array]:
         """The bank's shadow sums ``c = Σs`` and ``q = Σs²`` (D,) over the ``known``
@@ -203,6 +235,20 @@ class Discovery:
         """A light at ``old`` moved to ``direction`` from the centre, at the same distance."""
         centre = self.bank.centre
         return centre + direction * float(np.linalg.norm(old - centre))
+
+
+def _correlations(
+    values: npt.NDArray[np.float32],
+    darker: npt.NDArray[np.float32],
+    c: Array,
+    q: Array,
+    known: npt.NDArray[np.bool_],
+) -> Array:
+    """(D,) Pearson coefficients over the ``known`` blocks of D shadows (their sums ``c``
+    and squares ``q`` there, and their (M, D) values on the M blocks that darkened) with
+    the darkening, ``values`` (M,) there and 0 elsewhere."""
+    d_sum, d_squares = float(values.sum()), float(np.square(values, dtype=np.float64).sum())
+    return pearson(c, values @ darker, q, float(known.sum()), d_sum, d_squares)
 
 
 def _squares(by_block: npt.NDArray[np.float32]) -> Array:

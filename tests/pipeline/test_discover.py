@@ -17,6 +17,7 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
+    from pathlib import Path
 
 #: One light over two occluders (the motion bench's first configuration), moving 0.65 m in
 #: 20 frames, then back home at once.
@@ -125,3 +126,39 @@ def test_the_frame_path_reports_a_jump_in_its_own_frame(jump: dict[str, Any]) ->
     errors = [np.linalg.norm(light.position - position) for light in estimates[-1].lights]
     assert jumped > 0.3
     assert min(errors, default=np.inf) < 0.15
+
+
+#: Two lights, the second switched off for a third of the switch segment (12 frames, as in
+#: the motion bench) and back on; on seed 4 the solver's answers drop it meanwhile.
+SWITCHED = SCENE.replace(lights=2, move_frames=3, switch_frames=36, move_speed_mps=0.3)
+
+
+def test_a_light_switched_back_on_is_reported_in_its_frame_with_its_id(tmp_path: Path) -> None:
+    root = tmp_path
+    recording = write_synth(root, generate_scene(SWITCHED, 4), fmt="folder", progress=False)
+    truth = load_truth(root)
+    switch = next(s for s in truth.segments if s.name == "switch")
+    states = [truth.frames[k].lights[switch.light] for k in range(switch.start, switch.stop)]
+    out = switch.start + next(k for k, state in enumerate(states) if not state.on)
+    back = out + next(k for k, state in enumerate(states[out - switch.start :]) if state.on)
+    config = EstimatorConfig(cache_dir=root / "cache").with_budget(6)
+    with open_replay(recording) as replay:
+        scene, frames = replay.scene, list(replay.frames(depth=False))
+        intrinsics = replay.recording.color_intrinsics
+    with open_live(scene, intrinsics, config, lag=3) as live:
+        estimates = {f.index: live.estimate(f) for f in frames if f.index <= back}
+    assert live.solved_frame < back  # the solver has not seen it back
+
+    def near(index: int) -> list[tuple[int, float]]:
+        position = np.asarray(truth.frames[index].lights[switch.light].position)
+        return [
+            (x.id, float(np.linalg.norm(x.position - position))) for x in estimates[index].lights
+        ]
+
+    before = [(i, d) for i, d in near(out - 1) if d < 0.1]
+    assert len(before) == 1
+    assert not [d for _, d in near(back - 1) if d < 0.1]  # out
+    returned = [(i, d) for i, d in near(back) if d < 0.1]
+    assert len(returned) == 1, "not reported in the frame it came back on"
+    assert returned[0][0] == before[0][0]  # its id
+    assert returned[0][1] < before[0][1] + 0.01

@@ -1,5 +1,6 @@
 """The jump test of the frame path on a bank of disc shadows: a light that jumped is found
-where it went; one that comes on, dims or stays is no jump."""
+where it went, one that comes on is a new shadow of no light; one that dims or stays is no
+jump."""
 
 from __future__ import annotations
 
@@ -72,7 +73,6 @@ def test_a_light_that_jumped_is_found_where_it_went(discovery: Discovery) -> Non
 @pytest.mark.parametrize(
     "after",
     [
-        pytest.param([(A, 0.4), (B, 0.3), (ELSEWHERE, 0.3)], id="a third comes on"),
         pytest.param([(A, 0.2), (B, 0.45)], id="one dims, the other's shadow deepens"),
         pytest.param([(A, 0.4), (B, 0.3)], id="nothing changes"),
         pytest.param([(_sky(52, 33), 0.4), (B, 0.3)], id="one moves a little"),
@@ -98,5 +98,25 @@ def test_a_light_that_moved_on_from_its_map_and_jumped_is_found(discovery: Disco
     assert found is not None
     assert found.light == 0
     # Not reported in the frame before, nor on by a fit of it: out, and the shadow that
-    # appears is not its.
-    assert discovery.jumped(after, before, lit, np.stack([on, B]), np.array([0.0, 0.3])) is None
+    # appears is of a light that came on.
+    out = np.array([0.0, 0.3])
+    assert discovery.jumped(after, before, lit, np.stack([on, B]), out).light is None
+
+
+def test_a_light_that_comes_on_is_a_new_shadow_of_no_light(discovery: Discovery) -> None:
+    rng = np.random.default_rng(2)
+    before = _frame([(A, 0.4), (B, 0.3)], rng)
+    after = _frame([(A, 0.4), (B, 0.3), (ELSEWHERE, 0.3)], rng)
+    found = discovery.jumped(after, before, _lit(discovery, [A, B]), np.stack([A, B]), SHARES)
+    assert found is not None
+    assert found.light is None
+    assert np.degrees(np.arccos(min(1.0, found.direction @ ELSEWHERE))) < 3.5
+    # With no light at all before, too.
+    alone = discovery.jumped(
+        _frame([(ELSEWHERE, 0.3)], rng),
+        _frame([], rng),
+        _lit(discovery, []),
+        np.zeros((0, 3)),
+        SHARES[:0],
+    )
+    assert alone is not None and alone.light is None
