@@ -59,9 +59,8 @@ class DiscoverConfig:
     with the ambient's). A light of a share under ``min_share`` in the last frame, as
     reported and in a fit of that frame with the maps the frame path holds (which gives a
     light that moved on from its map a share below 0), is not taken to have jumped (it was
-    out, or faint).
-    ``enabled``: off, a jumped light keeps its old position, or goes unreported, until the
-    solver has seen the jump."""
+    out, or faint). ``enabled``: off, a jumped light keeps its old position, or goes
+    unreported, until the solver has seen the jump."""
 
     count: int = 4096
     block: int = 8

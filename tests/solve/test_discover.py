@@ -99,8 +99,9 @@ def test_a_light_that_moved_on_from_its_map_and_jumped_is_found(discovery: Disco
     assert found.light == 0
     # Not reported in the frame before, nor on by a fit of it: out, and the shadow that
     # appears is of a light that came on.
-    out = np.array([0.0, 0.3])
-    assert discovery.jumped(after, before, lit, np.stack([on, B]), out).light is None
+    came_on = discovery.jumped(after, before, lit, np.stack([on, B]), np.array([0.0, 0.3]))
+    assert came_on is not None
+    assert came_on.light is None
 
 
 def test_a_light_that_comes_on_is_a_new_shadow_of_no_light(discovery: Discovery) -> None:
@@ -120,3 +121,14 @@ def test_a_light_that_comes_on_is_a_new_shadow_of_no_light(discovery: Discovery)
         SHARES[:0],
     )
     assert alone is not None and alone.light is None
+
+
+def test_which_light_that_was_out_came_back_on(discovery: Discovery) -> None:
+    rng = np.random.default_rng(4)
+    gone = _lit(discovery, [A, ELSEWHERE])
+    before = _frame([(B, 0.3)], rng)
+    back = _frame([(B, 0.3), (ELSEWHERE, 0.3)], rng)
+    assert discovery.came_on(back, before, gone) == 1
+    assert discovery.came_on(_frame([(B, 0.3)], rng), before, gone) is None
+    # A shadow none of them casts is none of them back.
+    assert discovery.came_on(_frame([(B, 0.3), (_sky(60, 300), 0.3)], rng), before, gone) is None
