@@ -198,9 +198,9 @@ class Discovery:
         if darkened is None or not lit.shape[1]:
             return None
         known, darker, values = darkened
-        shadows = np.where(known[:, None], 1.0 - lit, 0.0)
-        sums = shadows.sum(axis=0, dtype=np.float64), _squares(shadows.astype(np.float32))
-        r = _correlations(values, shadows[darker].astype(np.float32), *sums, known)
+        shadows = np.where(known[:, None], 1.0 - lit, 0.0).astype(np.float32)
+        sums = shadows.sum(axis=0, dtype=np.float64), _squares(shadows)
+        r = _correlations(values, shadows[darker], *sums, known)
         best = int(np.argmax(r))
         return best if r[best] >= self.config.min_correlation else None
 

@@ -86,9 +86,7 @@ def answer_edges(
     for k, light in enumerate(lights):
         model = built.get(light.id)
         if model is None or _off(light, model) > config.rebuild:
-            axes, off = edge_maps(light.fitted, solver.centre, align.offset)
-            maps = np.concatenate([light.visibility[None], solver.render(off)])
-            model = edge_model(light.fitted, axes, maps, solver.grid, align)
+            model, _ = _edge_model(solver, light.fitted, align, light.visibility)
         built[light.id] = model
         move, count = edge_move(model, delta, alone=solver.alone(lights, k), config=align)
         out[light.id] = Edges(model, move if count >= align.min_edge else None)
@@ -157,11 +155,27 @@ def placed(
     if not config.enabled or solver.grid is None:
         return position, solver.render(position[None])[0].astype(np.float32)
     align = config.align(solver.config.align)
-    axes, off = edge_maps(position, solver.centre, align.offset)
-    maps = solver.render(np.vstack([position[None], off]))
-    model = edge_model(position, axes, maps, solver.grid, align)
+    model, own = _edge_model(solver, position, align)
     move, count = edge_move(model, delta, alone=solver.alone(lights, k), config=align)
     if count < align.min_edge:
-        return position, maps[0].astype(np.float32)
+        return position, own
     position = position + move
     return position, solver.render(position[None])[0].astype(np.float32)
+
+
+def _edge_model(
+    solver: LightSolver,
+    position: Array,
+    align: AlignConfig,
+    own: npt.NDArray[np.floating] | None = None,
+) -> tuple[EdgeModel, npt.NDArray[np.float32]]:
+    """The :class:`EdgeModel` of a light at ``position`` and its own map there: ``own``
+    if given, else rendered with the derivative maps in one draw."""
+    assert solver.render is not None and solver.grid is not None
+    axes, off = edge_maps(position, solver.centre, align.offset)
+    if own is None:
+        maps = np.asarray(solver.render(np.vstack([position[None], off])))
+    else:
+        maps = np.concatenate([np.asarray(own)[None], solver.render(off)])
+    model = edge_model(position, axes, maps, solver.grid, align)
+    return model, maps[0].astype(np.float32)
