@@ -40,7 +40,7 @@ import numpy as np
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.solve.discover import DiscoverConfig
 from lightest.solve.follow import Edges, FollowConfig, answer_edges, follow, placed
-from lightest.solve.predict import Answer, PredictConfig, predicted, steady, velocities
+from lightest.solve.predict import Answer, PredictConfig, predicted, steady, still, velocities
 from lightest.solve.state import TrackedLight
 
 if TYPE_CHECKING:
@@ -358,6 +358,10 @@ class LiveEstimator:
         self._steady: dict[int, npt.NDArray[np.float64]] = {}  # those carried on
         self.follow = FollowConfig() if follow is None else follow
         self._edges: dict[int, Edges] = {}  # the last answer's
+        # By id, the edges' bias on the frame of the last answer that found the light at
+        # rest (see _rested), and the last frame whose edges moved it here.
+        self._rest: dict[int, npt.NDArray[np.float64]] = {}
+        self._moved: dict[int, int] = {}
         self.discovery = discovery
         # Lights that jumped or came back on, found here: by id, the frame they were found
         # in and the light; and those the answers dropped, by id, since which answer's frame.
@@ -391,15 +395,19 @@ class LiveEstimator:
         solver = self.estimator.solver
         followed_at = time.perf_counter()
         if self.follow.enabled:
+            carried = lights
             lights = follow(
                 solver,
                 self._lights or [],
-                lights,
+                carried,
                 self._edges,
                 ratios.delta,
                 self._velocity,
                 self.follow,
+                self._rest,
             )
+            moved = (x.id for x, y in zip(carried, lights, strict=True) if x is not y)
+            self._moved |= dict.fromkeys(moved, frame.index)
         found_at = time.perf_counter()
         if self.discovery is not None and self._rediscovered(ratios, lights, frame.index):
             lights = self._with_found(lights)
@@ -419,7 +427,7 @@ class LiveEstimator:
         self.background.reset()
         self._lights = None
         self._answer = None
-        self._velocity, self._steady, self._edges = {}, {}, {}
+        self._velocity, self._steady, self._edges, self._rest, self._moved = {}, {}, {}, {}, {}
         self._found, self._gone, self._blocks, self._lit, self._shares = {}, {}, None, None, {}
         self._count = 0
         self.solved_frame = -1
@@ -431,10 +439,11 @@ class LiveEstimator:
         if solved is None:
             return
         answer = Answer.of(solved.timestamp, solved.lights)
+        ids = {x.id for x in solved.lights}
         if self._answer is not None:
             velocity = velocities(self._answer, answer, self.predict)
             self._velocity, self._steady = velocity, steady(self._velocity, velocity, self.predict)
-        ids = {x.id for x in solved.lights}
+            self._rested(still(self._answer, answer, self.predict), solved.edges, ids)
         # A light dropped is one gone out (or lost) for as long as the solver keeps its track.
         kept = self.estimator.solver.config.track.max_missed
         dropped = {x.id: (solved.frame, x) for x in self._lights or [] if x.id not in ids}
@@ -453,6 +462,21 @@ class LiveEstimator:
             for light_id, (seen, found) in self._found.items()
             if solved.frame < seen
         }
+
+    def _rested(self, still: set[int], edges: dict[int, Edges], ids: set[int]) -> None:
+        """Keep the edges' bias of the lights at rest: ``still`` from the answer before to
+        this one, and not moved here by their edges since the frame of the one before. The
+        bias is then the alignment's own, not the lag of answers that a light moving on
+        left behind, or that have not yet seen it move (:class:`~lightest.solve.follow.Edges`)."""
+        resting = {
+            light_id: bias
+            for light_id in still
+            if self._moved.get(light_id, -1) < self.solved_frame
+            and light_id in edges
+            and (bias := edges[light_id].bias) is not None
+        }
+        self._rest = {i: bias for i, bias in self._rest.items() if i in ids} | resting
+        self._moved = {i: seen for i, seen in self._moved.items() if i in ids}
 
     def _current(self, timestamp: float) -> list[TrackedLight]:
         """The last answer's lights as of ``timestamp``: those moving carried on at their
@@ -498,6 +522,7 @@ class LiveEstimator:
         coarse = self.discovery.position(jump.direction, light.position)
         position, visibility = placed(solver, lights, jump.light, coarse, ratios.delta, self.follow)
         self._found[light.id] = (frame, TrackedLight(light.id, position, position, visibility))
+        self._rest.pop(light.id, None)  # its bias where it was
         log.debug("frame %d: light %d jumped to %s", frame, light.id, np.round(position, 3))
         return True
 

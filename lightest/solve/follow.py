@@ -14,7 +14,10 @@ The solver's process builds each light's edges when its map moves and measures t
 frame it answered for (:func:`answer_edges`): what the edges say there is the alignment's
 own bias for that light (a penumbra, a map a little off), which a light that holds still
 must not be moved by. So a light the answers did not move is followed only by how far its
-edges moved since its answer, and only past ``dead_zone``.
+edges moved since its answer, and only past ``dead_zone``. Where the answers lag a light
+that has moved on (they have not seen it move, or stalled), that bias is also their lag:
+such a light is followed off the bias its edges had when it was last at rest, which the
+frame path keeps.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import numpy as np
 from lightest.solve.align import AlignConfig, EdgeModel, edge_maps, edge_model, edge_move
 
 if TYPE_CHECKING:
-    from collections.abc import Container, Sequence
+    from collections.abc import Container, Mapping, Sequence
 
     import numpy.typing as npt
 
@@ -63,7 +66,10 @@ class FollowConfig:
 
 class Edges(NamedTuple):
     """A light's edges as of its answer: the ``model`` of its map, and the move they gave
-    on the answer's own frame (``bias``; None where too few edges were seen there)."""
+    on the answer's own frame (``bias``; None where too few edges were seen there). The
+    bias is the alignment's own (a penumbra, a map a little off) where the answer is at
+    its light, but behind a moving light whose answers lag it, it is also that lag, which
+    a follow must not take off."""
 
     model: EdgeModel
     bias: Array | None
@@ -103,12 +109,17 @@ def follow(
     delta: npt.NDArray[np.float32],
     moving: Container[int],
     config: FollowConfig,
+    rest: Mapping[int, Array] | None = None,
 ) -> list[TrackedLight]:
     """``lights`` (the ``answered`` ones as of now: carried on, some found elsewhere) with
     their positions across the ray taken from the frame's edges on ``delta``: a light that
     is ``moving`` (by id: its answers moved it) where its edges put it, one that is not
-    by how far its edges moved since its answer, past ``config.dead_zone``."""
+    by how far its edges moved since its answer, past ``config.dead_zone``, and then off
+    its ``rest`` bias where there is one (by id: the bias its edges had on the frame of an
+    answer that found it at rest, not the last answer's, which may be a lag; see
+    :class:`Edges`)."""
     align = config.align(solver.config.align)
+    rest = {} if rest is None else rest
     out = list(lights)
     for k, light in enumerate(lights):
         known = edges.get(light.id)
@@ -117,11 +128,14 @@ def follow(
         move, count = edge_move(known.model, delta, alone=solver.alone(answered, k), config=align)
         if count < align.min_edge:
             continue  # the shadow left the band its edge model covers: a jump, or out
-        axes, origin = known.model.axes, known.model.position
+        axes, origin, bias = known.model.axes, known.model.position, known.bias
         if light.id not in moving:
-            if known.bias is None or np.linalg.norm(move - known.bias) < config.dead_zone:
+            if bias is None or np.linalg.norm(move - bias) < config.dead_zone:
                 continue
-            move, origin = move - known.bias, answered[k].position
+            if light.id in rest:
+                move = move - rest[light.id]
+            else:
+                move, origin = move - bias, answered[k].position
         out[k] = dataclasses.replace(light, position=followed(light.position, origin, move, axes))
     return out
 

@@ -73,6 +73,19 @@ def velocities(earlier: Answer, later: Answer, config: PredictConfig) -> dict[in
     return out
 
 
+def still(earlier: Answer, later: Answer, config: PredictConfig) -> set[int]:
+    """Ids of the lights of both answers that moved slower than ``config.min_speed``
+    between them (re-estimation, not motion)."""
+    elapsed = later.timestamp - earlier.timestamp
+    return {
+        light_id
+        for light_id, position in later.positions.items()
+        if light_id in earlier.positions
+        and np.linalg.norm(position - earlier.positions[light_id])
+        < config.min_speed * max(elapsed, 0.0)
+    }
+
+
 def steady(
     before: dict[int, Array], now: dict[int, Array], config: PredictConfig
 ) -> dict[int, Array]:

@@ -90,3 +90,23 @@ def test_a_light_whose_shadow_left_its_edges_stays_where_it_was(scene, truth) ->
     frame = truth.ratio_map(scene.maps(jumped[None]), [0.4], rng)
     out = follow(solver, answered, answered, edges, frame, set(), FollowConfig())
     np.testing.assert_array_equal(out[0].position, answered[0].position)
+
+
+def test_a_light_its_answers_left_behind_is_followed_off_its_bias_at_rest(scene, truth) -> None:
+    # An answer at its light: the bias its edges have there is the alignment's own.
+    solver, light, answered, at_rest, rng = _answered(scene, truth, 7)
+    # The light then moved on 8 cm, and the answers did not move it: the bias on the frame
+    # of their last is mostly that lag. Taken off as the alignment's, most of the lag stays
+    # in the follow; the bias at rest leaves it out.
+    axes = lateral_axes(light, np.zeros(3))
+    gone = light + 0.08 * axes[0]
+    lagged = truth.ratio_map(scene.maps(gone[None]), [0.4], rng)
+    edges = answer_edges(solver, answered, lagged, {}, FollowConfig())
+    now = gone + 0.06 * axes[0]
+    frame = truth.ratio_map(scene.maps(now[None]), [0.4], rng)
+    lagging = follow(solver, answered, answered, edges, frame, set(), FollowConfig())
+    rest = {0: at_rest[0].bias}
+    resting = follow(solver, answered, answered, edges, frame, set(), FollowConfig(), rest)
+    lag_error = _lateral_error(lagging[0].position, now)
+    assert lag_error > 0.05
+    assert _lateral_error(resting[0].position, now) < 0.5 * lag_error

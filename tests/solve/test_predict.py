@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lightest.solve import TrackedLight
-from lightest.solve.predict import Answer, PredictConfig, predicted, velocities
+from lightest.solve.predict import Answer, PredictConfig, predicted, still, velocities
 
 
 def _tracked(light_id: int, position) -> TrackedLight:
@@ -48,3 +48,14 @@ def test_a_light_is_carried_no_farther_than_the_horizon() -> None:
     np.testing.assert_allclose(far[0].position, [0.0, 0.2, 2.0], atol=1e-9)
     # An answer newer than the frame (a clock that went back) carries nothing.
     np.testing.assert_allclose(predicted(lights, velocity, -1.0, config)[0].position, [0, 0, 2])
+
+
+def test_a_light_still_between_answers_is_one_moved_slower_than_a_lamp() -> None:
+    config = PredictConfig(min_speed=0.05)
+    earlier = Answer.of(0.0, [_tracked(0, [0.0, 0.0, 2.0]), _tracked(1, [1.0, 0.0, 2.0])])
+    # In 0.1 s light 0 shifts by 3 mm (re-estimation), light 1 by 3 cm (a lamp carried).
+    later = Answer.of(0.1, [_tracked(0, [0.003, 0.0, 2.0]), _tracked(1, [1.03, 0.0, 2.0])])
+    assert still(earlier, later, config) == {0}
+    # Nor is a light new in the later answer, or either in an answer out of order, still.
+    assert still(earlier, Answer.of(0.1, [_tracked(2, [0.0, 0.0, 2.0])]), config) == set()
+    assert still(later, earlier, config) == set()
