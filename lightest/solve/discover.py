@@ -9,11 +9,15 @@ and the old shadow lit. The change of the block ratios between two frames holds 
 moved, so the shadows of still lights and their maps' errors (a penumbra, a map a little
 off) cancel out of it, where they would dominate a fit of the frame itself. A bank of a few
 thousand directions at one radius, their shadows pooled into the same blocks and computed
-once (cached with the candidates' maps), is correlated with that change over the blocks
-that darkened, one product a frame; a direction far from every light's whose shadow darkens
-where the frame darkened is a jump, and the light it replaces is the one whose own map a
-fit of the frame no longer needs once that shadow is added (the fit without it is as
-good). Shadows pin a light's direction from the scene centre far better than its distance,
+once (cached with the candidates' maps), is correlated with that change, a few products a
+frame that changed. Each light that was on is tried moved to each direction far from every
+light's: its new shadow less its old one, over all blocks, which a jump of a few degrees
+(a crescent of new shadow beside one of old shadow lit up) fits where the new shadow alone
+does not; the frame must fit better with the light there than where the frame path has
+it. Otherwise, a direction whose shadow darkens where the frame darkened is a new shadow:
+a jump where the light it replaces is the one whose own map a fit of the frame no longer
+needs once that shadow is added (the fit without it is as good), else a light that came
+on. Shadows pin a light's direction from the scene centre far better than its distance,
 and a shadow's shape hardly depends on the distance, so the light keeps the distance it
 had until the solver's answer gives a better one; across the ray, where the bank's
 directions lie degrees apart, the frame path places it on its new shadow's edges
@@ -59,8 +63,10 @@ class DiscoverConfig:
     with the ambient's). A light of a share under ``min_share`` in the last frame, as
     reported and in a fit of that frame with the maps the frame path holds (which gives a
     light that moved on from its map a share below 0), is not taken to have jumped (it was
-    out, or faint). ``enabled``: off, a jumped light keeps its old position, or goes
-    unreported, until the solver has seen the jump."""
+    out, or faint). A light moved (the correlation of its new shadow less its old one)
+    must have lit up where only its old shadow was, and darkened where only the new one is,
+    by amounts within a factor ``balance`` of each other. ``enabled``: off, a jumped light
+    keeps its old position, or goes unreported, until the solver has seen the jump."""
 
     count: int = 4096
     block: int = 8
@@ -71,6 +77,7 @@ class DiscoverConfig:
     apart_deg: float = 6.0
     shortlist: int = 64
     worse: float = 1.1
+    balance: float = 5.0
     min_share: float = 0.02
     enabled: bool = True
 
@@ -163,26 +170,103 @@ class Discovery:
         darkened = self._darkened(ratio, before)
         if darkened is None:
             return None
-        known, darker, values = darkened
+        known, darker, values, floor = darkened
         c, q = self._shadow_sums(known)
+        unit = directions / np.linalg.norm(directions, axis=1)[:, None]
+        nearest = (self.bank.directions @ unit.T).max(axis=1, initial=-1.0)
+        apart = nearest < np.cos(np.radians(config.apart_deg))
+        shares = np.maximum(_fitted(before[known], lit[known]), shares)
+        moved = self._move(ratio, before, (known, floor, c, q), lit, unit, apart, shares)
+        if moved is not None:
+            return moved
         r = _correlations(values, self.bank.by_block[darker], c, q, known)
         best = int(np.argmax(r))
         if r[best] < config.min_correlation:
             return None  # no new shadow
-        unit = directions / np.linalg.norm(directions, axis=1)[:, None]
-        nearest = (self.bank.directions @ unit.T).max(axis=1, initial=-1.0)
-        apart = nearest < np.cos(np.radians(config.apart_deg))
         if not apart[best]:
             return None  # one of the lights moving or dimming
         eligible = np.where(apart, r, -np.inf)
         shortlist = np.argsort(-eligible)[: config.shortlist]
         shortlist = shortlist[np.isfinite(eligible[shortlist])]
         new = 1.0 - self.bank.by_block[:, shortlist][known].T
-        found = _replaced(ratio[known], before[known], lit[known], new, shares, config)
+        found = _replaced(ratio[known], lit[known], new, shares, config)
         if found is None:  # every light's map is still needed: one came on
             return Jump(None, self.bank.directions[best], float(r[best]))
         m = int(shortlist[found[1]])
         return Jump(found[0], self.bank.directions[m], float(r[m]))
+
+    def _move(
+        self,
+        ratio: npt.NDArray[np.float32],
+        before: npt.NDArray[np.float32],
+        blocks: tuple[npt.NDArray[np.bool_], float, Array, Array],
+        lit: npt.NDArray[np.float32],
+        unit: Array,
+        apart: npt.NDArray[np.bool_],
+        shares: Array,
+    ) -> Jump | None:
+        """The light of those on (``shares``) that jumped to one of the bank's directions
+        ``apart`` from every light's (``unit`` (K, 3)), by the change's correlation with
+        each light moved there (:meth:`_moved`), which the frame must then fit better
+        with it there than where the frame path has it, and whose change must be one of a
+        shadow moved (:func:`_left`); None if none did. ``blocks``: the known blocks, the
+        change's noise floor, and the bank's shadow sums and squares over them."""
+        config = self.config
+        known, floor, c, q = blocks
+        on = np.flatnonzero(shares >= config.min_share)
+        if not len(on):
+            return None
+        moved = self._moved(ratio, before, known, lit[:, on], c, q)
+        moved[:, ~apart] = -np.inf
+        k, best = (int(x) for x in np.unravel_index(int(np.argmax(moved)), moved.shape))
+        if moved[k, best] < config.min_correlation:
+            return None
+        light = int(on[k])
+        here = int(np.argmax(self.bank.directions @ unit[light]))
+        shortlist = np.append(here, np.argsort(-moved[k])[: config.shortlist])
+        new = 1.0 - self.bank.by_block[:, shortlist][known].T
+        only = np.where(np.arange(len(shares)) == light, shares, 0.0)
+        found = _replaced(ratio[known], lit[known], new, only, config)
+        if found is None or found[1] == 0:
+            return None  # it is where the frame path has it (the follow took it there)
+        m = int(shortlist[found[1]])
+        alone = known & (np.delete(lit, light, axis=1) > 0.5).all(axis=1)
+        shadows = 1.0 - lit[:, light], self.bank.by_block[:, m]
+        if not _left(ratio - before, alone, *shadows, floor, config.balance):
+            return None
+        return Jump(light, self.bank.directions[m], float(moved[k, m]))
+
+    def _moved(
+        self,
+        ratio: npt.NDArray[np.float32],
+        before: npt.NDArray[np.float32],
+        known: npt.NDArray[np.bool_],
+        lit: npt.NDArray[np.float32],
+        c: Array,
+        q: Array,
+    ) -> Array:
+        """(K, D) Pearson coefficients over the ``known`` blocks of the change from
+        ``before`` to ``ratio`` with each of K lights (block visibility ``lit`` (B, K))
+        moved to each direction of the bank: its new shadow less its old one, whose sums
+        ``c`` and squares ``q`` (D,) over the known blocks are given. A light that jumped
+        a few degrees leaves a crescent of new shadow beside one of old shadow lit, which
+        the new shadow alone correlates with poorly."""
+        change = np.where(known, ratio - before, 0.0).astype(np.float32)
+        old = np.where(known[:, None], 1.0 - lit, 0.0).astype(np.float32)
+        products = np.vstack([change[None], old.T]) @ self.bank.by_block  # (1 + K, D)
+        n = float(known.sum())
+        d_sum, d_squares = float(change.sum()), float(np.square(change, dtype=np.float64).sum())
+        old_sum = old.sum(axis=0, dtype=np.float64)[:, None]
+        old_squares = np.square(old, dtype=np.float64).sum(axis=0)[:, None]
+        old_change = (old.T @ change).astype(np.float64)[:, None]
+        return pearson(
+            c[None] - old_sum,
+            products[0][None] - old_change,
+            q[None] - 2.0 * products[1:] + old_squares,
+            n,
+            d_sum,
+            d_squares,
+        )
 
     def came_on(
         self,
@@ -197,7 +281,7 @@ class Discovery:
         darkened = self._darkened(ratio, before)
         if darkened is None or not lit.shape[1]:
             return None
-        known, darker, values = darkened
+        known, darker, values, _ = darkened
         shadows = np.where(known[:, None], 1.0 - lit, 0.0).astype(np.float32)
         sums = shadows.sum(axis=0, dtype=np.float64), _squares(shadows)
         r = _correlations(values, shadows[darker], *sums, known)
@@ -206,9 +290,9 @@ class Discovery:
 
     def _darkened(
         self, ratio: npt.NDArray[np.float32], before: npt.NDArray[np.float32]
-    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.intp], npt.NDArray[np.float32]] | None:
+    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.intp], npt.NDArray[np.float32], float] | None:
         """The blocks known in both frames, those of them that darkened past the noise
-        and by how much (negative); None where too few did."""
+        floor and by how much (negative), and that floor; None where too few did."""
         config = self.config
         known = np.isfinite(ratio) & np.isfinite(before)
         if known.sum() < 2:
@@ -221,7 +305,7 @@ class Discovery:
         darker = np.flatnonzero(change < -floor)
         if len(darker) < config.min_blocks:
             return None
-        return known, darker, change[darker].astype(np.float32)
+        return known, darker, change[darker].astype(np.float32), floor
 
     def _shadow_sums(self, known: npt.NDArray[np.bool_]) -> tuple[Array, Array]:
         """The bank's shadow sums ``c = Σs`` and ``q = Σs²`` (D,) over the ``known``
@@ -255,9 +339,45 @@ def _squares(by_block: npt.NDArray[np.float32]) -> Array:
     return np.einsum("bd,bd->d", by_block, by_block, dtype=np.float64)
 
 
+def _left(
+    change: npt.NDArray[np.float32],
+    alone: npt.NDArray[np.bool_],
+    old: npt.NDArray[np.float32],
+    new: npt.NDArray[np.float32],
+    floor: float,
+    balance: float,
+) -> bool:
+    """Whether the (B,) block ``change`` is that of a light moved from its ``old`` shadow
+    to a ``new`` one (block shadows (B,)), over the known blocks no other light shadows
+    (``alone``): where only the old one was it lit up, and where only the new one is it
+    darkened, both past the ``floor`` off the rest's change and by amounts within a
+    factor ``balance`` of each other (a shadow moved keeps its area, so the parts it
+    left and took are alike). A light switched off lights its shadow up and casts none,
+    which the correlation of a move can mistake for another light's: the others' shadows
+    deepen, as their share of the light there is now less."""
+    left = alone & (old > 0.5) & (new < 0.5)
+    came = alone & (new > 0.5) & (old < 0.5)
+    rest = alone & (old < 0.5) & (new < 0.5)
+    if not left.any() or not came.any() or not rest.any():
+        return False
+    # Against the rest's change: a light that went out or came on shifts the exposure.
+    shift = float(np.median(change[rest]))
+    lit, darkened = change[left] - shift, shift - change[came]
+    if lit.mean() <= floor or darkened.mean() <= floor:
+        return False
+    return bool(lit.sum() <= balance * darkened.sum() and darkened.sum() <= balance * lit.sum())
+
+
+def _fitted(before: npt.NDArray[np.float32], lit: npt.NDArray[np.float32]) -> Array:
+    """(K,) shares of the lights (their ``lit`` (B, K)) in a fit of the frame before
+    (``before`` (B,) over the known blocks): a light the solver's last answer brought has
+    no report."""
+    base = np.hstack([np.ones((len(before), 1)), lit])
+    return np.linalg.lstsq(base, before, rcond=None)[0][1:]
+
+
 def _replaced(
     ratio: npt.NDArray[np.float32],
-    before: npt.NDArray[np.float32],
     lit: npt.NDArray[np.float32],
     new: npt.NDArray[np.float32],
     shares: Array,
@@ -265,14 +385,11 @@ def _replaced(
 ) -> tuple[int, int] | None:
     """Of the (S, B) ``new`` maps of the shortlist, over the known blocks of the frame's
     ``ratio`` (B,), the one that best explains it in place of one of the lights (their
-    ``lit`` (B, K)) that were on ``before`` (B,), and that light: ``(light, shortlisted)``,
-    None if none does. The change points at where the frame darkened, which a shadow that
-    overlaps the old one leaves a crescent of; the frame itself says which of the
-    shortlist casts it. A light was on where its reported ``shares`` (K,) say so, or a fit
-    of ``before`` does (a light the solver's last answer brought has no report)."""
+    ``lit`` (B, K)) that were on (their ``shares`` (K,), as reported or fitted), and that
+    light: ``(light, shortlisted)``, None if none does. The change points at where the
+    frame darkened, which a shadow that overlaps the old one leaves a crescent of; the
+    frame itself says which of the shortlist casts it."""
     base = np.hstack([np.ones((len(ratio), 1)), lit])
-    fitted = np.linalg.lstsq(base, before, rcond=None)[0][1:]
-    shares = np.maximum(fitted, shares)
     columns: Array = np.asarray(new, dtype=np.float64)
     squares = np.einsum("sb,sb->s", columns, columns)
     both = _residuals(ratio, base, columns, squares)

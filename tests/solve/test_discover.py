@@ -70,12 +70,29 @@ def test_a_light_that_jumped_is_found_where_it_went(discovery: Discovery) -> Non
     assert discovery.position(found.direction, 1.5 * A) == pytest.approx(1.5 * found.direction)
 
 
+def test_a_light_that_jumped_a_few_degrees_is_found_where_it_went(discovery: Discovery) -> None:
+    # 10 degrees in azimuth: the new shadow overlaps the old, and what darkened is a
+    # crescent beside the old shadow's lit one, which no shadow alone correlates with.
+    rng = np.random.default_rng(5)
+    near = _sky(50, 45)
+    before = _frame([(A, 0.4), (B, 0.3)], rng)
+    after = _frame([(near, 0.4), (B, 0.3)], rng)
+    found = discovery.jumped(after, before, _lit(discovery, [A, B]), np.stack([A, B]), SHARES)
+    assert found is not None
+    assert found.light == 0
+    assert np.degrees(np.arccos(min(1.0, found.direction @ near))) < 3.5
+    # Where the frame path has the light there already (the follow took it), no jump.
+    lit = _lit(discovery, [A, B])
+    assert discovery.jumped(after, before, lit, np.stack([near, B]), SHARES) is None
+
+
 @pytest.mark.parametrize(
     "after",
     [
         pytest.param([(A, 0.2), (B, 0.45)], id="one dims, the other's shadow deepens"),
         pytest.param([(A, 0.4), (B, 0.3)], id="nothing changes"),
         pytest.param([(_sky(52, 33), 0.4), (B, 0.3)], id="one moves a little"),
+        pytest.param([(B, 0.45)], id="one goes out, the other's shadow deepens"),
     ],
 )
 def test_what_is_no_jump(discovery: Discovery, after: list[tuple[np.ndarray, float]]) -> None:
