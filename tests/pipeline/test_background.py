@@ -204,3 +204,25 @@ def test_answers_leave_out_what_the_caller_holds_and_it_fills_them_back() -> Non
             )
     # Each answer carried only the maps and models that changed since the last one.
     assert sent_parts == [([0, 1], [0, 1]), ([1], []), ([2], [2]), ([0, 1], [0, 1])]
+
+
+def test_the_bias_at_rest_is_that_of_an_answer_that_found_its_light_still(live: tuple) -> None:
+    # A frame path of its own on the same estimator and solver, fed answers by hand.
+    shared = live[0]
+    frame_path = LiveEstimator(shared.estimator, shared.background, lag=3)
+    frame_path._take(_answer(0, {0: (0.0, 0.0)}))
+    assert frame_path._rest == {}  # no answer before it to be still since
+    # Three frames on, the answers have it still (1 mm in 0.1 s): its edges' bias there
+    # is the alignment's own.
+    frame_path._take(_answer(3, {0: (0.001, 0.0)}))
+    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 3.001))
+    # Its edges moved it on the frame path in frame 4; the answers, stalled, did not: the
+    # bias on the frame of their next is their lag, and the one at rest is kept.
+    frame_path._moved[0] = 4
+    frame_path._take(_answer(6, {0: (0.001, 0.0)}))
+    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 3.001))
+    # Nor does an answer that moved it (5 cm) find it at rest; one that drops it drops it.
+    frame_path._take(_answer(9, {0: (0.051, 0.0)}))
+    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 3.001))
+    frame_path._take(_answer(12, {1: (1.0, 1.0)}))
+    assert frame_path._rest == {}
