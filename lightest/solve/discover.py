@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from lightest.shadows.candidates import candidate_lights
+from lightest.solve.align import at_distance
 from lightest.solve.correlate import pearson
 
 if TYPE_CHECKING:
@@ -170,16 +171,16 @@ class Discovery:
         darkened = self._darkened(ratio, before)
         if darkened is None:
             return None
-        known, darker, values, floor = darkened
+        known, darker, change, floor = darkened
         c, q = self._shadow_sums(known)
         unit = directions / np.linalg.norm(directions, axis=1)[:, None]
         nearest = (self.bank.directions @ unit.T).max(axis=1, initial=-1.0)
         apart = nearest < np.cos(np.radians(config.apart_deg))
         shares = np.maximum(_fitted(before[known], lit[known]), shares)
-        moved = self._move(ratio, before, (known, floor, c, q), lit, unit, apart, shares)
+        moved = self._move(ratio, change, (known, floor, c, q), lit, unit, apart, shares)
         if moved is not None:
             return moved
-        r = _correlations(values, self.bank.by_block[darker], c, q, known)
+        r = _correlations(change[darker], self.bank.by_block[darker], c, q, known)
         best = int(np.argmax(r))
         if r[best] < config.min_correlation:
             return None  # no new shadow
@@ -198,7 +199,7 @@ class Discovery:
     def _move(
         self,
         ratio: npt.NDArray[np.float32],
-        before: npt.NDArray[np.float32],
+        change: npt.NDArray[np.float32],
         blocks: tuple[npt.NDArray[np.bool_], float, Array, Array],
         lit: npt.NDArray[np.float32],
         unit: Array,
@@ -209,14 +210,16 @@ class Discovery:
         ``apart`` from every light's (``unit`` (K, 3)), by the change's correlation with
         each light moved there (:meth:`_moved`), which the frame must then fit better
         with it there than where the frame path has it, and whose change must be one of a
-        shadow moved (:func:`_left`); None if none did. ``blocks``: the known blocks, the
-        change's noise floor, and the bank's shadow sums and squares over them."""
+        shadow moved (:func:`_left`); None if none did. ``change``: the frame's (B,) block
+        ratio ``ratio`` less the last frame's (0 where either is unknown); ``blocks``: the
+        known blocks, the change's noise floor, and the bank's shadow sums and squares over
+        them."""
         config = self.config
         known, floor, c, q = blocks
         on = np.flatnonzero(shares >= config.min_share)
         if not len(on):
             return None
-        moved = self._moved(ratio, before, known, lit[:, on], c, q)
+        moved = self._moved(change, known, lit[:, on], c, q)
         moved[:, ~apart] = -np.inf
         k, best = (int(x) for x in np.unravel_index(int(np.argmax(moved)), moved.shape))
         if moved[k, best] < config.min_correlation:
@@ -232,37 +235,33 @@ class Discovery:
         m = int(shortlist[found[1]])
         alone = known & (np.delete(lit, light, axis=1) > 0.5).all(axis=1)
         shadows = 1.0 - lit[:, light], self.bank.by_block[:, m]
-        if not _left(ratio - before, alone, *shadows, floor, config.balance):
+        if not _left(change, alone, *shadows, floor, config.balance):
             return None
         return Jump(light, self.bank.directions[m], float(moved[k, m]))
 
     def _moved(
         self,
-        ratio: npt.NDArray[np.float32],
-        before: npt.NDArray[np.float32],
+        change: npt.NDArray[np.float32],
         known: npt.NDArray[np.bool_],
         lit: npt.NDArray[np.float32],
         c: Array,
         q: Array,
     ) -> Array:
-        """(K, D) Pearson coefficients over the ``known`` blocks of the change from
-        ``before`` to ``ratio`` with each of K lights (block visibility ``lit`` (B, K))
-        moved to each direction of the bank: its new shadow less its old one, whose sums
-        ``c`` and squares ``q`` (D,) over the known blocks are given. A light that jumped
-        a few degrees leaves a crescent of new shadow beside one of old shadow lit, which
-        the new shadow alone correlates with poorly."""
-        change = np.where(known, ratio - before, 0.0).astype(np.float32)
-        old = np.where(known[:, None], 1.0 - lit, 0.0).astype(np.float32)
+        """(K, D) Pearson coefficients over the ``known`` blocks of the (B,) ``change`` (0
+        elsewhere) with each of K lights (block visibility ``lit`` (B, K)) moved to each
+        direction of the bank: its new shadow less its old one, whose sums ``c`` and
+        squares ``q`` (D,) over the known blocks are given. A light that jumped a few
+        degrees leaves a crescent of new shadow beside one of old shadow lit, which the new
+        shadow alone correlates with poorly."""
+        old, old_sum, old_squares = _known_shadows(lit, known)
         products = np.vstack([change[None], old.T]) @ self.bank.by_block  # (1 + K, D)
         n = float(known.sum())
         d_sum, d_squares = float(change.sum()), float(np.square(change, dtype=np.float64).sum())
-        old_sum = old.sum(axis=0, dtype=np.float64)[:, None]
-        old_squares = np.square(old, dtype=np.float64).sum(axis=0)[:, None]
         old_change = (old.T @ change).astype(np.float64)[:, None]
         return pearson(
-            c[None] - old_sum,
+            c[None] - old_sum[:, None],
             products[0][None] - old_change,
-            q[None] - 2.0 * products[1:] + old_squares,
+            q[None] - 2.0 * products[1:] + old_squares[:, None],
             n,
             d_sum,
             d_squares,
@@ -281,10 +280,9 @@ class Discovery:
         darkened = self._darkened(ratio, before)
         if darkened is None or not lit.shape[1]:
             return None
-        known, darker, values, _ = darkened
-        shadows = np.where(known[:, None], 1.0 - lit, 0.0).astype(np.float32)
-        sums = shadows.sum(axis=0, dtype=np.float64), _squares(shadows)
-        r = _correlations(values, shadows[darker], *sums, known)
+        known, darker, change, _ = darkened
+        shadows, sums, squares = _known_shadows(lit, known)
+        r = _correlations(change[darker], shadows[darker], sums, squares, known)
         best = int(np.argmax(r))
         return best if r[best] >= self.config.min_correlation else None
 
@@ -292,7 +290,8 @@ class Discovery:
         self, ratio: npt.NDArray[np.float32], before: npt.NDArray[np.float32]
     ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.intp], npt.NDArray[np.float32], float] | None:
         """The blocks known in both frames, those of them that darkened past the noise
-        floor and by how much (negative), and that floor; None where too few did."""
+        floor, the change (0 where either frame's block is unknown) and that floor; None
+        where too few darkened."""
         config = self.config
         known = np.isfinite(ratio) & np.isfinite(before)
         if known.sum() < 2:
@@ -305,7 +304,7 @@ class Discovery:
         darker = np.flatnonzero(change < -floor)
         if len(darker) < config.min_blocks:
             return None
-        return known, darker, change[darker].astype(np.float32), floor
+        return known, darker, change.astype(np.float32), floor
 
     def _shadow_sums(self, known: npt.NDArray[np.bool_]) -> tuple[Array, Array]:
         """The bank's shadow sums ``c = Σs`` and ``q = Σs²`` (D,) over the ``known``
@@ -317,7 +316,7 @@ class Discovery:
     def position(self, direction: Array, old: Array) -> Array:
         """A light at ``old`` moved to ``direction`` from the centre, at the same distance."""
         centre = self.bank.centre
-        return centre + direction * float(np.linalg.norm(old - centre))
+        return at_distance(centre + direction, centre, np.linalg.norm(old - centre))
 
 
 def _correlations(
@@ -337,6 +336,15 @@ def _correlations(
 def _squares(by_block: npt.NDArray[np.float32]) -> Array:
     """Per direction, the sum of the squares of its shadow over the (B, D) blocks."""
     return np.einsum("bd,bd->d", by_block, by_block, dtype=np.float64)
+
+
+def _known_shadows(
+    lit: npt.NDArray[np.float32], known: npt.NDArray[np.bool_]
+) -> tuple[npt.NDArray[np.float32], Array, Array]:
+    """The (B, K) shadows of K lights of block visibility ``lit`` on the ``known`` blocks
+    (0 elsewhere), and each one's sum and sum of squares (K,) there."""
+    shadows = np.where(known[:, None], 1.0 - lit, 0.0).astype(np.float32)
+    return shadows, shadows.sum(axis=0, dtype=np.float64), _squares(shadows)
 
 
 def _left(

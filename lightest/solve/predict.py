@@ -59,30 +59,35 @@ class Answer(NamedTuple):
 def velocities(earlier: Answer, later: Answer, config: PredictConfig) -> dict[int, Array]:
     """Velocities (m/s, (3,)) of the lights of both answers that moved at a lamp's speed
     between them, by id (see :func:`steady`)."""
-    elapsed = later.timestamp - earlier.timestamp
-    if not config.enabled or elapsed <= 0:
+    if not config.enabled:
         return {}
-    out = {}
-    for light_id, position in later.positions.items():
-        before = earlier.positions.get(light_id)
-        if before is None:
-            continue
-        velocity = (position - before) / elapsed
-        if config.min_speed <= np.linalg.norm(velocity) <= config.max_speed:
-            out[light_id] = velocity
-    return out
+    return {
+        light_id: velocity
+        for light_id, velocity in _between(earlier, later).items()
+        if config.min_speed <= np.linalg.norm(velocity) <= config.max_speed
+    }
 
 
 def still(earlier: Answer, later: Answer, config: PredictConfig) -> set[int]:
     """Ids of the lights of both answers that moved slower than ``config.min_speed``
     between them (re-estimation, not motion)."""
-    elapsed = later.timestamp - earlier.timestamp
     return {
         light_id
+        for light_id, velocity in _between(earlier, later).items()
+        if np.linalg.norm(velocity) < config.min_speed
+    }
+
+
+def _between(earlier: Answer, later: Answer) -> dict[int, Array]:
+    """Velocities (m/s, (3,)) of all the lights of both answers, by id; none between
+    answers out of order."""
+    elapsed = later.timestamp - earlier.timestamp
+    if elapsed <= 0:
+        return {}
+    return {
+        light_id: (position - earlier.positions[light_id]) / elapsed
         for light_id, position in later.positions.items()
         if light_id in earlier.positions
-        and np.linalg.norm(position - earlier.positions[light_id])
-        < config.min_speed * max(elapsed, 0.0)
     }
 
 
