@@ -1,15 +1,17 @@
 """Small light moves by Gauss-Newton on shadow-edge alignment, a few renders a step.
 
-Where a light's shadow is alone (no other light's shadow there), its edge in the frame is
-where the ratio crosses halfway between lit and that shadow's depth. Each such observed edge
-sample should lie on the edge of the light's rendered shadow, so its signed distance to the
-rendered edge (in samples) is a residual. Moving the light moves the rendered edge smoothly,
-by an amount each sample's silhouette point sets (a point low on an occluder moves its
-shadow little, a high one much): the residuals' derivatives by the light's position are
-taken from maps rendered a little off it, across the direction from the scene centre, where
-shadows resolve a move best (along it they hardly change, and the joint falloff fit fixes
-the distance). One step is a robust, damped least-squares solve of those two coordinates:
-three maps in one render call, two distance transforms each, no search.
+Where a light's shadow falls, its edge in the frame is where the ratio crosses halfway
+between lit and that shadow's depth, both taken within a region that the same other lights
+shadow (inside another light's shadow, the lit level is lower, the depth the same). Each
+such observed edge sample should lie on the edge of the light's rendered shadow, so its
+signed distance to the rendered edge (in samples) is a residual. Moving the light moves the
+rendered edge smoothly, by an amount each sample's silhouette point sets (a point low on an
+occluder moves its shadow little, a high one much): the residuals' derivatives by the
+light's position are taken from maps rendered a little off it, across the direction from
+the scene centre, where shadows resolve a move best (along it they hardly change, and the
+joint falloff fit fixes the distance). One step is a robust, damped least-squares solve of
+those two coordinates: three maps in one render call, two distance transforms each, no
+search.
 """
 
 from __future__ import annotations
@@ -145,29 +147,40 @@ def _neighbours(grid: SampleGrid, samples: npt.NDArray[np.intp]) -> npt.NDArray[
     return np.stack([index[rows + 1 + dr, cols + 1 + dc] for dr, dc in steps], axis=1)
 
 
+#: Fewest samples on each side of a light's rendered shadow edge in one region (see
+#: :func:`observed_edge`) whose medians tell its lit and shadowed levels there.
+MIN_REGION_SIDE = 8
+
+
 def observed_edge(
     delta: npt.NDArray[np.float32],
     model: EdgeModel,
-    alone: npt.NDArray[np.bool_],
+    regions: npt.NDArray[np.integer],
     *,
     min_depth: float = 0.05,
 ) -> npt.NDArray[np.bool_]:
     """(M,) of the model's samples, those just inside the light's shadow edge in the
-    frame: among the ``alone`` ones (no other light's shadow), those below halfway between
-    the median ratios outside and inside the light's rendered shadow there, next to a known
-    one above it. None where the two medians differ by less than ``min_depth`` (the light
-    is out)."""
+    frame: in each of the ``regions`` (N,) (samples of one value see the same other
+    lights' shadows; negative: not used), those below halfway between the median ratios
+    outside and inside the light's rendered shadow there, next to a known one above it.
+    A region whose two medians differ by less than ``min_depth`` shows no shadow of this
+    light (none where no region does: the light is out)."""
     near = np.asarray(delta[model.samples], dtype=np.float32)
-    known = alone[model.samples] & np.isfinite(near)
+    region = np.asarray(regions)[model.samples]
+    known = (region >= 0) & np.isfinite(near)
     shadow = model.distances[0] < 0
-    inside, outside = known & shadow, known & ~shadow
-    if not inside.any() or not outside.any():
-        return np.zeros_like(shadow)
-    lit, shaded = float(np.median(near[outside])), float(np.median(near[inside]))
-    if lit - shaded < min_depth:
-        return np.zeros_like(shadow)  # no shadow of this light in the frame
-    dark = known & (near < 0.5 * (lit + shaded))
-    bright = np.append(known & ~dark, False)  # the last: no neighbour there
+    dark, used = np.zeros_like(shadow), np.zeros_like(shadow)
+    for value in np.unique(region[known]):
+        here = known & (region == value)
+        inside, outside = here & shadow, here & ~shadow
+        if inside.sum() < MIN_REGION_SIDE or outside.sum() < MIN_REGION_SIDE:
+            continue
+        lit, shaded = float(np.median(near[outside])), float(np.median(near[inside]))
+        if lit - shaded < min_depth:
+            continue  # no shadow of this light here
+        dark |= here & (near < 0.5 * (lit + shaded))
+        used |= here
+    bright = np.append(used & ~dark, False)  # the last: no neighbour there
     # Next to a known lit sample (diagonals included): unknown samples make no edge.
     rows = np.flatnonzero(dark)
     edge = np.zeros_like(dark)
@@ -179,16 +192,17 @@ def edge_move(
     model: EdgeModel,
     delta: npt.NDArray[np.float32],
     *,
-    alone: npt.NDArray[np.bool_] | None = None,
+    regions: npt.NDArray[np.integer] | None = None,
     config: AlignConfig | None = None,
 ) -> tuple[Array, int]:
     """The move (3,) off ``model.position`` that one Gauss-Newton step puts the light's
     shadow edge on the (N,) ratio map ``delta``'s, and the edge samples it used (zero
-    move with fewer than ``config.min_edge``). No render: the frame path can take it."""
+    move with fewer than ``config.min_edge``); ``regions``: see :func:`observed_edge`
+    (one region of all samples if None). No render: the frame path can take it."""
     config = AlignConfig() if config is None else config
-    alone = np.ones(len(delta), dtype=bool) if alone is None else alone
+    regions = np.zeros(len(delta), dtype=np.int64) if regions is None else regions
     distances = model.distances
-    edge = observed_edge(delta, model, alone, min_depth=config.min_depth)
+    edge = observed_edge(delta, model, regions, min_depth=config.min_depth)
     edge &= np.abs(distances[0]) <= config.band
     count = int(edge.sum())
     if count < config.min_edge:
@@ -213,19 +227,20 @@ def align_step(
     render: Render,
     grid: SampleGrid,
     *,
-    alone: npt.NDArray[np.bool_] | None = None,
+    regions: npt.NDArray[np.integer] | None = None,
     centre: npt.ArrayLike | None = None,
     config: AlignConfig | None = None,
 ) -> Aligned:
     """One Gauss-Newton step of the light at ``position`` (3,) toward where its shadow's
-    edge is in the (N,) ratio map ``delta``. ``alone`` (N,): samples no other light shadows
-    (and far enough from their edges; all if None); ``grid``: the samples' layout."""
+    edge is in the (N,) ratio map ``delta``. ``regions`` (N,): which other lights shadow
+    each sample (see :func:`observed_edge`; one region of all if None); ``grid``: the
+    samples' layout."""
     config = AlignConfig() if config is None else config
     position = np.asarray(position, dtype=np.float64)
     axes, off = edge_maps(position, centre, config.offset)
     maps = render(np.concatenate([position[None], off]))
     model = edge_model(position, axes, maps, grid, config)
     delta = np.asarray(delta, dtype=np.float32)
-    move, count = edge_move(model, delta, alone=alone, config=config)
+    move, count = edge_move(model, delta, regions=regions, config=config)
     own = np.asarray(maps[0], dtype=np.float32)
     return Aligned(position + move, own, float(np.linalg.norm(move)), count)

@@ -233,7 +233,8 @@ class Discovery:
         if found is None or found[1] == 0:
             return None  # it is where the frame path has it (the follow took it there)
         m = int(shortlist[found[1]])
-        alone = known & (np.delete(lit, light, axis=1) > 0.5).all(axis=1)
+        others = (shares >= config.min_share) & (np.arange(len(shares)) != light)
+        alone = known & (lit[:, others] > 0.5).all(axis=1)  # the faint cast no shadow
         shadows = 1.0 - lit[:, light], self.bank.by_block[:, m]
         if not _left(change, alone, *shadows, floor, config.balance):
             return None

@@ -88,13 +88,15 @@ def answer_edges(
     if not config.enabled or solver.render is None or solver.grid is None:
         return {}
     align = config.align(solver.config.align)
+    casting = solver.casting(lights, delta)
     out = {}
     for k, light in enumerate(lights):
         model = built.get(light.id)
         if model is None or _off(light, model) > config.rebuild:
             model, _ = _edge_model(solver, light.fitted, align, light.visibility)
         built[light.id] = model
-        move, count = edge_move(model, delta, alone=solver.alone(lights, k), config=align)
+        regions = solver.regions(lights, k, casting)
+        move, count = edge_move(model, delta, regions=regions, config=align)
         out[light.id] = Edges(model, move if count >= align.min_edge else None)
     for light_id in set(built) - set(out):
         del built[light_id]
@@ -120,12 +122,14 @@ def follow(
     :class:`Edges`)."""
     align = config.align(solver.config.align)
     rest = {} if rest is None else rest
+    casting = solver.casting(answered, delta)
     out = list(lights)
     for k, light in enumerate(lights):
         known = edges.get(light.id)
         if known is None or _off(light, known.model) > config.rebuild:
             continue  # no edges, or found elsewhere since
-        move, count = edge_move(known.model, delta, alone=solver.alone(answered, k), config=align)
+        regions = solver.regions(answered, k, casting)
+        move, count = edge_move(known.model, delta, regions=regions, config=align)
         if count < align.min_edge:
             continue  # the shadow left the band its edge model covers: a jump, or out
         axes, origin, bias = known.model.axes, known.model.position, known.bias
@@ -170,7 +174,8 @@ def placed(
         return position, solver.render(position[None])[0].astype(np.float32)
     align = config.align(solver.config.align)
     model, own = _edge_model(solver, position, align)
-    move, count = edge_move(model, delta, alone=solver.alone(lights, k), config=align)
+    regions = solver.regions(lights, k, solver.casting(lights, delta))
+    move, count = edge_move(model, delta, regions=regions, config=align)
     if count < align.min_edge:
         return position, own
     position = position + move

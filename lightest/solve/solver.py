@@ -90,8 +90,9 @@ if TYPE_CHECKING:
 
 #: Samples from the plane's border within which an edge may be the border's, not a shadow's.
 INTERIOR_SAMPLES = 2
-#: How many pixel sets lit by all lights but one are remembered (by the lights' positions).
-REMEMBERED_OTHERS_LIT = 8
+#: How many sets of lights' shadows (which shadow each pixel, each one's own) are
+#: remembered, by the lights' positions.
+REMEMBERED_SHADOWS = 8
 
 T = TypeVar("T")
 
@@ -253,10 +254,11 @@ class LightSolver:
         self._interior = None if grid is None else grid.interior(INTERIOR_SAMPLES)
         self.config = SolverConfig() if config is None else config
         self.state = SolverState()
-        # Memos keyed by values, not identities: the falloff on the fit's pixels, and the
-        # pixels lit by all lights but one.
+        # Memos keyed by values, not identities: the falloff on the fit's pixels, and which
+        # of a set of lights shadow each pixel.
         self._gains: tuple[bytes, Array] | None = None
-        self._others_lit: dict[bytes, npt.NDArray[np.bool_]] = {}
+        self._shadowed: dict[bytes, tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]] = {}
+        self._own: dict[bytes, list[npt.NDArray[np.intp]]] = {}
 
     def reset(self) -> None:
         """Forget the lights (a cut in the recording)."""
@@ -401,7 +403,8 @@ class LightSolver:
         reported = fit.values[1:] >= config.min_reported
         faint = reported & (fit.values[1:] < config.unseen_share)
         if faint.any():
-            reported &= ~_own_shadows_lit(lights, faint, now.delta, 1.0 - config.min_reported)
+            own = self._own_shadows(lights)
+            reported &= ~_own_shadows_lit(own, faint, now.delta, 1.0 - config.min_reported)
         return shares, colors, kelvin, reported
 
     def _frame(self, ratios: FrameRatios) -> _Frame:
@@ -616,21 +619,23 @@ class LightSolver:
         cost = config.budget.align_cost
         changed: list[TrackedLight] = []
         joint_passes = state.joint_passes
-        for k, light_id in enumerate(chosen):
-            light = state.light(light_id)
+        lights = [state.light(i) for i in chosen]
+        casting = None
+        for k, light in enumerate(lights):
             if not light.aligning or light.search is not None:
                 continue
             if units < cost:
                 break
             units -= cost
             start = light.fitted if light.velocity is None else light.fitted + light.velocity
-            alone = self.alone([state.light(i) for i in chosen], k)
+            if casting is None:
+                casting = self.casting(lights, delta)
             step = align_step(
                 start,
                 delta,
                 self.render,
                 self.grid,
-                alone=alone,
+                regions=self.regions(lights, k, casting),
                 centre=self.centre,
                 config=config.align,
             )
@@ -960,26 +965,83 @@ class LightSolver:
         ``config.drift.clearance`` samples from the edges of those shadows (the real shadow
         of a moving light overruns its map there, and would read as a move); None without
         other lights."""
-        if not others:
-            return None
-        key = b"".join(light.fitted.tobytes() for light in others)
-        if key not in self._others_lit:
-            shadowed = np.logical_or.reduce([o.visibility < SHADOW_LEVEL for o in others])
+        return None if not others else self._shadowed_by(others)[0] == 0
+
+    def _shadowed_by(
+        self, others: Sequence[TrackedLight]
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """(N,) which of the ``others`` shadow each pixel, a bit each, -1 within
+        ``config.drift.clearance`` samples of the edge of any of their shadows; and that,
+        -1 off the plane's interior too."""
+
+        def shadowed() -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+            shadows = [o.visibility < SHADOW_LEVEL for o in others]
+            which = np.zeros(len(shadows[0]), dtype=np.int64)
+            for bit, shadow in enumerate(shadows):
+                which |= shadow.astype(np.int64) << bit
             clearance = self.config.drift.clearance
             if self.grid is not None and clearance > 0:
-                shadowed |= self.grid.edge_band(shadowed, clearance)
-            if len(self._others_lit) >= REMEMBERED_OTHERS_LIT:
-                self._others_lit.pop(next(iter(self._others_lit)))
-            self._others_lit[key] = ~shadowed
-        return self._others_lit[key]
+                near = np.logical_or.reduce([self.grid.edge_band(x, clearance) for x in shadows])
+                which[near] = -1
+            inside = which if self._interior is None else np.where(self._interior, which, -1)
+            return which, inside
 
-    def alone(self, lights: Sequence[TrackedLight], k: int) -> npt.NDArray[np.bool_] | None:
-        """(N,) samples inside the plane (off its rim) where the ``k``-th of ``lights``
-        casts the only shadow, as :meth:`lit_by` clears them; None without a grid."""
+        return _remembered(self._shadowed, _positions(others), shadowed)
+
+    def _own_shadows(self, lights: Sequence[TrackedLight]) -> list[npt.NDArray[np.intp]]:
+        """Each light's own shadow: the pixels its map shadows and no other's does."""
+
+        def own() -> list[npt.NDArray[np.intp]]:
+            shadows = np.stack([light.visibility < SHADOW_LEVEL for light in lights])
+            only = shadows.sum(axis=0) == 1
+            return [np.flatnonzero(shadow & only) for shadow in shadows]
+
+        return _remembered(self._own, _positions(lights), own)
+
+    def casting(
+        self, lights: Sequence[TrackedLight], delta: npt.NDArray[np.float32]
+    ) -> npt.NDArray[np.bool_]:
+        """(K,) whether each of ``lights`` casts a shadow on the ratio map ``delta``: not
+        one whose own shadow is lit there (a faint light the selection keeps, one gone
+        out), whose map, often large, would hide the others' edges in :meth:`regions`."""
+        if not lights:
+            return np.zeros(0, dtype=bool)
+        level = 1.0 - self.config.intensity.min_reported
+        every = np.ones(len(lights), dtype=bool)
+        return ~_own_shadows_lit(self._own_shadows(lights), every, delta, level)
+
+    def regions(
+        self,
+        lights: Sequence[TrackedLight],
+        k: int,
+        casting: npt.NDArray[np.bool_] | None = None,
+    ) -> npt.NDArray[np.int64] | None:
+        """(N,) for the edges of the ``k``-th of ``lights``: which of the others
+        ``casting`` a shadow (:meth:`casting`; all if None) shadow each sample inside the
+        plane, a bit each (0: none; the depth of the light's own shadow is the same in
+        each region, its lit level not); -1 off the plane's rim and near the others'
+        shadow edges, where their maps may be off (:meth:`lit_by`). None without a grid."""
         if self._interior is None:
             return None
-        lit = self.lit_by([x for j, x in enumerate(lights) if j != k])
-        return self._interior if lit is None else self._interior & lit
+        others = [x for j, x in enumerate(lights) if j != k and (casting is None or casting[j])]
+        if not others:
+            return np.where(self._interior, 0, -1)
+        return self._shadowed_by(others)[1]
+
+
+def _positions(lights: Sequence[TrackedLight]) -> bytes:
+    """A memo's key for a set of lights' maps: where they were rendered."""
+    return b"".join(light.fitted.tobytes() for light in lights)
+
+
+def _remembered(memo: dict[bytes, T], key: bytes, compute: Callable[[], T]) -> T:
+    """``memo[key]``, computed first if missing (the oldest of ``REMEMBERED_SHADOWS``
+    forgotten)."""
+    if key not in memo:
+        if len(memo) >= REMEMBERED_SHADOWS:
+            memo.pop(next(iter(memo)))
+        memo[key] = compute()
+    return memo[key]
 
 
 #: Fewest samples of a light's own shadow that tell whether a frame shows it.
@@ -987,21 +1049,19 @@ MIN_OWN_SHADOW = 16
 
 
 def _own_shadows_lit(
-    lights: Sequence[TrackedLight],
+    own: Sequence[npt.NDArray[np.intp]],
     which: npt.NDArray[np.bool_],
     delta: npt.NDArray[np.float32],
     level: float,
 ) -> npt.NDArray[np.bool_]:
-    """(K,) whether each of the ``which`` lights' shadow, where no other light's map has
-    one, is lit in the ratio ``delta``: its median at or over ``level`` (False for the
-    others, and where fewer than ``MIN_OWN_SHADOW`` samples tell). Not
-    :meth:`LightSolver.alone`: its clearance from the others' shadow edges leaves nothing
+    """(K,) whether each of the ``which`` lights' ``own`` shadow (its pixels no other
+    light's map shadows) is lit in the ratio ``delta``: its median at or over ``level``
+    (False for the others, and where fewer than ``MIN_OWN_SHADOW`` samples tell). Not
+    :meth:`LightSolver.regions`: its clearance from the others' shadow edges leaves nothing
     of a shadow that lies mostly inside another's, which is the one this asks about."""
-    shadows = np.stack([light.visibility < SHADOW_LEVEL for light in lights])
-    only = shadows.sum(axis=0) == 1
-    lit = np.zeros(len(lights), dtype=bool)
+    lit = np.zeros(len(own), dtype=bool)
     for k in np.flatnonzero(which):
-        values = delta[shadows[k] & only]
+        values = delta[own[k]]
         values = values[np.isfinite(values)]
         lit[k] = len(values) >= MIN_OWN_SHADOW and float(np.median(values)) >= level
     return lit

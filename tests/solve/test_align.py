@@ -29,7 +29,7 @@ def test_steps_bring_the_shadow_edge_onto_the_frames(scene, truth, offset: float
             delta,
             scene.render,
             scene.grid,
-            alone=scene.grid.interior(2),
+            regions=np.where(scene.grid.interior(2), 0, -1),
             centre=np.zeros(3),
         )
         assert step.edge > 200

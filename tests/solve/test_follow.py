@@ -46,7 +46,8 @@ def test_one_step_off_the_answers_map_finds_where_the_light_went(scene, truth, m
     axes, off = edge_maps(start, np.zeros(3), config.offset)
     maps = scene.render(np.concatenate([start[None], off]))
     model = edge_model(start, axes, maps, scene.grid, config)
-    step, count = edge_move(model, delta, alone=scene.grid.interior(2), config=config)
+    regions = np.where(scene.grid.interior(2), 0, -1)
+    step, count = edge_move(model, delta, regions=regions, config=config)
     assert count > 200
     # Half a sample of edge is ~2 cm of lateral error (see test_align.py). One step on maps
     # linearised at the start falls short of a long move, whose edges left the maps' band:
@@ -110,3 +111,35 @@ def test_a_light_its_answers_left_behind_is_followed_off_its_bias_at_rest(scene,
     lag_error = _lateral_error(lagging[0].position, now)
     assert lag_error > 0.05
     assert _lateral_error(resting[0].position, now) < 0.5 * lag_error
+
+
+def test_a_light_whose_shadow_falls_in_anothers_is_followed_on_its_edges_there(
+    scene, truth
+) -> None:
+    # A nearer light's shadow covers all of the moving one's: its edges are then measured
+    # against the lit level inside that shadow. Measured only where no other light shadows
+    # (as before), it had no edge, and it stayed behind (seeds 107-2 and 117-1 of the
+    # motion suite: there, the cover was a faint light's).
+    solver, light, answered, _, rng = _answered(scene, truth, 8)
+    near = truth.light_at(1.2, 55, 35)
+    answered = [answered[0], _tracked(scene, 1, near)]
+    shadow = answered[0].visibility < 0.5
+    assert (solver.regions(answered, 0)[shadow] == 0).mean() < 0.05  # none alone
+    both = np.stack([light, near])
+    delta = truth.ratio_map(scene.maps(both), [0.35, 0.25], rng)
+    edges = answer_edges(solver, answered, delta, {}, FollowConfig())
+    moved = light + 0.1 * lateral_axes(light, np.zeros(3))[0]
+    frame = truth.ratio_map(scene.maps(np.stack([moved, near])), [0.35, 0.25], rng)
+    out = follow(solver, answered, answered, edges, frame, {0}, FollowConfig())
+    assert _lateral_error(out[0].position, moved) < 0.5 * 0.1
+
+
+def test_a_faint_light_casts_no_shadow_that_hides_the_others_edges(scene, truth) -> None:
+    # The answers keep a light the selection chose whose shadow the frame does not show
+    # (its share is under the reported one): its map must not cut up the others' regions.
+    solver, light, answered, _, rng = _answered(scene, truth, 9)
+    answered = [answered[0], _tracked(scene, 1, truth.light_at(1.2, 55, 35))]
+    delta = truth.ratio_map(scene.maps(light[None]), [0.4], rng)
+    casting = solver.casting(answered, delta)
+    np.testing.assert_array_equal(casting, [True, False])
+    np.testing.assert_array_equal(solver.regions(answered, 0, casting) >= 0, scene.grid.interior(2))
