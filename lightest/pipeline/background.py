@@ -358,6 +358,7 @@ class LiveEstimator:
         self._steady: dict[int, npt.NDArray[np.float64]] = {}  # those carried on
         self.follow = FollowConfig() if follow is None else follow
         self._edges: dict[int, Edges] = {}  # the last answer's
+        self._built: dict[int, EdgeModel] = {}  # moving lights' edges, built here
         # By id, the edges' bias on the frame of the last answer that found the light at
         # rest (see _rested), and the last frame whose edges moved it here.
         self._rest: dict[int, npt.NDArray[np.float64]] = {}
@@ -405,6 +406,7 @@ class LiveEstimator:
                 self._velocity,
                 self.follow,
                 self._rest,
+                self._built,
             )
             moved = (x.id for x, y in zip(carried, lights, strict=True) if x is not y)
             self._moved |= dict.fromkeys(moved, frame.index)
@@ -427,7 +429,8 @@ class LiveEstimator:
         self.background.reset()
         self._lights = None
         self._answer = None
-        self._velocity, self._steady, self._edges, self._rest, self._moved = {}, {}, {}, {}, {}
+        self._velocity, self._steady, self._edges, self._built = {}, {}, {}, {}
+        self._rest, self._moved = {}, {}
         self._found, self._gone, self._blocks, self._lit, self._shares = {}, {}, None, None, {}
         self._count = 0
         self.solved_frame = -1
@@ -465,15 +468,20 @@ class LiveEstimator:
 
     def _rested(self, still: set[int], edges: dict[int, Edges], ids: set[int]) -> None:
         """Keep the edges' bias of the lights at rest: ``still`` from the answer before to
-        this one, and not moved here by their edges since the frame of the one before. The
-        bias is then the alignment's own, not the lag of answers that a light moving on
-        left behind, or that have not yet seen it move (:class:`~lightest.solve.follow.Edges`)."""
+        this one, not moved here by their edges since the frame of the one before, and
+        whose edges say the same on both answers' frames (to ``follow.rest_tolerance``).
+        The bias is then the alignment's own, not the lag of answers that a light moving on
+        left behind, or that have not yet seen it move (:class:`~lightest.solve.follow.Edges`):
+        answers that stall on a lamp find it still, and its edges moved on since."""
         resting = {
             light_id: bias
             for light_id in still
             if self._moved.get(light_id, -1) < self.solved_frame
             and light_id in edges
             and (bias := edges[light_id].bias) is not None
+            and (before := self._edges.get(light_id)) is not None
+            and before.bias is not None
+            and np.linalg.norm(bias - before.bias) <= self.follow.rest_tolerance
         }
         self._rest = {i: bias for i, bias in self._rest.items() if i in ids} | resting
         self._moved = {i: seen for i, seen in self._moved.items() if i in ids}

@@ -8,7 +8,8 @@ says where the lamp is across the ray from the scene centre, which is where shad
 resolve a move: one Gauss-Newton step aligns the light's shadow edge with the frame's on
 maps rendered once per map (:func:`~lightest.solve.align.edge_move`, no render a frame),
 and that part of its position is taken from the frame (:func:`followed`); along the ray,
-where shadows hardly change, the velocity keeps it.
+where shadows hardly change, the velocity keeps it. A moving light predicted farther from
+its answer than its edges reach has them built where it is predicted (one render).
 
 The solver's process builds each light's edges when its map moves and measures them on the
 frame it answered for (:func:`answer_edges`): what the edges say there is the alignment's
@@ -50,14 +51,19 @@ class FollowConfig:
     this far (shorter moves are the alignment's noise); ``rebuild`` (m): a light's edges
     are built again once its map moved farther (the joint fit moves a still light's map by
     millimetres whenever another light changes, which its bias absorbs; a light found
-    farther off its edges is not followed on them). The rest of the alignment's options
-    are the solver's (:class:`~lightest.solve.align.AlignConfig`). ``enabled``: off, lights
-    are carried on their velocities alone."""
+    farther off its edges is not followed on them); ``relinearise`` (m): a moving light
+    predicted farther from the edges at hand has them built where it is predicted (one
+    render); ``rest_tolerance`` (m): the most its edges may say differently on two
+    answers' frames for the bias of the later to be taken as its bias at rest. The rest of
+    the alignment's options are the solver's (:class:`~lightest.solve.align.AlignConfig`).
+    ``enabled``: off, lights are carried on their velocities alone."""
 
     offset: float = 0.25
     max_step: float = 0.3
     dead_zone: float = 0.03
     rebuild: float = 0.02
+    relinearise: float = 0.05
+    rest_tolerance: float = 0.01
     enabled: bool = True
 
     def align(self, base: AlignConfig) -> AlignConfig:
@@ -112,36 +118,73 @@ def follow(
     moving: Container[int],
     config: FollowConfig,
     rest: Mapping[int, Array] | None = None,
+    built: dict[int, EdgeModel] | None = None,
 ) -> list[TrackedLight]:
     """``lights`` (the ``answered`` ones as of now: carried on, some found elsewhere) with
     their positions across the ray taken from the frame's edges on ``delta``: a light that
-    is ``moving`` (by id: its answers moved it) where its edges put it, one that is not
-    by how far its edges moved since its answer, past ``config.dead_zone``, and then off
-    its ``rest`` bias where there is one (by id: the bias its edges had on the frame of an
-    answer that found it at rest, not the last answer's, which may be a lag; see
-    :class:`Edges`)."""
+    is ``moving`` (by id: its answers moved it) where its edges put it, on edges
+    linearised near where it is predicted (:func:`_moving_model`; ``built``, by id, keeps
+    those the frame path built), one that is not by how far its edges moved since its
+    answer, past ``config.dead_zone``, and then off its ``rest`` bias where there is one
+    (by id: the bias its edges had on the frame of an answer that found it at rest, not the
+    last answer's, which may be a lag; see :class:`Edges`)."""
     align = config.align(solver.config.align)
     rest = {} if rest is None else rest
+    built = {} if built is None else built
     casting = solver.casting(answered, delta)
     out = list(lights)
     for k, light in enumerate(lights):
         known = edges.get(light.id)
-        if known is None or _off(light, known.model) > config.rebuild:
+        if light.id in moving:
+            if not np.array_equal(light.fitted, answered[k].fitted):
+                continue  # found elsewhere since
+            model = _moving_model(solver, light, known, built, align, config)
+        elif known is None or _off(light, known.model) > config.rebuild:
             continue  # no edges, or found elsewhere since
+        else:
+            model = known.model
         regions = solver.regions(answered, k, casting)
-        move, count = edge_move(known.model, delta, regions=regions, config=align)
+        move, count = edge_move(model, delta, regions=regions, config=align)
         if count < align.min_edge:
             continue  # the shadow left the band its edge model covers: a jump, or out
-        axes, origin, bias = known.model.axes, known.model.position, known.bias
+        origin = model.position
         if light.id not in moving:
+            bias = known.bias
             if bias is None or np.linalg.norm(move - bias) < config.dead_zone:
                 continue
             if light.id in rest:
                 move = move - rest[light.id]
             else:
                 move, origin = move - bias, answered[k].position
-        out[k] = dataclasses.replace(light, position=followed(light.position, origin, move, axes))
+        position = followed(light.position, origin, move, model.axes)
+        out[k] = dataclasses.replace(light, position=position)
+    for light_id in set(built) - {x.id for x in lights}:
+        del built[light_id]
     return out
+
+
+def _moving_model(
+    solver: LightSolver,
+    light: TrackedLight,
+    known: Edges | None,
+    built: dict[int, EdgeModel],
+    align: AlignConfig,
+    config: FollowConfig,
+) -> EdgeModel:
+    """The edges of a moving light linearised near where it is predicted: its answer's
+    (``known``) or the last one the frame path ``built`` while within
+    ``config.relinearise`` of it, else built there (one render, ~2-5 ms): at 1 m/s a
+    lamp's shadow leaves the band of its answer's edges in a few frames."""
+    for model in (None if known is None else known.model, built.get(light.id)):
+        if model is not None and _off_prediction(light, model) <= config.relinearise:
+            return model
+    built[light.id], _ = _edge_model(solver, light.position, align)
+    return built[light.id]
+
+
+def _off_prediction(light: TrackedLight, model: EdgeModel) -> float:
+    """How far (m) a light's predicted position is from where its edge model was built."""
+    return float(np.linalg.norm(light.position - model.position))
 
 
 def _off(light: TrackedLight, model: EdgeModel) -> float:

@@ -158,10 +158,13 @@ def test_a_solver_that_dies_as_it_starts_is_an_error_here(tmp_path: Path) -> Non
     assert "BackgroundError: the solver process died (exit code 1)" in run.stderr
 
 
-def _answer(frame: int, placed: dict[int, tuple[float, float]]) -> Solved:
+def _answer(
+    frame: int, placed: dict[int, tuple[float, float]], bias: float | None = None
+) -> Solved:
     """An answer whose lights (by id) sit at x = the first of ``placed`` and whose edge
     models were built at x = the second: a map and a model are those of where they were
-    rendered (values drawn from it)."""
+    rendered (values drawn from it); their edges' bias is ``bias`` along each axis
+    (``frame + x`` if None)."""
     lights, edges = [], {}
     for light_id, (x, built) in placed.items():
         at = np.array([x, 0.0, 2.0])
@@ -175,7 +178,7 @@ def _answer(frame: int, placed: dict[int, tuple[float, float]]) -> Solved:
             np.zeros((8, 8), dtype=np.int32),
             0.25,
         )
-        edges[light_id] = Edges(model, np.full(3, frame + x))
+        edges[light_id] = Edges(model, np.full(3, frame + x if bias is None else bias))
     return Solved(0, frame, frame / 30, lights, edges)
 
 
@@ -210,19 +213,23 @@ def test_the_bias_at_rest_is_that_of_an_answer_that_found_its_light_still(live: 
     # A frame path of its own on the same estimator and solver, fed answers by hand.
     shared = live[0]
     frame_path = LiveEstimator(shared.estimator, shared.background, lag=3)
-    frame_path._take(_answer(0, {0: (0.0, 0.0)}))
+    frame_path._take(_answer(0, {0: (0.0, 0.0)}, 0.02))
     assert frame_path._rest == {}  # no answer before it to be still since
-    # Three frames on, the answers have it still (1 mm in 0.1 s): its edges' bias there
-    # is the alignment's own.
-    frame_path._take(_answer(3, {0: (0.001, 0.0)}))
-    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 3.001))
+    # Three frames on, the answers have it still (1 mm in 0.1 s) and its edges say the
+    # same: their bias there is the alignment's own.
+    frame_path._take(_answer(3, {0: (0.001, 0.0)}, 0.021))
+    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
     # Its edges moved it on the frame path in frame 4; the answers, stalled, did not: the
     # bias on the frame of their next is their lag, and the one at rest is kept.
     frame_path._moved[0] = 4
-    frame_path._take(_answer(6, {0: (0.001, 0.0)}))
-    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 3.001))
+    frame_path._take(_answer(6, {0: (0.001, 0.0)}, 0.025))
+    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
+    # Stalled answers on a lamp whose edges moved on between their frames, 6 cm, without
+    # moving it on the frame path: still to the answers, not at rest.
+    frame_path._take(_answer(9, {0: (0.001, 0.0)}, 0.06))
+    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
     # Nor does an answer that moved it (5 cm) find it at rest; one that drops it drops it.
-    frame_path._take(_answer(9, {0: (0.051, 0.0)}))
-    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 3.001))
-    frame_path._take(_answer(12, {1: (1.0, 1.0)}))
+    frame_path._take(_answer(12, {0: (0.051, 0.0)}, 0.06))
+    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
+    frame_path._take(_answer(15, {1: (1.0, 1.0)}))
     assert frame_path._rest == {}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -143,3 +145,24 @@ def test_a_faint_light_casts_no_shadow_that_hides_the_others_edges(scene, truth)
     casting = solver.casting(answered, delta)
     np.testing.assert_array_equal(casting, [True, False])
     np.testing.assert_array_equal(solver.regions(answered, 0, casting) >= 0, scene.grid.interior(2))
+
+
+def test_a_moving_light_past_its_answers_edges_is_followed_on_edges_built_ahead(
+    scene, truth
+) -> None:
+    # At 1 m/s a lamp is 20 cm past its answer a few frames on, and its shadow has left
+    # the band of the answer's edges. Predicted 15 cm on, its edges are built there.
+    solver, light, answered, edges, rng = _answered(scene, truth, 10)
+    axes = lateral_axes(light, np.zeros(3))
+    now = light + 0.2 * axes[0]
+    frame = truth.ratio_map(scene.maps(now[None]), [0.4], rng)
+    predicted = [dataclasses.replace(answered[0], position=light + 0.15 * axes[0])]
+    built: dict = {}
+    out = follow(solver, answered, predicted, edges, frame, {0}, FollowConfig(), built=built)
+    assert set(built) == {0}
+    assert _lateral_error(out[0].position, now) < 0.5 * _lateral_error(predicted[0].position, now)
+    # Within `relinearise` of them, the edges at hand serve: no render.
+    near = [dataclasses.replace(answered[0], position=light + 0.03 * axes[0])]
+    built = {}
+    follow(solver, answered, near, edges, frame, {0}, FollowConfig(), built=built)
+    assert built == {}
