@@ -135,22 +135,22 @@ def follow(
     out = list(lights)
     for k, light in enumerate(lights):
         known = edges.get(light.id)
+        bias = None  # of a light not moving: what its edges said on its answer's frame
         if light.id in moving:
             if not np.array_equal(light.fitted, answered[k].fitted):
                 continue  # found elsewhere since
             model = _moving_model(solver, light, known, built, align, config)
-        elif known is None or _off(light, known.model) > config.rebuild:
-            continue  # no edges, or found elsewhere since
+        elif known is None or known.bias is None or _off(light, known.model) > config.rebuild:
+            continue  # no edges (none seen on its answer's frame), or found elsewhere since
         else:
-            model = known.model
+            model, bias = known.model, known.bias
         regions = solver.regions(answered, k, casting)
         move, count = edge_move(model, delta, regions=regions, config=align)
         if count < align.min_edge:
             continue  # the shadow left the band its edge model covers: a jump, or out
         origin = model.position
-        if light.id not in moving:
-            bias = known.bias
-            if bias is None or np.linalg.norm(move - bias) < config.dead_zone:
+        if bias is not None:
+            if np.linalg.norm(move - bias) < config.dead_zone:
                 continue
             if light.id in rest:
                 move = move - rest[light.id]

@@ -1060,7 +1060,7 @@ def _own_shadows_lit(
     :meth:`LightSolver.regions`: its clearance from the others' shadow edges leaves nothing
     of a shadow that lies mostly inside another's, which is the one this asks about."""
     lit = np.zeros(len(own), dtype=bool)
-    for k in np.flatnonzero(which):
+    for k in np.flatnonzero(which).tolist():
         values = delta[own[k]]
         values = values[np.isfinite(values)]
         lit[k] = len(values) >= MIN_OWN_SHADOW and float(np.median(values)) >= level
