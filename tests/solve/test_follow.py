@@ -1,4 +1,5 @@
-"""Following a light across the ray from the frame's shadow edges, without a render."""
+"""Following a light across the ray from the frame's shadow edges: without a render, but
+for a moving light predicted past the edges at hand."""
 
 from __future__ import annotations
 
@@ -120,8 +121,8 @@ def test_a_light_whose_shadow_falls_in_anothers_is_followed_on_its_edges_there(
 ) -> None:
     # A nearer light's shadow covers all of the moving one's: its edges are then measured
     # against the lit level inside that shadow. Measured only where no other light shadows
-    # (as before), it had no edge, and it stayed behind (seeds 107-2 and 117-1 of the
-    # motion suite: there, the cover was a faint light's).
+    # (as before), it had no edge, and it stayed behind (the motion suite's three-light
+    # seeds; on tuning-side 117-1 the cover was a faint light's).
     solver, light, answered, _, rng = _answered(scene, truth, 8)
     near = truth.light_at(1.2, 55, 35)
     answered = [answered[0], _tracked(scene, 1, near)]

@@ -324,7 +324,13 @@ def test_serve_sends_its_run_to_a_viewer(recording: Path, tmp_path: Path) -> Non
         assert done.returncode == 0, done.stderr
     finally:
         viewer.send_signal(signal.SIGINT)
-        viewer.wait(timeout=30)
+        try:
+            viewer.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            # rerun's server now and then hangs on SIGINT (rerun-io/rerun#1843): what it
+            # saved as it received is read all the same.
+            viewer.kill()
+            viewer.wait()
     truth = load_truth(recording)
     served = truth.frames[truth.reference_frames[1] :]
     entities = _entities(saved)
