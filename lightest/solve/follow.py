@@ -98,7 +98,7 @@ def answer_edges(
     out = {}
     for k, light in enumerate(lights):
         model = built.get(light.id)
-        if model is None or _off(light, model) > config.rebuild:
+        if model is None or _off(light.fitted, model) > config.rebuild:
             model, _ = _edge_model(solver, light.fitted, align, light.visibility)
         built[light.id] = model
         regions = solver.regions(lights, k, casting)
@@ -140,7 +140,9 @@ def follow(
             if not np.array_equal(light.fitted, answered[k].fitted):
                 continue  # found elsewhere since
             model = _moving_model(solver, light, known, built, align, config)
-        elif known is None or known.bias is None or _off(light, known.model) > config.rebuild:
+        elif (
+            known is None or known.bias is None or _off(light.fitted, known.model) > config.rebuild
+        ):
             continue  # no edges (none seen on its answer's frame), or found elsewhere since
         else:
             model, bias = known.model, known.bias
@@ -176,20 +178,16 @@ def _moving_model(
     ``config.relinearise`` of it, else built there (one render, ~2-5 ms): at 1 m/s a
     lamp's shadow leaves the band of its answer's edges in a few frames."""
     for model in (None if known is None else known.model, built.get(light.id)):
-        if model is not None and _off_prediction(light, model) <= config.relinearise:
+        if model is not None and _off(light.position, model) <= config.relinearise:
             return model
     built[light.id], _ = _edge_model(solver, light.position, align)
     return built[light.id]
 
 
-def _off_prediction(light: TrackedLight, model: EdgeModel) -> float:
-    """How far (m) a light's predicted position is from where its edge model was built."""
-    return float(np.linalg.norm(light.position - model.position))
-
-
-def _off(light: TrackedLight, model: EdgeModel) -> float:
-    """How far (m) a light's map is from where its edge model was built."""
-    return float(np.linalg.norm(light.fitted - model.position))
+def _off(position: Array, model: EdgeModel) -> float:
+    """How far (m) ``position`` (a light's map's, or where it is predicted) is from where
+    its edge model was built."""
+    return float(np.linalg.norm(position - model.position))
 
 
 def followed(predicted: Array, origin: Array, move: Array, axes: Array) -> Array:

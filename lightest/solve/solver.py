@@ -252,6 +252,8 @@ class LightSolver:
         self.blocks = blocks
         self.grid = grid
         self._interior = None if grid is None else grid.interior(INTERIOR_SAMPLES)
+        # The regions of a light that is alone: one inside the plane's rim.
+        self._alone = None if self._interior is None else np.where(self._interior, 0, -1)
         self.config = SolverConfig() if config is None else config
         self.state = SolverState()
         # Memos keyed by values, not identities: the falloff on the fit's pixels, and which
@@ -1021,12 +1023,10 @@ class LightSolver:
         plane, a bit each (0: none; the depth of the light's own shadow is the same in
         each region, its lit level not); -1 off the plane's rim and near the others'
         shadow edges, where their maps may be off (:meth:`lit_by`). None without a grid."""
-        if self._interior is None:
+        if self._alone is None:
             return None
         others = [x for j, x in enumerate(lights) if j != k and (casting is None or casting[j])]
-        if not others:
-            return np.where(self._interior, 0, -1)
-        return self._shadowed_by(others)[1]
+        return self._shadowed_by(others)[1] if others else self._alone
 
 
 def _positions(lights: Sequence[TrackedLight]) -> bytes:
