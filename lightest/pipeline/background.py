@@ -39,7 +39,7 @@ import numpy as np
 
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.solve.discover import DiscoverConfig
-from lightest.solve.follow import Edges, FollowConfig, answer_edges, follow, placed
+from lightest.solve.follow import Edges, FollowConfig, Resteps, answer_edges, follow, placed
 from lightest.solve.predict import Answer, PredictConfig, predicted, steady, still, velocities
 from lightest.solve.state import TrackedLight
 
@@ -370,7 +370,7 @@ class LiveEstimator:
         self._gone: dict[int, tuple[int, TrackedLight]] = {}
         self._blocks: npt.NDArray[np.float32] | None = None  # the last frame's, in blocks
         self._lit: tuple[tuple[tuple[int, bytes], ...], npt.NDArray[np.float32]] | None = None
-        self._shares: dict[int, float] = {}  # the last estimate's, by id
+        self._shares: dict[int, float] = {}  # the last frame's, by id (0: not reported)
         self._count = 0  # frames since the start or the last reset
         self.solved_frame = -1
         self.waited = False
@@ -395,6 +395,7 @@ class LiveEstimator:
         lights = self._current(frame.timestamp)
         solver = self.estimator.solver
         followed_at = time.perf_counter()
+        resteps = Resteps(self.follow.resteps)  # this frame's, the follow's and the finds'
         if self.follow.enabled:
             carried = lights
             lights = follow(
@@ -407,15 +408,19 @@ class LiveEstimator:
                 self.follow,
                 self._rest,
                 self._built,
+                self._shares,
+                resteps,
             )
             moved = (x.id for x, y in zip(carried, lights, strict=True) if x is not y)
             self._moved |= dict.fromkeys(moved, frame.index)
         found_at = time.perf_counter()
-        if self.discovery is not None and self._rediscovered(ratios, lights, frame.index):
+        if self.discovery is not None and self._rediscovered(ratios, lights, frame.index, resteps):
             lights = self._with_found(lights)
         relit_at = time.perf_counter()
         estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
-        self._shares = {x.id: x.intensity for x in estimate.lights}
+        # Those not reported were faint, or their shadow lit (out).
+        self._shares = dict.fromkeys((x.id for x in lights), 0.0)
+        self._shares |= {x.id: x.intensity for x in estimate.lights}
         timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
         if self.follow.enabled:
             timing["follow"] = 1e3 * (found_at - followed_at)
@@ -443,10 +448,6 @@ class LiveEstimator:
             return
         answer = Answer.of(solved.timestamp, solved.lights)
         ids = {x.id for x in solved.lights}
-        if self._answer is not None:
-            velocity = velocities(self._answer, answer, self.predict)
-            self._velocity, self._steady = velocity, steady(self._velocity, velocity, self.predict)
-            self._rested(still(self._answer, answer, self.predict), solved.edges, ids)
         # A light dropped is one gone out (or lost) for as long as the solver keeps its track.
         kept = self.estimator.solver.config.track.max_missed
         dropped = {x.id: (solved.frame, x) for x in self._lights or [] if x.id not in ids}
@@ -455,6 +456,11 @@ class LiveEstimator:
             for light_id, (left, light) in (self._gone | dropped).items()
             if light_id not in ids and solved.frame - left <= kept
         }
+        if self._answer is not None:
+            velocity = velocities(self._answer, answer, self.predict)
+            self._velocity, self._steady = velocity, steady(self._velocity, velocity, self.predict)
+            at_rest = still(self._answer, answer, self.predict)
+            self._rested(at_rest, solved.edges, ids | set(self._gone))
         self._lights, self._answer = solved.lights, answer
         self.solved_frame = solved.frame
         self._edges = solved.edges
@@ -472,7 +478,8 @@ class LiveEstimator:
         whose edges say the same on both answers' frames (to ``follow.rest_tolerance``).
         The bias is then the alignment's own, not the lag of answers that a light moving on
         left behind, or that have not yet seen it move (:class:`~lightest.solve.follow.Edges`):
-        answers that stall on a lamp find it still, and its edges moved on since."""
+        answers that stall on a lamp find it still, and its edges moved on since. Those of
+        the other lights not in ``ids`` (answered, or gone out and kept) are forgotten."""
         resting = {
             light_id: bias
             for light_id in still
@@ -501,10 +508,13 @@ class LiveEstimator:
         found = {light_id: light for light_id, (_, light) in self._found.items()}
         return [found.pop(x.id, x) for x in lights] + list(found.values())
 
-    def _rediscovered(self, ratios: FrameRatios, lights: list[TrackedLight], frame: int) -> bool:
-        """Whether a light jumped since the last frame, or came back on
-        (:mod:`lightest.solve.discover`): it is then where the frame's change puts it, or
-        where it was, until the solver answers for this frame."""
+    def _rediscovered(
+        self, ratios: FrameRatios, lights: list[TrackedLight], frame: int, resteps: Resteps
+    ) -> bool:
+        """Whether a light jumped since the last frame, or came back on, or one the answers
+        lost casts a shadow again (:mod:`lightest.solve.discover`): it is then where the
+        frame's change puts it, or where it was, until the solver answers for this frame
+        (placed on its shadow's edges with what is left of the frame's ``resteps``)."""
         assert self.discovery is not None
         ratio = self.discovery.blocks(ratios.delta)
         before, self._blocks = self._blocks, ratio
@@ -516,43 +526,99 @@ class LiveEstimator:
             self._lit = (key, self.discovery.lit([x.visibility for x in lights]))
         centre = self.discovery.bank.centre
         directions = np.array([x.position - centre for x in lights]).reshape(-1, 3)
-        shares = np.array([self._shares.get(x.id, 0.0) for x in lights])
+        shares = np.array([self._shares.get(x.id, np.nan) for x in lights])
         jump = self.discovery.jumped(ratio, before, self._lit[1], directions, shares)
         if jump is None:
             return False
         # A new shadow: a light known to be out whose own shadow it is came back on,
         # which explains it more simply than a jump.
-        if self._returned(ratio, before, {x.id for x in lights}, frame):
+        if self._returned(ratio, before, lights, ratios.delta, frame, resteps):
             return True
         if jump.light is None:
-            return False
-        light = lights[jump.light]
-        coarse = self.discovery.position(jump.direction, light.position)
-        position, visibility = placed(solver, lights, jump.light, coarse, ratios.delta, self.follow)
-        self._found[light.id] = (frame, TrackedLight(light.id, position, position, visibility))
+            return self._lost_found(jump.direction, lights, ratios.delta, frame, resteps)
+        coarse = self.discovery.position(jump.direction, lights[jump.light].position)
+        light = self._placed(lights, jump.light, coarse, ratios.delta, resteps)
+        self._found[light.id] = (frame, light)
         self._rest.pop(light.id, None)  # its bias where it was
-        log.debug("frame %d: light %d jumped to %s", frame, light.id, np.round(position, 3))
+        log.debug("frame %d: light %d jumped to %s", frame, light.id, np.round(light.position, 3))
+        return True
+
+    def _placed(
+        self,
+        lights: list[TrackedLight],
+        k: int,
+        position: npt.NDArray[np.float64],
+        delta: npt.NDArray[np.float32],
+        resteps: Resteps,
+    ) -> TrackedLight:
+        """The ``k``-th of ``lights`` found anew near ``position``: on its shadow's edges on
+        ``delta`` (:func:`~lightest.solve.follow.placed`), with its map there."""
+        solver, follow, shares = self.estimator.solver, self.follow, self._shares
+        at, visibility = placed(solver, lights, k, position, delta, follow, shares, resteps)
+        return TrackedLight(lights[k].id, at, at, visibility)
+
+    def _lost_found(
+        self,
+        direction: npt.NDArray[np.float64],
+        lights: list[TrackedLight],
+        delta: npt.NDArray[np.float32],
+        frame: int,
+        resteps: Resteps,
+    ) -> bool:
+        """Whether a new shadow that none of ``lights`` casts, in ``direction`` from the
+        centre, is the light the answers dropped last (one lost as it moved, as a lamp
+        carried fast may be, its shadow gone from where it was): it is then there, at its
+        distance, on its shadow's edges on ``delta``, until the solver answers for this
+        frame. Not where the shadow is near one of ``lights`` (a faint one brightening)."""
+        assert self.discovery is not None
+        shown = {x.id for x in lights}
+        gone = [item for light_id, item in self._gone.items() if light_id not in shown]
+        centre = self.discovery.bank.centre
+        rays = np.array([x.position - centre for x in lights]).reshape(-1, 3)
+        cosines = rays @ direction / np.linalg.norm(rays, axis=1)
+        if not gone or (cosines > np.cos(np.radians(self.discovery.config.apart_deg))).any():
+            return False
+        _, lost = max(gone, key=lambda item: item[0])
+        coarse = self.discovery.position(direction, lost.position)
+        light = self._placed([*lights, lost], len(lights), coarse, delta, resteps)
+        self._found[light.id] = (frame, light)
+        log.debug(
+            "frame %d: light %d, lost, found at %s", frame, light.id, np.round(light.position, 3)
+        )
         return True
 
     def _returned(
         self,
         ratio: npt.NDArray[np.float32],
         before: npt.NDArray[np.float32],
-        shown: set[int],
+        lights: list[TrackedLight],
+        delta: npt.NDArray[np.float32],
         frame: int,
+        resteps: Resteps,
     ) -> bool:
-        """Whether a light the answers dropped (one of those not ``shown``) came back on
+        """Whether a light the answers dropped (one not among ``lights``) came back on
         between the frames of the block ratios ``before`` and ``ratio``: its own shadow is
-        where the frame darkened. It is then where it was, with its id and its map, until
-        the solver answers for this frame."""
+        where the frame darkened. It is then, with its id, where it was, or where its
+        shadow's edges on ``delta`` move it across its ray if that is farther than the
+        follow's dead zone off their bias when it was last at rest (it may have moved while
+        out, or been lost moving), until the solver answers for this frame."""
         assert self.discovery is not None
+        shown = {x.id for x in lights}
         gone = [light for light_id, (_, light) in self._gone.items() if light_id not in shown]
         lit = self.discovery.lit([x.visibility for x in gone])
         back = self.discovery.came_on(ratio, before, lit)
         if back is None:
             return False
-        self._found[gone[back].id] = (frame, gone[back])
-        log.debug("frame %d: light %d came back on", frame, gone[back].id)
+        light = gone[back]
+        # Its edges cost a render: one of the frame's resteps, without which it is back where
+        # it was. Nearer than the dead zone, too: the move is its edges' own bias at rest.
+        if resteps.take():
+            moved = self._placed([*lights, light], len(lights), light.position, delta, resteps)
+            bias = self._rest.get(light.id, np.zeros(3))
+            if np.linalg.norm(moved.position - light.position - bias) >= self.follow.dead_zone:
+                light = moved
+        self._found[light.id] = (frame, light)
+        log.debug("frame %d: light %d back on at %s", frame, light.id, np.round(light.position, 3))
         return True
 
 

@@ -54,20 +54,22 @@ class DiscoverConfig:
     ``noise`` times the robust spread of all blocks' changes (sensor noise, exposure
     wander); a search starts where at least ``min_blocks`` blocks darkened. There is a new
     shadow where the direction whose shadow correlates best with the darkening does so by
-    ``min_correlation`` or more, and lies more than ``apart_deg`` from every light's
-    (nearer, it is that light moving, which the follow tracks, or one dimming). Of the
+    ``min_correlation`` or more, and lies more than ``apart_deg`` from every light's of
+    ``min_share`` or more (nearer, it is that light moving, which the follow tracks, or one
+    dimming; a faint light casts no shadow to move, and its map may lie anywhere). Of the
     ``shortlist`` directions that correlate best and lie apart, the one taken casts the
     shadow in place of the light whose map the frame then needs least: the fit of the frame
     without that map leaves at most ``worse`` times the residual of the fit with both
     (otherwise the new shadow is of a light that came on, in the direction that correlates
     best; shares do not tell, as the map of a light whose shadow is small trades its share
-    with the ambient's). A light of a share under ``min_share`` in the last frame, as
-    reported and in a fit of that frame with the maps the frame path holds (which gives a
-    light that moved on from its map a share below 0), is not taken to have jumped (it was
-    out, or faint). A light moved (the correlation of its new shadow less its old one)
-    must have lit up where only its old shadow was, and darkened where only the new one is,
-    by amounts within a factor ``balance`` of each other. ``enabled``: off, a jumped light
-    keeps its old position, or goes unreported, until the solver has seen the jump."""
+    with the ambient's). A light of a share under ``min_share`` in the last frame (as
+    reported, or where it was not in it, in a fit of that frame with the maps the frame
+    path holds) is not taken to have jumped (it was out, or faint, or its own shadow lit: a
+    map the fit keeps that casts nothing). A light moved (the correlation of its new shadow
+    less its old one) must have lit up where only its old shadow was, and darkened where
+    only the new one is, by amounts within a factor ``balance`` of each other. ``enabled``:
+    off, a jumped light keeps its old position, or goes unreported, until the solver has
+    seen the jump."""
 
     count: int = 4096
     block: int = 8
@@ -165,8 +167,9 @@ class Discovery:
         """The light that jumped between the frames of the (B,) block ratios ``before``
         and ``ratio``, of the K lights whose block visibility ``lit`` (B, K) is given
         (:meth:`lit`), whose (K, 3) ``directions`` from the centre are now where the frame
-        path has them and whose (K,) ``shares`` were the last frame's (0: not reported);
-        None if none did, and no light came on."""
+        path has them and whose (K,) ``shares`` were the last frame's (0: not reported;
+        NaN: not in it, as a light the solver's last answer brought, whose share a fit of
+        the last frame gives); None if none did, and no light came on."""
         config = self.config
         darkened = self._darkened(ratio, before)
         if darkened is None:
@@ -174,9 +177,11 @@ class Discovery:
         known, darker, change, floor = darkened
         c, q = self._shadow_sums(known)
         unit = directions / np.linalg.norm(directions, axis=1)[:, None]
-        nearest = (self.bank.directions @ unit.T).max(axis=1, initial=-1.0)
+        shares = np.where(np.isnan(shares), _fitted(before[known], lit[known]), shares)
+        # A faint light casts no shadow that could be it moving.
+        on = unit[shares >= config.min_share]
+        nearest = (self.bank.directions @ on.T).max(axis=1, initial=-1.0)
         apart = nearest < np.cos(np.radians(config.apart_deg))
-        shares = np.maximum(_fitted(before[known], lit[known]), shares)
         moved = self._move(ratio, change, (known, floor, c, q), lit, unit, apart, shares)
         if moved is not None:
             return moved

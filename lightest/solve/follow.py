@@ -29,7 +29,14 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from lightest.solve.align import AlignConfig, EdgeModel, edge_maps, edge_model, edge_move
+from lightest.solve.align import (
+    AlignConfig,
+    EdgeModel,
+    at_distance,
+    edge_maps,
+    edge_model,
+    edge_move,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Container, Mapping, Sequence
@@ -53,8 +60,12 @@ class FollowConfig:
     millimetres whenever another light changes, which its bias absorbs; a light found
     farther off its edges is not followed on them); ``relinearise`` (m): a moving light
     predicted farther from the edges at hand has them built where it is predicted (one
-    render); ``rest_tolerance`` (m): the most its edges may say differently on two
-    answers' frames for the bias of the later to be taken as its bias at rest. The rest of
+    render); ``restep`` (m): after a step longer than this, edges are built where it put
+    the light and their step taken too if longer than ``relinearise``, ``resteps`` times a
+    frame at most, all lights and those found anew together (:class:`Resteps`; a render
+    each, so that a frame's work stays bounded whatever the lights do); ``rest_tolerance``
+    (m): the most its edges may say differently on two answers' frames for the bias of the
+    later to be taken as its bias at rest. The rest of
     the alignment's options are the solver's (:class:`~lightest.solve.align.AlignConfig`).
     ``enabled``: off, lights are carried on their velocities alone."""
 
@@ -63,11 +74,28 @@ class FollowConfig:
     dead_zone: float = 0.03
     rebuild: float = 0.02
     relinearise: float = 0.05
+    restep: float = 0.1
+    resteps: int = 1
     rest_tolerance: float = 0.01
     enabled: bool = True
 
     def align(self, base: AlignConfig) -> AlignConfig:
         return dataclasses.replace(base, offset=self.offset, max_step=self.max_step)
+
+
+@dataclass
+class Resteps:
+    """What is ``left`` of a frame's :attr:`FollowConfig.resteps`: each is a render (an
+    edge model, 6-8 ms on a CPU renderer), and a jump's frame may ask for several."""
+
+    left: int
+
+    def take(self) -> bool:
+        """Whether one is left, taking it."""
+        if self.left <= 0:
+            return False
+        self.left -= 1
+        return True
 
 
 class Edges(NamedTuple):
@@ -119,6 +147,8 @@ def follow(
     config: FollowConfig,
     rest: Mapping[int, Array] | None = None,
     built: dict[int, EdgeModel] | None = None,
+    shares: Mapping[int, float] | None = None,
+    resteps: Resteps | None = None,
 ) -> list[TrackedLight]:
     """``lights`` (the ``answered`` ones as of now: carried on, some found elsewhere) with
     their positions across the ray taken from the frame's edges on ``delta``: a light that
@@ -127,11 +157,14 @@ def follow(
     those the frame path built), one that is not by how far its edges moved since its
     answer, past ``config.dead_zone``, and then off its ``rest`` bias where there is one
     (by id: the bias its edges had on the frame of an answer that found it at rest, not the
-    last answer's, which may be a lag; see :class:`Edges`)."""
+    last answer's, which may be a lag; see :class:`Edges`). ``shares``: the last frame's,
+    by id (:meth:`~lightest.solve.solver.LightSolver.casting`); ``resteps``: what is left
+    of the frame's (all of ``config.resteps`` if None)."""
     align = config.align(solver.config.align)
     rest = {} if rest is None else rest
     built = {} if built is None else built
-    casting = solver.casting(answered, delta)
+    resteps = Resteps(config.resteps) if resteps is None else resteps
+    casting = solver.casting(answered, delta, shares)
     out = list(lights)
     for k, light in enumerate(lights):
         known = edges.get(light.id)
@@ -147,17 +180,23 @@ def follow(
         else:
             model, bias = known.model, known.bias
         regions = solver.regions(answered, k, casting)
+        if bias is None:
+            predicted = light.position
+            aligned = _aligned(solver, model, predicted, delta, regions, align, config, resteps)
+            if aligned is None:
+                continue  # the shadow left the band its edge model covers: a jump, or out
+            position, last = aligned
+            if last is not model:
+                built[light.id] = last
+            out[k] = dataclasses.replace(light, position=position)
+            continue
         move, count = edge_move(model, delta, regions=regions, config=align)
-        if count < align.min_edge:
-            continue  # the shadow left the band its edge model covers: a jump, or out
-        origin = model.position
-        if bias is not None:
-            if np.linalg.norm(move - bias) < config.dead_zone:
-                continue
-            if light.id in rest:
-                move = move - rest[light.id]
-            else:
-                move, origin = move - bias, answered[k].position
+        if count < align.min_edge or np.linalg.norm(move - bias) < config.dead_zone:
+            continue
+        if light.id in rest:
+            move, origin = move - rest[light.id], model.position
+        else:
+            move, origin = move - bias, answered[k].position
         position = followed(light.position, origin, move, model.axes)
         out[k] = dataclasses.replace(light, position=position)
     for light_id in set(built) - {x.id for x in lights}:
@@ -184,6 +223,42 @@ def _moving_model(
     return built[light.id]
 
 
+def _aligned(
+    solver: LightSolver,
+    model: EdgeModel,
+    predicted: Array,
+    delta: npt.NDArray[np.float32],
+    regions: npt.NDArray[np.integer] | None,
+    align: AlignConfig,
+    config: FollowConfig,
+    resteps: Resteps,
+) -> tuple[Array, EdgeModel] | None:
+    """Where the frame's edges on ``delta`` put a light ``predicted`` (3,) along its ray
+    (at its distance from the centre: a step across the ray of a few tenths of a metre
+    would move it out by centimetres), by Gauss-Newton from its edges ``model``, and the
+    edges last built; None where the step sees too few edges. A lamp moved in a frame past
+    its edges' reach (a jump its follow took) is left part way by one step, and stays there
+    while the frame holds: after a step longer than ``config.restep``, edges are built
+    where it put the light (one render, while ``resteps`` has one left) and the step they
+    give is taken if longer than ``config.relinearise``. Shorter, the edges before were
+    near enough, and what the new ones say is their own bias at the light (a penumbra, its
+    distance a little off), which the step taken on edges built off it does not have."""
+    centre = solver.centre
+    assert centre is not None
+    distance = float(np.linalg.norm(predicted - centre))
+    out: Array | None = None
+    while True:
+        move, count = edge_move(model, delta, regions=regions, config=align)
+        length = float(np.linalg.norm(move))
+        if count < align.min_edge or (out is not None and length <= config.relinearise):
+            break
+        out = at_distance(followed(predicted, model.position, move, model.axes), centre, distance)
+        if length <= config.restep or not resteps.take():
+            break
+        model, _ = _edge_model(solver, out, align)
+    return None if out is None else (out, model)
+
+
 def _off(position: Array, model: EdgeModel) -> float:
     """How far (m) ``position`` (a light's map's, or where it is predicted) is from where
     its edge model was built."""
@@ -205,22 +280,26 @@ def placed(
     position: Array,
     delta: npt.NDArray[np.float32],
     config: FollowConfig,
+    shares: Mapping[int, float] | None = None,
+    resteps: Resteps | None = None,
 ) -> tuple[Array, npt.NDArray[np.float32]]:
     """The ``k``-th of ``lights``, found anew at a coarse ``position`` (a jump's direction
-    on a bank of them), moved across its ray by one Gauss-Newton step of its shadow's edges
-    onto the (N,) ``delta``'s where the others cast none, and its map there: a bank's
-    directions are degrees apart, centimetres at the lamps' distances, which edges resolve."""
+    on a bank of them), moved across its ray by Gauss-Newton steps of its shadow's edges
+    onto the (N,) ``delta``'s where the others cast none (``shares``: the last frame's, by
+    id; ``resteps``: what is left of the frame's, see :func:`_aligned`), and its map there:
+    a bank's directions are degrees apart, centimetres at the lamps' distances, which
+    edges resolve."""
     assert solver.render is not None
     if not config.enabled or solver.grid is None:
         return position, solver.render(position[None])[0].astype(np.float32)
     align = config.align(solver.config.align)
     model, own = _edge_model(solver, position, align)
-    regions = solver.regions(lights, k, solver.casting(lights, delta))
-    move, count = edge_move(model, delta, regions=regions, config=align)
-    if count < align.min_edge:
+    regions = solver.regions(lights, k, solver.casting(lights, delta, shares))
+    resteps = Resteps(config.resteps) if resteps is None else resteps
+    aligned = _aligned(solver, model, position, delta, regions, align, config, resteps)
+    if aligned is None:
         return position, own
-    position = position + move
-    return position, solver.render(position[None])[0].astype(np.float32)
+    return aligned[0], solver.render(aligned[0][None])[0].astype(np.float32)
 
 
 def _edge_model(

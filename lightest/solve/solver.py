@@ -72,7 +72,7 @@ from lightest.solve.select import SelectConfig, near_any, select_lights
 from lightest.solve.state import SolverState, TrackConfig, TrackedLight, match_tracks, smoothed
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Sequence
+    from collections.abc import Callable, Mapping, Sequence
 
     import numpy.typing as npt
 
@@ -1001,16 +1001,25 @@ class LightSolver:
         return _remembered(self._own, _positions(lights), own)
 
     def casting(
-        self, lights: Sequence[TrackedLight], delta: npt.NDArray[np.float32]
+        self,
+        lights: Sequence[TrackedLight],
+        delta: npt.NDArray[np.float32],
+        shares: Mapping[int, float] | None = None,
     ) -> npt.NDArray[np.bool_]:
         """(K,) whether each of ``lights`` casts a shadow on the ratio map ``delta``: not
         one whose own shadow is lit there (a faint light the selection keeps, one gone
-        out), whose map, often large, would hide the others' edges in :meth:`regions`."""
+        out), whose map, often large, would hide the others' edges in :meth:`regions`, nor
+        one whose share (``shares`` by id: the last frame's, where known) was under the
+        reported minimum (its own shadow may be another's now, one that moved there)."""
         if not lights:
             return np.zeros(0, dtype=bool)
         level = 1.0 - self.config.intensity.min_reported
         every = np.ones(len(lights), dtype=bool)
-        return ~_own_shadows_lit(self._own_shadows(lights), every, delta, level)
+        lit = _own_shadows_lit(self._own_shadows(lights), every, delta, level)
+        if shares is not None:
+            faint = [shares.get(x.id, 1.0) < self.config.intensity.min_reported for x in lights]
+            lit |= np.array(faint)
+        return ~lit
 
     def regions(
         self,

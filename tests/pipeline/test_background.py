@@ -16,8 +16,8 @@ from lightest.interfaces import FrameRatios
 from lightest.pipeline import EstimatorConfig, open_live, open_replay
 from lightest.pipeline.background import BackgroundError, LiveEstimator, Solved, _Held, _sent
 from lightest.pipeline.estimator import LightEstimator
-from lightest.solve.align import EdgeModel
-from lightest.solve.follow import Edges
+from lightest.solve.align import EdgeModel, at_distance, lateral_axes
+from lightest.solve.follow import Edges, Resteps
 from lightest.solve.state import TrackedLight
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
@@ -228,8 +228,84 @@ def test_the_bias_at_rest_is_that_of_an_answer_that_found_its_light_still(live: 
     # moving it on the frame path: still to the answers, not at rest.
     frame_path._take(_answer(9, {0: (0.001, 0.0)}, 0.06))
     np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
-    # Nor does an answer that moved it (5 cm) find it at rest; one that drops it drops it.
+    # Nor does an answer that moved it (5 cm) find it at rest. One that drops it (gone
+    # out) keeps it for its return while the solver keeps its track, and no longer.
     frame_path._take(_answer(12, {0: (0.051, 0.0)}, 0.06))
     np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
     frame_path._take(_answer(15, {1: (1.0, 1.0)}))
+    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
+    kept = frame_path.estimator.solver.config.track.max_missed
+    frame_path._take(_answer(15 + kept + 1, {1: (1.0, 1.0)}))
     assert frame_path._rest == {}
+
+
+def _lit_by(solver: Any, positions: list[np.ndarray], size: int, seed: int) -> np.ndarray:
+    """A (size,) ratio map of lights at ``positions`` (a share of 0.4 each), sensor noise."""
+    shadows = np.zeros(size)
+    for position in positions:
+        shadows += 1.0 - solver.render(position[None])[0]
+    noise = np.random.default_rng(seed).normal(0.0, 0.005, size)
+    return (1.0 - 0.4 * shadows + noise).astype(np.float32)
+
+
+def _across(light: np.ndarray, centre: np.ndarray, move: float) -> np.ndarray:
+    """``light`` moved ``move`` (m) across its ray from ``centre``, at its distance."""
+    moved = light + move * lateral_axes(light, centre)[0]
+    return at_distance(moved, centre, np.linalg.norm(light - centre))
+
+
+def _scene_light(live: tuple) -> tuple[LiveEstimator, Any, TrackedLight]:
+    """A frame path of its own on the live estimator's estimator and solver, the solver,
+    and the recording's light as a track of id 7."""
+    shared, root = live[0], live[1]
+    frame_path = LiveEstimator(shared.estimator, shared.background, discovery=shared.discovery)
+    solver = frame_path.estimator.solver
+    light = np.asarray(load_truth(root).frames[-1].lights[0].position, dtype=np.float64)
+    return frame_path, solver, _track(solver, 7, light)
+
+
+def _track(solver: Any, light_id: int, position: np.ndarray) -> TrackedLight:
+    return TrackedLight(light_id, position, position, solver.render(position[None])[0])
+
+
+def test_a_light_back_on_is_where_it_was_or_where_its_edges_moved_it_out(live: tuple) -> None:
+    frame_path, solver, gone = _scene_light(live)
+    discovery, size = frame_path.discovery, gone.visibility.size
+    assert discovery is not None
+    out = discovery.blocks(_lit_by(solver, [], size, 1))
+    for seed, now in enumerate([gone.position, _across(gone.position, solver.centre, 0.1)]):
+        frame_path._gone, frame_path._found = {7: (0, gone)}, {}
+        delta = _lit_by(solver, [now], size, seed + 2)
+        assert frame_path._returned(discovery.blocks(delta), out, [], delta, 5, Resteps(1))
+        seen, found = frame_path._found[7]
+        assert seen == 5
+        if seed == 0:  # back where it was: its edges' own bias does not move it
+            assert found is gone
+        else:  # moved while out: on its shadow's edges
+            assert np.linalg.norm(found.position - now) < 0.03
+            # With none of the frame's resteps left for its edges' render, where it was.
+            frame_path._found = {}
+            assert frame_path._returned(discovery.blocks(delta), out, [], delta, 5, Resteps(0))
+            assert frame_path._found[7][1] is gone
+
+
+def test_a_new_shadow_of_no_light_is_the_one_lost_last(live: tuple) -> None:
+    # A lamp carried fast that the answers lost (its shadow left its map): a new shadow
+    # that none of the lights casts is its, at its distance, on the shadow's edges.
+    frame_path, solver, light = _scene_light(live)
+    centre, size = solver.centre, light.visibility.size
+    lost = {
+        k: _track(solver, k, _across(light.position, centre, move))
+        for k, move in ((3, -0.3), (4, 0.3))
+    }
+    frame_path._gone = {3: (10, lost[3]), 4: (12, lost[4])}
+    now = _across(light.position, centre, 0.05)
+    direction = (now - centre) / np.linalg.norm(now - centre)
+    delta = _lit_by(solver, [now], size, 4)
+    assert frame_path._lost_found(direction, [], delta, 20, Resteps(1))
+    assert set(frame_path._found) == {4}
+    assert np.linalg.norm(frame_path._found[4][1].position - now) < 0.03
+    # Near a light the frame path holds, it is that light's (a faint one brightening).
+    frame_path._found = {}
+    near = [_track(solver, 3, now)]
+    assert not frame_path._lost_found(direction, near, delta, 20, Resteps(1))

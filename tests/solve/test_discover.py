@@ -121,6 +121,40 @@ def test_a_light_that_moved_on_from_its_map_and_jumped_is_found(discovery: Disco
     assert came_on.light is None
 
 
+def test_a_faint_light_near_where_one_jumped_hides_no_jump(discovery: Discovery) -> None:
+    # The selection keeps a light of a share under the least reported, whose map lies
+    # near where A goes (on tuning-side 115-1, 4 degrees off): it casts no shadow that
+    # could be its own moving there, so the jump is A's.
+    rng = np.random.default_rng(6)
+    faint = _sky(37, 113)
+    before = _frame([(A, 0.4), (B, 0.3), (faint, 0.01)], rng)
+    after = _frame([(ELSEWHERE, 0.4), (B, 0.3), (faint, 0.01)], rng)
+    lit = _lit(discovery, [A, B, faint])
+    found = discovery.jumped(after, before, lit, np.stack([A, B, faint]), np.array([0.4, 0.3, 0]))
+    assert found is not None
+    assert found.light == 0
+    assert np.degrees(np.arccos(min(1.0, found.direction @ ELSEWHERE))) < 3.5
+
+
+def test_a_light_the_last_frame_did_not_report_is_not_taken_to_have_jumped(
+    discovery: Discovery,
+) -> None:
+    # A map the fit of the frame before gives a share (its shadow is another's, or the
+    # solver's answer just brought it), but which the frame path did not report (its own
+    # shadow lit): not a light that can jump. One the last frame did not have at all (NaN)
+    # is on by that fit.
+    rng = np.random.default_rng(7)
+    before = _frame([(A, 0.4), (B, 0.3)], rng)
+    after = _frame([(ELSEWHERE, 0.4), (B, 0.3)], rng)
+    lit = _lit(discovery, [A, B])
+    unreported = discovery.jumped(after, before, lit, np.stack([A, B]), np.array([0.0, 0.3]))
+    assert unreported is not None
+    assert unreported.light is None
+    brought = discovery.jumped(after, before, lit, np.stack([A, B]), np.array([np.nan, 0.3]))
+    assert brought is not None
+    assert brought.light == 0
+
+
 def test_a_light_that_comes_on_is_a_new_shadow_of_no_light(discovery: Discovery) -> None:
     rng = np.random.default_rng(2)
     before = _frame([(A, 0.4), (B, 0.3)], rng)

@@ -162,8 +162,30 @@ def test_a_moving_light_past_its_answers_edges_is_followed_on_edges_built_ahead(
     out = follow(solver, answered, predicted, edges, frame, {0}, FollowConfig(), built=built)
     assert set(built) == {0}
     assert _lateral_error(out[0].position, now) < 0.5 * _lateral_error(predicted[0].position, now)
-    # Within `relinearise` of them, the edges at hand serve: no render.
+    # Predicted within `relinearise` of them, and a step short of `restep`, the edges at
+    # hand serve: no render.
     near = [dataclasses.replace(answered[0], position=light + 0.03 * axes[0])]
+    close = truth.ratio_map(scene.maps((light + 0.05 * axes[0])[None]), [0.4], rng)
     built = {}
-    follow(solver, answered, near, edges, frame, {0}, FollowConfig(), built=built)
+    follow(solver, answered, near, edges, close, {0}, FollowConfig(), built=built)
     assert built == {}
+
+
+def test_a_lamp_moved_past_its_edges_reach_in_a_frame_is_followed_there_on_edges_built_anew(
+    scene, truth
+) -> None:
+    # 25 cm across the ray since its answer, in a frame (a lamp carried fast, or one that
+    # jumped and was taken for moving): one step on the answer's edges falls short, its
+    # linearisation failing, and while the frame holds the light would stay part way.
+    # Steps on edges built where each put it go the rest, at the distance it was predicted.
+    solver, light, answered, edges, rng = _answered(scene, truth, 11)
+    now = light + 0.25 * lateral_axes(light, np.zeros(3))[1]
+    frame = truth.ratio_map(scene.maps(now[None]), [0.4], rng)
+    one = follow(solver, answered, answered, edges, frame, {0}, FollowConfig(resteps=0))
+    built: dict = {}
+    out = follow(solver, answered, answered, edges, frame, {0}, FollowConfig(), built=built)
+    assert _lateral_error(one[0].position, now) > 0.1
+    assert _lateral_error(out[0].position, now) < 0.04
+    assert np.linalg.norm(out[0].position) == pytest.approx(np.linalg.norm(light), rel=1e-9)
+    # The edges last built are kept for the next frame.
+    assert set(built) == {0}
