@@ -448,6 +448,10 @@ class LiveEstimator:
             return
         answer = Answer.of(solved.timestamp, solved.lights)
         ids = {x.id for x in solved.lights}
+        if self._answer is not None:
+            velocity = velocities(self._answer, answer, self.predict)
+            self._velocity, self._steady = velocity, steady(self._velocity, velocity, self.predict)
+            self._rested(still(self._answer, answer, self.predict), solved.edges, ids)
         # A light dropped is one gone out (or lost) for as long as the solver keeps its track.
         kept = self.estimator.solver.config.track.max_missed
         dropped = {x.id: (solved.frame, x) for x in self._lights or [] if x.id not in ids}
@@ -456,11 +460,6 @@ class LiveEstimator:
             for light_id, (left, light) in (self._gone | dropped).items()
             if light_id not in ids and solved.frame - left <= kept
         }
-        if self._answer is not None:
-            velocity = velocities(self._answer, answer, self.predict)
-            self._velocity, self._steady = velocity, steady(self._velocity, velocity, self.predict)
-            at_rest = still(self._answer, answer, self.predict)
-            self._rested(at_rest, solved.edges, ids | set(self._gone))
         self._lights, self._answer = solved.lights, answer
         self.solved_frame = solved.frame
         self._edges = solved.edges
@@ -478,8 +477,7 @@ class LiveEstimator:
         whose edges say the same on both answers' frames (to ``follow.rest_tolerance``).
         The bias is then the alignment's own, not the lag of answers that a light moving on
         left behind, or that have not yet seen it move (:class:`~lightest.solve.follow.Edges`):
-        answers that stall on a lamp find it still, and its edges moved on since. Those of
-        the other lights not in ``ids`` (answered, or gone out and kept) are forgotten."""
+        answers that stall on a lamp find it still, and its edges moved on since."""
         resting = {
             light_id: bias
             for light_id in still
@@ -532,7 +530,7 @@ class LiveEstimator:
             return False
         # A new shadow: a light known to be out whose own shadow it is came back on,
         # which explains it more simply than a jump.
-        if self._returned(ratio, before, lights, ratios.delta, frame, resteps):
+        if self._returned(ratio, before, {x.id for x in lights}, frame):
             return True
         if jump.light is None:
             return self._lost_found(jump.direction, lights, ratios.delta, frame, resteps)
@@ -591,34 +589,21 @@ class LiveEstimator:
         self,
         ratio: npt.NDArray[np.float32],
         before: npt.NDArray[np.float32],
-        lights: list[TrackedLight],
-        delta: npt.NDArray[np.float32],
+        shown: set[int],
         frame: int,
-        resteps: Resteps,
     ) -> bool:
-        """Whether a light the answers dropped (one not among ``lights``) came back on
+        """Whether a light the answers dropped (one of those not ``shown``) came back on
         between the frames of the block ratios ``before`` and ``ratio``: its own shadow is
-        where the frame darkened. It is then, with its id, where it was, or where its
-        shadow's edges on ``delta`` move it across its ray if that is farther than the
-        follow's dead zone off their bias when it was last at rest (it may have moved while
-        out, or been lost moving), until the solver answers for this frame."""
+        where the frame darkened. It is then where it was, with its id and its map, until
+        the solver answers for this frame."""
         assert self.discovery is not None
-        shown = {x.id for x in lights}
         gone = [light for light_id, (_, light) in self._gone.items() if light_id not in shown]
         lit = self.discovery.lit([x.visibility for x in gone])
         back = self.discovery.came_on(ratio, before, lit)
         if back is None:
             return False
-        light = gone[back]
-        # Its edges cost a render: one of the frame's resteps, without which it is back where
-        # it was. Nearer than the dead zone, too: the move is its edges' own bias at rest.
-        if resteps.take():
-            moved = self._placed([*lights, light], len(lights), light.position, delta, resteps)
-            bias = self._rest.get(light.id, np.zeros(3))
-            if np.linalg.norm(moved.position - light.position - bias) >= self.follow.dead_zone:
-                light = moved
-        self._found[light.id] = (frame, light)
-        log.debug("frame %d: light %d back on at %s", frame, light.id, np.round(light.position, 3))
+        self._found[gone[back].id] = (frame, gone[back])
+        log.debug("frame %d: light %d came back on", frame, gone[back].id)
         return True
 
 

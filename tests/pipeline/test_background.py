@@ -228,14 +228,10 @@ def test_the_bias_at_rest_is_that_of_an_answer_that_found_its_light_still(live: 
     # moving it on the frame path: still to the answers, not at rest.
     frame_path._take(_answer(9, {0: (0.001, 0.0)}, 0.06))
     np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
-    # Nor does an answer that moved it (5 cm) find it at rest. One that drops it (gone
-    # out) keeps it for its return while the solver keeps its track, and no longer.
+    # Nor does an answer that moved it (5 cm) find it at rest; one that drops it drops it.
     frame_path._take(_answer(12, {0: (0.051, 0.0)}, 0.06))
     np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
     frame_path._take(_answer(15, {1: (1.0, 1.0)}))
-    np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
-    kept = frame_path.estimator.solver.config.track.max_missed
-    frame_path._take(_answer(15 + kept + 1, {1: (1.0, 1.0)}))
     assert frame_path._rest == {}
 
 
@@ -266,27 +262,6 @@ def _scene_light(live: tuple) -> tuple[LiveEstimator, Any, TrackedLight]:
 
 def _track(solver: Any, light_id: int, position: np.ndarray) -> TrackedLight:
     return TrackedLight(light_id, position, position, solver.render(position[None])[0])
-
-
-def test_a_light_back_on_is_where_it_was_or_where_its_edges_moved_it_out(live: tuple) -> None:
-    frame_path, solver, gone = _scene_light(live)
-    discovery, size = frame_path.discovery, gone.visibility.size
-    assert discovery is not None
-    out = discovery.blocks(_lit_by(solver, [], size, 1))
-    for seed, now in enumerate([gone.position, _across(gone.position, solver.centre, 0.1)]):
-        frame_path._gone, frame_path._found = {7: (0, gone)}, {}
-        delta = _lit_by(solver, [now], size, seed + 2)
-        assert frame_path._returned(discovery.blocks(delta), out, [], delta, 5, Resteps(1))
-        seen, found = frame_path._found[7]
-        assert seen == 5
-        if seed == 0:  # back where it was: its edges' own bias does not move it
-            assert found is gone
-        else:  # moved while out: on its shadow's edges
-            assert np.linalg.norm(found.position - now) < 0.03
-            # With none of the frame's resteps left for its edges' render, where it was.
-            frame_path._found = {}
-            assert frame_path._returned(discovery.blocks(delta), out, [], delta, 5, Resteps(0))
-            assert frame_path._found[7][1] is gone
 
 
 def test_a_new_shadow_of_no_light_is_the_one_lost_last(live: tuple) -> None:
