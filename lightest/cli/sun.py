@@ -21,7 +21,8 @@ from lightest.cli.options import (
     writable_file,
     writable_folder,
 )
-from lightest.geometry import scene_geometry
+from lightest.geometry import GeometryError, scene_geometry
+from lightest.pipeline import SetupError
 from lightest.ratio import save_npy, save_png
 from lightest.recordings import open_recording
 from lightest.sun import (
@@ -157,8 +158,11 @@ def run(args: argparse.Namespace) -> int:
     writable_folder(args.shadows, "--shadows")
     writable_folder(args.viz, "--viz")
     with open_recording(args.recording) as recording:
-        stack = stack_pass(recording.frames(), recording.color_intrinsics)
-        path = _sun_path(args, stack.depth, recording.color_intrinsics)
+        try:
+            stack = stack_pass(recording.frames(), recording.color_intrinsics)
+            path = _sun_path(args, stack.depth, recording.color_intrinsics)
+        except GeometryError as err:  # no depth, no plane: the recording's, not the code's
+            raise SetupError(f"{recording.path}: {err}") from err
         estimator = SunEstimator(stack.points, stack.luminances, path=path)
         results = estimator.estimate_stack(stack.luminances, stack.timestamps)
         fractions: list[float | None] = [None] * len(results)
