@@ -533,7 +533,9 @@ class LiveEstimator:
         if self._returned(ratio, before, {x.id for x in lights}, frame):
             return True
         if jump.light is None:
-            return self._lost_found(jump.direction, lights, ratios.delta, frame, resteps)
+            return self._lost_found(
+                jump.direction, lights, directions, ratios.delta, frame, resteps
+            )
         coarse = self.discovery.position(jump.direction, lights[jump.light].position)
         light = self._placed(lights, jump.light, coarse, ratios.delta, resteps)
         self._found[light.id] = (frame, light)
@@ -559,6 +561,7 @@ class LiveEstimator:
         self,
         direction: npt.NDArray[np.float64],
         lights: list[TrackedLight],
+        rays: npt.NDArray[np.float64],
         delta: npt.NDArray[np.float32],
         frame: int,
         resteps: Resteps,
@@ -567,12 +570,11 @@ class LiveEstimator:
         centre, is the light the answers dropped last (one lost as it moved, as a lamp
         carried fast may be, its shadow gone from where it was): it is then there, at its
         distance, on its shadow's edges on ``delta``, until the solver answers for this
-        frame. Not where the shadow is near one of ``lights`` (a faint one brightening)."""
+        frame. Not where the shadow is near one of ``lights`` (a faint one brightening),
+        whose (K, 3) ``rays`` from the centre are given."""
         assert self.discovery is not None
         shown = {x.id for x in lights}
         gone = [item for light_id, item in self._gone.items() if light_id not in shown]
-        centre = self.discovery.bank.centre
-        rays = np.array([x.position - centre for x in lights]).reshape(-1, 3)
         cosines = rays @ direction / np.linalg.norm(rays, axis=1)
         if not gone or (cosines > np.cos(np.radians(self.discovery.config.apart_deg))).any():
             return False
