@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import gc
 import logging
 import multiprocessing
 import signal
@@ -280,7 +281,7 @@ def _serve_solver(conn: Connection) -> None:
     conn.send(("running", None))
     try:
         scene, intrinsics, config, follow = conn.recv()
-        with LightEstimator(scene, intrinsics, config=config) as estimator:
+        with LightEstimator(scene, intrinsics, config=config) as estimator, _set_up_frozen():
             solver = estimator.solver
             built: dict[int, EdgeModel] = {}  # the lights' edge models, by id
             held: dict[int, tuple[bytes, bytes]] = {}  # what the caller holds of them
@@ -632,6 +633,21 @@ def open_live(
         BackgroundSolver(scene, intrinsics, config, follow) as background,
     ):
         discovery = estimator.discovery(discover) if discover.enabled else None
-        yield LiveEstimator(
+        live = LiveEstimator(
             estimator, background, lag=lag, predict=predict, follow=follow, discovery=discovery
         )
+        with _set_up_frozen():
+            yield live
+
+
+@contextlib.contextmanager
+def _set_up_frozen() -> Iterator[None]:
+    """Everything made so far (modules, the scene, the estimators) left out of the garbage
+    collector's full collections until the end: a full collection walks every object, and
+    one that fell in a frame took that frame 39-55 ms (106-2, 108-2; about one in 400
+    frames), where the frame path takes 10."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
