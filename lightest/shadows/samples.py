@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -162,3 +163,9 @@ class SampleGrid:
     def interior(self, width: int) -> npt.NDArray[np.bool_]:
         """See :func:`interior`."""
         return interior(self.mask, width)
+
+    @functools.cached_property
+    def pixels(self) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+        """Each sample's row and column: kept, as every edge model needs them (finding
+        them in the mask took 0.4 ms of an edge model's 3.4)."""
+        return np.nonzero(self.mask)

@@ -139,7 +139,7 @@ def edge_model(
 def _neighbours(grid: SampleGrid, samples: npt.NDArray[np.intp]) -> npt.NDArray[np.int32]:
     """(M, 8) index among ``samples`` of each one's eight neighbours on the grid, M where
     the neighbour is not one of them."""
-    rows, cols = (axis[samples] for axis in np.nonzero(grid.mask))
+    rows, cols = (axis[samples] for axis in grid.pixels)
     height, width = grid.mask.shape
     index = np.full((height + 2, width + 2), len(samples), dtype=np.int32)
     index[rows + 1, cols + 1] = np.arange(len(samples))
