@@ -24,6 +24,22 @@ def test_signed_distance_of_a_disc_matches_its_radius() -> None:
     assert sorted(np.abs(distance[row]))[:4] == [0.5, 0.5, 0.5, 0.5]
 
 
+def test_signed_distance_within_a_reach_is_near_the_exact_one_and_clipped_past_it() -> None:
+    # Within the reach, the 5 x 5 chamfer mask's distances: its steps (1, 1.4, 2.1969)
+    # are within 2 % of the Euclidean lengths of the moves they stand for, so a distance
+    # of at most 8 samples is off by at most 0.16 (and the +-0.5 of the edge is exact).
+    rng = np.random.default_rng(4)
+    mask = np.ones((60, 80), dtype=bool)
+    mask[:5, :7] = False
+    rows, cols = np.nonzero(mask)
+    blob = np.hypot((rows - 30) / 12, (cols - 38) / 20) + 0.1 * rng.standard_normal(len(rows)) <= 1
+    exact, near = signed_distance(mask, blob), signed_distance(mask, blob, reach=7)
+    within = np.abs(exact) <= 7
+    np.testing.assert_allclose(near[within], exact[within], atol=0.02 * 8)
+    np.testing.assert_array_equal(np.abs(near[np.abs(exact) >= 8.2]), 8.0)
+    assert (np.sign(near) == np.sign(exact)).all()
+
+
 def test_interior_keeps_samples_away_from_the_border() -> None:
     mask = np.zeros((9, 12), dtype=bool)
     mask[1:8, 2:11] = True
