@@ -99,7 +99,13 @@ class IntensityConfig:
     below this whose own shadow (where no other light's map has one) the frame shows lit,
     a median ratio over ``1 - min_reported`` (it is another light's shadow, completed: on
     held-out motion recording 201-1, a light of share 0.04-0.10 whose shadow lay 86 %
-    inside another's, its own part at a ratio of 0.99, for 40 frames)."""
+    inside another's, its own part at a ratio of 0.99, for 40 frames), nor one whose own
+    shadow is darker than ``deepest_shadow`` times its share below 1: a light darkens its
+    own shadow by about its share (its falloff across the table changes that by a third or
+    so), and a shadow that deep is another light's, one whose map lags it (tuning-side
+    motion recording 116-0 with a budget of 6: a light of share 0.02-0.06 whose own shadow
+    was 10-29 times its share deep, where the moving light's shadow had gone; lights dimmed
+    to 0.07-0.1 there and on 104-2 and 113-2: 0.8-0.9 times)."""
 
     iterations: int = 8
     tukey_c: float = TUKEY_C
@@ -110,6 +116,7 @@ class IntensityConfig:
     free_scale: bool = True
     min_reported: float = 0.02
     unseen_share: float = 0.1
+    deepest_shadow: float = 3.0
 
 
 class IntensityFit(NamedTuple):

@@ -402,11 +402,13 @@ class LightSolver:
             colors = np.where(np.isfinite(colors), colors, 1.0)
         clock.lap("color")
         config = self.config.intensity
-        reported = fit.values[1:] >= config.min_reported
-        faint = reported & (fit.values[1:] < config.unseen_share)
+        fitted = fit.values[1:]
+        reported = fitted >= config.min_reported
+        faint = reported & (fitted < config.unseen_share)
         if faint.any():
-            own = self._own_shadows(lights)
-            reported &= ~_own_shadows_lit(own, faint, now.delta, 1.0 - config.min_reported)
+            own = _own_shadow_medians(self._own_shadows(lights), faint, now.delta)
+            lit = own >= 1.0 - config.min_reported
+            reported &= ~(lit | (1.0 - own > config.deepest_shadow * fitted))
         return shares, colors, kelvin, reported
 
     def _frame(self, ratios: FrameRatios) -> _Frame:
@@ -1063,17 +1065,29 @@ def _own_shadows_lit(
     delta: npt.NDArray[np.float32],
     level: float,
 ) -> npt.NDArray[np.bool_]:
-    """(K,) whether each of the ``which`` lights' ``own`` shadow (its pixels no other
-    light's map shadows) is lit in the ratio ``delta``: its median at or over ``level``
-    (False for the others, and where fewer than ``MIN_OWN_SHADOW`` samples tell). Not
-    :meth:`LightSolver.regions`: its clearance from the others' shadow edges leaves nothing
-    of a shadow that lies mostly inside another's, which is the one this asks about."""
-    lit = np.zeros(len(own), dtype=bool)
+    """(K,) whether each of the ``which`` lights' ``own`` shadow is lit in the ratio
+    ``delta``: its median (:func:`_own_shadow_medians`) at or over ``level`` (False for
+    the others, and where too few samples tell)."""
+    return _own_shadow_medians(own, which, delta) >= level
+
+
+def _own_shadow_medians(
+    own: Sequence[npt.NDArray[np.intp]],
+    which: npt.NDArray[np.bool_],
+    delta: npt.NDArray[np.float32],
+) -> Array:
+    """(K,) the median ratio ``delta`` over each of the ``which`` lights' ``own`` shadow
+    (its pixels no other light's map shadows); NaN for the others, and where fewer than
+    ``MIN_OWN_SHADOW`` samples tell. Not :meth:`LightSolver.regions`: its clearance from
+    the others' shadow edges leaves nothing of a shadow that lies mostly inside another's,
+    which is the one this asks about."""
+    medians = np.full(len(own), np.nan)
     for k in np.flatnonzero(which).tolist():
         values = delta[own[k]]
         values = values[np.isfinite(values)]
-        lit[k] = len(values) >= MIN_OWN_SHADOW and float(np.median(values)) >= level
-    return lit
+        if len(values) >= MIN_OWN_SHADOW:
+            medians[k] = float(np.median(values))
+    return medians
 
 
 def _prior(light: TrackedLight) -> Prior | None:

@@ -298,6 +298,39 @@ def test_a_faint_light_whose_own_shadow_is_lit_is_not_reported(scene, truth) -> 
     assert with_check[1] == pytest.approx(0.06, abs=0.02)
 
 
+def test_a_faint_light_whose_own_shadow_is_deeper_than_its_share_is_not_reported(
+    scene, truth
+) -> None:
+    # A lamp's map falls short of its shadow (it moved since the map was rendered), and a
+    # light the fit keeps covers that fringe and part of the lamp's map: it takes a small
+    # share, while its own shadow, the fringe, is as deep as the lamp's. A light darkens
+    # its own shadow by about its share, so that depth is the lamp's, not this light's. A
+    # weak light whose own shadow is as deep as its share is still reported.
+    a, weak = truth.light_at(2.0, 60, 30), truth.light_at(2.5, 50, 200)
+    seen = scene.maps(np.stack([a, weak])).astype(np.float32)
+    shadow_a = seen[0] < 0.5
+    order = np.cumsum(shadow_a)
+    fringe = shadow_a & (order > shadow_a.sum() - 400)
+    rng = np.random.default_rng(9)
+    delta = 1.0 - 0.12 * shadow_a - 0.06 * (seen[1] < 0.5)
+    delta = (delta + rng.normal(0.0, 0.02, delta.shape)).astype(np.float32)
+    short = np.where(shadow_a & ~fringe, 0.0, 1.0).astype(np.float32)
+    over = np.where(fringe | (shadow_a & (order <= 1000)), 0.0, 1.0).astype(np.float32)
+    at = truth.light_at(1.2, 70, 40)
+    lights = [TrackedLight(0, a, a, short), TrackedLight(1, weak, weak, seen[1])]
+    lights.append(TrackedLight(2, at, at, over))
+    shown = []
+    for deepest in (IntensityConfig().deepest_shadow, np.inf):
+        config = dataclasses.replace(UNBOUNDED, intensity=IntensityConfig(deepest_shadow=deepest))
+        solver = LightSolver(scene.bank, scene.render, config=config)
+        estimate = solver.relight(FrameRatios(delta), lights, frame=0, timestamp=0.0)
+        shown.append({x.id: x.intensity for x in estimate.lights})
+    with_check, without = shown
+    assert 0.02 <= without[2] < 0.06  # the light over the fringe: reported without the check
+    assert sorted(with_check) == [0, 1]
+    assert with_check[1] == pytest.approx(0.06, abs=0.01)
+
+
 def test_drift_is_read_clear_of_the_other_lights_shadow_edges(scene, truth) -> None:
     # A real shadow overruns its map by a sample or two where the occluder mesh falls short;
     # next to a moving light's shadow that reads as a move of the static light's probes
