@@ -104,8 +104,8 @@ def signed_distance(
     distances are those within ``reach`` samples of the edge, the rest clipped to
     ``+-(reach + 1)``: computed on the shadow's bounding box alone, several times cheaper,
     and by the 5 x 5 mask, within 0.13 samples of the exact distances there and twice as
-    fast (an edge model's three maps: 1.3 ms less; the motion recordings' lights within a
-    millimetre of where the exact ones put them)."""
+    fast (an edge model's six transforms: 0.6 ms less; the motion recordings' lights where
+    the exact ones put them, to a centimetre)."""
     image = np.zeros(mask.shape, dtype=np.uint8)
     image[mask] = shadow
     out = np.full(mask.shape, np.inf if reach is None else reach + 1.0, dtype=np.float32)
