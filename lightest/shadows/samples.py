@@ -172,4 +172,5 @@ class SampleGrid:
     def pixels(self) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
         """Each sample's row and column: kept, as every edge model needs them (finding
         them in the mask took 0.4 ms of an edge model's 3.4)."""
-        return np.nonzero(self.mask)
+        rows, cols = np.nonzero(self.mask)
+        return rows, cols
