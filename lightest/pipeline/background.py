@@ -369,6 +369,10 @@ class LiveEstimator:
         # in and the light; and those the answers dropped, by id, since which answer's frame.
         self._found: dict[int, tuple[int, TrackedLight]] = {}
         self._gone: dict[int, tuple[int, TrackedLight]] = {}
+        # The solver's ids of lights it took for new where the frame path had found one
+        # that jumped, to the ids they are reported under; and its ids in its last answer.
+        self._aliases: dict[int, int] = {}
+        self._solver_ids: set[int] = set()
         self._blocks: npt.NDArray[np.float32] | None = None  # the last frame's, in blocks
         self._lit: tuple[tuple[tuple[int, bytes], ...], npt.NDArray[np.float32]] | None = None
         self._shares: dict[int, float] = {}  # the last frame's, by id (0: not reported)
@@ -438,6 +442,7 @@ class LiveEstimator:
         self._velocity, self._steady, self._edges, self._built = {}, {}, {}, {}
         self._rest, self._moved = {}, {}
         self._found, self._gone, self._blocks, self._lit, self._shares = {}, {}, None, None, {}
+        self._aliases, self._solver_ids = {}, set()
         self._count = 0
         self.solved_frame = -1
 
@@ -447,6 +452,7 @@ class LiveEstimator:
     def _take(self, solved: Solved | None) -> None:
         if solved is None:
             return
+        solved = self._aliased(solved)
         answer = Answer.of(solved.timestamp, solved.lights)
         ids = {x.id for x in solved.lights}
         if self._answer is not None:
@@ -471,6 +477,44 @@ class LiveEstimator:
             for light_id, (seen, found) in self._found.items()
             if solved.frame < seen
         }
+
+    def _aliased(self, solved: Solved) -> Solved:
+        """``solved`` with its lights under the ids they are reported by. A lamp that jumped
+        past the solver's track gate is a new light to it, and a client would see the lamp
+        die and another be born where the frame path had already found it (default
+        recording, frame 22: id 0 became 7). So a light the solver tracks anew within that
+        gate of one the frame path found in a frame the answer covers (a jump, a return) is
+        reported under the found one's id from then on, unless the solver has a light of
+        that id there itself; one it has elsewhere (the lamp's old track, left on a faint
+        fit) takes the new light's id in exchange."""
+        native = {x.id: x for x in solved.lights}
+        aliases = {new: old for new, old in self._aliases.items() if new in native}
+        gate = self.estimator.solver.config.track.gate
+        for light in solved.lights:
+            if light.id in self._solver_ids or light.id in aliases:
+                continue  # not new to the solver, or named already
+            holders = {aliases.get(i, i): i for i in native}
+            near = [
+                (float(np.linalg.norm(found.position - light.position)), found_id)
+                for found_id, (seen, found) in self._found.items()
+                if seen <= solved.frame
+                and found_id != light.id
+                and (
+                    found_id not in holders
+                    or np.linalg.norm(native[holders[found_id]].position - found.position) > gate
+                )
+            ]
+            distance, found_id = min(near, default=(np.inf, -1))
+            if distance <= gate:
+                if found_id in holders:
+                    aliases[holders[found_id]] = light.id
+                aliases[light.id] = found_id
+        self._aliases, self._solver_ids = aliases, set(native)
+        if not aliases:
+            return solved
+        lights = [dataclasses.replace(x, id=aliases.get(x.id, x.id)) for x in solved.lights]
+        edges = {aliases.get(i, i): e for i, e in solved.edges.items()}
+        return solved._replace(lights=lights, edges=edges)
 
     def _rested(self, still: set[int], edges: dict[int, Edges], ids: set[int]) -> None:
         """Keep the edges' bias of the lights at rest: ``still`` from the answer before to

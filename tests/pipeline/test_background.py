@@ -235,6 +235,29 @@ def test_the_bias_at_rest_is_that_of_an_answer_that_found_its_light_still(live: 
     assert frame_path._rest == {}
 
 
+def test_a_lamp_the_solver_tracks_anew_where_it_jumped_keeps_its_id(live: tuple) -> None:
+    # The frame path found light 0 jumped to x = 2 in frame 4. The solver, whose track
+    # gate the jump passed, answers for frame 5 with a new light 5 there, and keeps its
+    # own light 0 where the lamp was (a faint fit). The lamp is reported as 0 from then
+    # on, the old track as 5; a light new to the solver away from any found one keeps its.
+    shared = live[0]
+    frame_path = LiveEstimator(shared.estimator, shared.background, lag=3)
+    frame_path._take(_answer(0, {0: (0.0, 0.0), 1: (3.0, 3.0)}))
+    jumped = _answer(4, {0: (2.0, 2.0)}).lights[0]
+    frame_path._found = {0: (4, jumped)}
+    frame_path._take(_answer(5, {0: (0.1, 0.0), 1: (3.0, 3.0), 5: (2.02, 2.0)}))
+    reported = {x.id: x.position[0] for x in frame_path._lights or []}
+    assert reported == {0: 2.02, 1: 3.0, 5: 0.1}
+    assert sorted(frame_path._edges) == [0, 1, 5]
+    # Later answers keep the names; a light born elsewhere is new.
+    frame_path._take(_answer(8, {0: (0.1, 0.0), 5: (2.0, 2.0), 6: (4.0, 4.0)}))
+    reported = {x.id: x.position[0] for x in frame_path._lights or []}
+    assert reported == {0: 2.0, 5: 0.1, 6: 4.0}
+    # With the old track retired, the lamp is still 0.
+    frame_path._take(_answer(11, {5: (2.0, 2.0)}))
+    assert [x.id for x in frame_path._lights or []] == [0]
+
+
 def _lit_by(solver: Any, positions: list[np.ndarray], size: int, seed: int) -> np.ndarray:
     """A (size,) ratio map of lights at ``positions`` (a share of 0.4 each), sensor noise."""
     shadows = np.zeros(size)
