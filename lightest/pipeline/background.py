@@ -370,7 +370,8 @@ class LiveEstimator:
         self._found: dict[int, tuple[int, TrackedLight]] = {}
         self._gone: dict[int, tuple[int, TrackedLight]] = {}
         # The solver's ids of lights it took for new where the frame path had found one
-        # that jumped, to the ids they are reported under; and its ids in its last answer.
+        # that jumped, to the ids they are reported under; and every id it answered with
+        # (a light back on keeps its id there, and is not new).
         self._aliases: dict[int, int] = {}
         self._solver_ids: set[int] = set()
         self._blocks: npt.NDArray[np.float32] | None = None  # the last frame's, in blocks
@@ -498,7 +499,6 @@ class LiveEstimator:
                 (float(np.linalg.norm(found.position - light.position)), found_id)
                 for found_id, (seen, found) in self._found.items()
                 if seen <= solved.frame
-                and found_id != light.id
                 and (
                     found_id not in holders
                     or np.linalg.norm(native[holders[found_id]].position - found.position) > gate
@@ -509,7 +509,8 @@ class LiveEstimator:
                 if found_id in holders:
                     aliases[holders[found_id]] = light.id
                 aliases[light.id] = found_id
-        self._aliases, self._solver_ids = aliases, set(native)
+        self._aliases = aliases
+        self._solver_ids |= set(native)
         if not aliases:
             return solved
         lights = [dataclasses.replace(x, id=aliases.get(x.id, x.id)) for x in solved.lights]

@@ -177,7 +177,8 @@ class Discovery:
         known, darker, change, floor = darkened
         c, q = self._shadow_sums(known)
         unit = directions / np.linalg.norm(directions, axis=1)[:, None]
-        shares = np.where(np.isnan(shares), _fitted(before[known], lit[known]), shares)
+        if np.isnan(shares).any():
+            shares = np.where(np.isnan(shares), _fitted(before[known], lit[known]), shares)
         # A faint light casts no shadow that could be it moving.
         on = unit[shares >= config.min_share]
         nearest = (self.bank.directions @ on.T).max(axis=1, initial=-1.0)

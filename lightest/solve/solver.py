@@ -1017,7 +1017,7 @@ class LightSolver:
             return np.zeros(0, dtype=bool)
         level = 1.0 - self.config.intensity.min_reported
         every = np.ones(len(lights), dtype=bool)
-        lit = _own_shadows_lit(self._own_shadows(lights), every, delta, level)
+        lit = _own_shadow_medians(self._own_shadows(lights), every, delta) >= level
         if shares is not None:
             faint = [shares.get(x.id, 1.0) < self.config.intensity.min_reported for x in lights]
             lit |= np.array(faint)
@@ -1057,18 +1057,6 @@ def _remembered(memo: dict[bytes, T], key: bytes, compute: Callable[[], T]) -> T
 
 #: Fewest samples of a light's own shadow that tell whether a frame shows it.
 MIN_OWN_SHADOW = 16
-
-
-def _own_shadows_lit(
-    own: Sequence[npt.NDArray[np.intp]],
-    which: npt.NDArray[np.bool_],
-    delta: npt.NDArray[np.float32],
-    level: float,
-) -> npt.NDArray[np.bool_]:
-    """(K,) whether each of the ``which`` lights' ``own`` shadow is lit in the ratio
-    ``delta``: its median (:func:`_own_shadow_medians`) at or over ``level`` (False for
-    the others, and where too few samples tell)."""
-    return _own_shadow_medians(own, which, delta) >= level
 
 
 def _own_shadow_medians(
