@@ -64,6 +64,9 @@ T = TypeVar("T")
 #: CPU renderer it solved every second or third frame, where running each refinement to its
 #: end left the lights 5-20 frames behind.
 LIVE_BUDGET = 6
+#: Fewest changes of a still light's edges' bias between answers that tell its edges' noise
+#: (one or two may be a move the answers had not seen).
+MIN_NOISE_ANSWERS = 3
 #: Seconds between checks that the child is alive while waiting for it.
 ALIVE_CHECK = 0.5
 #: Seconds an idle child gets to exit before it is killed.
@@ -364,6 +367,10 @@ class LiveEstimator:
         # rest (see _rested), and the last frame whose edges moved it here.
         self._rest: dict[int, npt.NDArray[np.float64]] = {}
         self._moved: dict[int, int] = {}
+        # By id, how far (m) its edges' bias changed between answers that had it still,
+        # the last few; and the dead zones of the lights whose edges are that noisy.
+        self._bias_changes: dict[int, list[float]] = {}
+        self._zones: dict[int, float] = {}
         self.discovery = discovery
         # Lights that jumped or came back on, found here: by id, the frame they were found
         # in and the light; and those the answers dropped, by id, since which answer's frame.
@@ -416,6 +423,7 @@ class LiveEstimator:
                 self._built,
                 self._shares,
                 resteps,
+                self._zones,
             )
             moved = (x.id for x, y in zip(carried, lights, strict=True) if x is not y)
             self._moved |= dict.fromkeys(moved, frame.index)
@@ -441,7 +449,7 @@ class LiveEstimator:
         self._lights = None
         self._answer = None
         self._velocity, self._steady, self._edges, self._built = {}, {}, {}, {}
-        self._rest, self._moved = {}, {}
+        self._rest, self._moved, self._bias_changes, self._zones = {}, {}, {}, {}
         self._found, self._gone, self._blocks, self._lit, self._shares = {}, {}, None, None, {}
         self._aliases, self._solver_ids = {}, set()
         self._count = 0
@@ -523,19 +531,34 @@ class LiveEstimator:
         whose edges say the same on both answers' frames (to ``follow.rest_tolerance``).
         The bias is then the alignment's own, not the lag of answers that a light moving on
         left behind, or that have not yet seen it move (:class:`~lightest.solve.follow.Edges`):
-        answers that stall on a lamp find it still, and its edges moved on since."""
-        resting = {
-            light_id: bias
+        answers that stall on a lamp find it still, and its edges moved on since. How far
+        the bias changed between the two is a sample of the edges' own noise, which sets
+        the light's dead zone (:attr:`FollowConfig.noise_zone`)."""
+        changes = {
+            light_id: (bias, float(np.linalg.norm(bias - before.bias)))
             for light_id in still
             if self._moved.get(light_id, -1) < self.solved_frame
             and light_id in edges
             and (bias := edges[light_id].bias) is not None
             and (before := self._edges.get(light_id)) is not None
             and before.bias is not None
-            and np.linalg.norm(bias - before.bias) <= self.follow.rest_tolerance
+        }
+        resting = {
+            light_id: bias
+            for light_id, (bias, change) in changes.items()
+            if change <= self.follow.rest_tolerance
         }
         self._rest = {i: bias for i, bias in self._rest.items() if i in ids} | resting
         self._moved = {i: seen for i, seen in self._moved.items() if i in ids}
+        for light_id, (_, change) in changes.items():
+            self._bias_changes.setdefault(light_id, []).append(change)
+        kept = self.follow.noise_answers
+        self._bias_changes = {i: c[-kept:] for i, c in self._bias_changes.items() if i in ids}
+        self._zones = {
+            i: max(self.follow.dead_zone, self.follow.noise_zone * float(np.median(c)))
+            for i, c in self._bias_changes.items()
+            if len(c) >= MIN_NOISE_ANSWERS
+        }
 
     def _current(self, timestamp: float) -> list[TrackedLight]:
         """The last answer's lights as of ``timestamp``: those moving carried on at their

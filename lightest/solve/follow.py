@@ -65,7 +65,12 @@ class FollowConfig:
     frame at most, all lights and those found anew together (:class:`Resteps`; a render
     each, so that a frame's work stays bounded whatever the lights do); ``rest_tolerance``
     (m): the most its edges may say differently on two answers' frames for the bias of the
-    later to be taken as its bias at rest. The rest of
+    later to be taken as its bias at rest; ``noise_zone``: a still light's dead zone is at
+    least this many times the median change of its edges' bias between the last
+    ``noise_answers`` answers that had it still (the edges' own noise: a soft or a far
+    lamp's shadow edge wanders by centimetres from frame to frame, and a dead zone under
+    that noise moves the light back and forth; 2.6 medians is the 1 % tail of that change
+    for noise alike across the ray). The rest of
     the alignment's options are the solver's (:class:`~lightest.solve.align.AlignConfig`).
     ``enabled``: off, lights are carried on their velocities alone."""
 
@@ -77,6 +82,8 @@ class FollowConfig:
     restep: float = 0.1
     resteps: int = 1
     rest_tolerance: float = 0.01
+    noise_zone: float = 2.6
+    noise_answers: int = 8
     enabled: bool = True
 
     def align(self, base: AlignConfig) -> AlignConfig:
@@ -149,6 +156,7 @@ def follow(
     built: dict[int, EdgeModel] | None = None,
     shares: Mapping[int, float] | None = None,
     resteps: Resteps | None = None,
+    zones: Mapping[int, float] | None = None,
 ) -> list[TrackedLight]:
     """``lights`` (the ``answered`` ones as of now: carried on, some found elsewhere) with
     their positions across the ray taken from the frame's edges on ``delta``: a light that
@@ -159,7 +167,8 @@ def follow(
     (by id: the bias its edges had on the frame of an answer that found it at rest, not the
     last answer's, which may be a lag; see :class:`Edges`). ``shares``: the last frame's,
     by id (:meth:`~lightest.solve.solver.LightSolver.casting`); ``resteps``: what is left
-    of the frame's (all of ``config.resteps`` if None)."""
+    of the frame's (all of ``config.resteps`` if None); ``zones``: by id, the dead zone of
+    a light whose edges are noisier than ``config.dead_zone`` allows for."""
     align = config.align(solver.config.align)
     rest = {} if rest is None else rest
     built = {} if built is None else built
@@ -191,7 +200,8 @@ def follow(
             out[k] = dataclasses.replace(light, position=position)
             continue
         move, count = edge_move(model, delta, regions=regions, config=align)
-        if count < align.min_edge or np.linalg.norm(move - bias) < config.dead_zone:
+        zone = config.dead_zone if zones is None else zones.get(light.id, config.dead_zone)
+        if count < align.min_edge or np.linalg.norm(move - bias) < zone:
             continue
         if light.id in rest:
             move, origin = move - rest[light.id], model.position

@@ -14,7 +14,14 @@ import pytest
 from lightest.evaluate import evaluate
 from lightest.interfaces import FrameRatios
 from lightest.pipeline import EstimatorConfig, open_live, open_replay
-from lightest.pipeline.background import BackgroundError, LiveEstimator, Solved, _Held, _sent
+from lightest.pipeline.background import (
+    MIN_NOISE_ANSWERS,
+    BackgroundError,
+    LiveEstimator,
+    Solved,
+    _Held,
+    _sent,
+)
 from lightest.pipeline.estimator import LightEstimator
 from lightest.solve.align import EdgeModel, at_distance, lateral_axes
 from lightest.solve.follow import Edges, Resteps
@@ -233,6 +240,26 @@ def test_the_bias_at_rest_is_that_of_an_answer_that_found_its_light_still(live: 
     np.testing.assert_array_equal(frame_path._rest[0], np.full(3, 0.021))
     frame_path._take(_answer(15, {1: (1.0, 1.0)}))
     assert frame_path._rest == {}
+
+
+def test_a_still_lights_dead_zone_grows_with_the_noise_of_its_edges(live: tuple) -> None:
+    # Answers that have the light still (1 mm in 0.1 s), whose edges' bias on their frames
+    # wanders by 1-2 cm along each axis (a soft shadow's edge in sensor noise), or by
+    # 1 mm (a sharp one's).
+    shared = live[0]
+    follow = shared.follow
+    for wander, zone in ((0.02, follow.noise_zone * 0.02 * np.sqrt(3)), (0.001, None)):
+        frame_path = LiveEstimator(shared.estimator, shared.background, lag=3)
+        biases = [0.0, wander, 0.0, wander, 0.5 * wander]
+        for k, bias in enumerate(biases):
+            frame_path._take(_answer(3 * k, {0: (0.001 * k, 0.0)}, bias))
+            if k < MIN_NOISE_ANSWERS:  # too few changes to tell noise from a move
+                assert frame_path._zones == {}
+        if zone is None:
+            assert frame_path._zones == {0: follow.dead_zone}
+        else:
+            assert frame_path._zones[0] == pytest.approx(zone)
+            assert zone > 3 * follow.dead_zone
 
 
 def test_a_lamp_the_solver_tracks_anew_where_it_jumped_keeps_its_id(live: tuple) -> None:

@@ -76,6 +76,11 @@ def test_a_still_light_keeps_its_answer_and_a_moving_one_is_followed(scene, trut
     for moving, kept_off in ((set(), 0.025), ({0}, 0.0)):
         found = follow(solver, answered, answered, edges, frame, moving, FollowConfig())
         assert _lateral_error(found[0].position, moved) < 0.5 * 0.12 + kept_off < before
+    # A still light whose edges wander by more than that from frame to frame keeps its
+    # answer: its dead zone is what its edges' noise asks.
+    zones = {0: 0.2}
+    kept = follow(solver, answered, answered, edges, frame, set(), FollowConfig(), zones=zones)
+    np.testing.assert_array_equal(kept[0].position, answered[0].position)
 
 
 def test_a_light_found_elsewhere_since_its_answer_is_left_alone(scene, truth) -> None:
