@@ -173,6 +173,7 @@ def follow(
     rest = {} if rest is None else rest
     built = {} if built is None else built
     resteps = Resteps(config.resteps) if resteps is None else resteps
+    zones = {} if zones is None else zones
     casting = solver.casting(answered, delta, shares)
     out = list(lights)
     for k, light in enumerate(lights):
@@ -200,7 +201,7 @@ def follow(
             out[k] = dataclasses.replace(light, position=position)
             continue
         move, count = edge_move(model, delta, regions=regions, config=align)
-        zone = config.dead_zone if zones is None else zones.get(light.id, config.dead_zone)
+        zone = zones.get(light.id, config.dead_zone)
         if count < align.min_edge or np.linalg.norm(move - bias) < zone:
             continue
         if light.id in rest:
