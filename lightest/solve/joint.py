@@ -67,7 +67,10 @@ class JointConfig:
     than the falloff of a weak, far light does. ``priors``: a settled light is held where the
     fits since its shadows placed it put it, by what they observed (:class:`Prior`; off
     under a budget, where the joint fit moves a light's distance between its searches
-    across its direction, see docs/tuning.md).
+    across its direction, see docs/tuning.md). ``min_distance`` (m): a step that would put
+    a light nearer the scene centre is refused: a light that near is inside the scene,
+    where the falloff's 1 / r³ lets a faint light's map explain any shading the others'
+    leave (one the selection kept was fitted to 2 cm of the table's centre).
     ``enabled``: off keeps the positions of the selection.
     """
 
@@ -82,6 +85,7 @@ class JointConfig:
     decide_pixels: int | None = None
     direction_sigma_deg: float | None = 0.5
     priors: bool = True
+    min_distance: float = 0.3
     enabled: bool = True
 
 
@@ -166,7 +170,8 @@ def fit_positions(
     indices, (K, n). With ``config.direction_sigma_deg``, each light's direction from
     ``centre`` (default the origin) is held to that of its ``anchors`` (K, 3; default the
     start) by a Gaussian prior: the shadows found that direction. ``priors`` (K; None for
-    none) hold positions where earlier fits put them (:class:`Prior`)."""
+    none) hold positions where earlier fits put them (:class:`Prior`). No light is moved
+    within ``config.min_distance`` of ``centre``."""
     config = JointConfig() if config is None else config
     positions = np.array(positions, dtype=np.float64).reshape(-1, 3)
     movable = np.flatnonzero(np.asarray(free, dtype=bool))
@@ -178,9 +183,9 @@ def fit_positions(
     target = np.asarray(shading, dtype=np.float64)[pixels]
     model = _Model(falloff, np.asarray(maps, np.float64)[:, pixels], pixels, config.derivative_step)
     anchors = positions.copy() if anchors is None else np.asarray(anchors, np.float64)
+    origin = np.zeros(3) if centre is None else np.asarray(centre, np.float64)
     prior = None
     if config.direction_sigma_deg is not None:
-        origin = np.zeros(3) if centre is None else np.asarray(centre, np.float64)
         prior = _lateral(anchors[movable], origin, config.direction_sigma_deg)
 
     held = [(j, x) for j, k in enumerate(movable) if priors and (x := priors[int(k)]) is not None]
@@ -227,6 +232,9 @@ def fit_positions(
             step = np.linalg.solve(hessian + damping * np.diag(np.diag(hessian) + 1e-12), gradient)
             trial = positions.copy()
             trial[movable] += step.reshape(-1, 3)
+            if (np.linalg.norm(trial[movable] - origin, axis=1) < config.min_distance).any():
+                damping *= 4.0  # a shorter step stays out of the scene
+                continue
             trial_design, trial_slopes = model.at(trial)
             trial_values = _weighted_lstsq(trial_design, target, weights)
             trial_residual = target - trial_design @ trial_values

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -113,3 +115,19 @@ def test_a_prior_weighs_earlier_fits_by_what_they_observed(scene, truth, lights)
         start, freed, kept = (np.linalg.norm(p[0]) for p in (first.positions, free, held[0]))
         assert abs(freed - np.linalg.norm(moved[0])) < 0.03  # unheld, it follows the shading
         assert 0.1 < (kept - start) / (freed - start) < 0.5
+
+
+def test_no_light_is_fitted_into_the_scene(scene, truth) -> None:
+    # Shading that a light 0.2 m from the centre would explain best: started at 0.6 m on
+    # the same ray, the fit goes there when nothing stops it, and stops short of the
+    # scene when the configured minimum distance does.
+    falloff = truth.falloff(scene.points)
+    inside, start = truth.light_at(0.2, 60, 30), truth.light_at(0.6, 60, 30)
+    maps = scene.maps(start[None])
+    shading = 0.4 + 0.6 * falloff(inside[None])[0] * maps[0]
+    free = JointConfig(min_distance=0.0, direction_sigma_deg=None)
+    unbounded = fit_positions(falloff, start[None], maps, shading, [True], config=free)
+    assert np.linalg.norm(unbounded.positions[0]) < 0.3
+    bounded = dataclasses.replace(free, min_distance=0.3)
+    fitted = fit_positions(falloff, start[None], maps, shading, [True], config=bounded)
+    assert np.linalg.norm(fitted.positions[0]) >= 0.3
