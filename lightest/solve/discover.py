@@ -67,7 +67,12 @@ class DiscoverConfig:
     path holds) is not taken to have jumped (it was out, or faint, or its own shadow lit: a
     map the fit keeps that casts nothing). A light moved (the correlation of its new shadow
     less its old one) must have lit up where only its old shadow was, and darkened where
-    only the new one is, by amounts within a factor ``balance`` of each other. ``enabled``:
+    only the new one is, by amounts within a factor ``balance`` of each other, and the fit
+    of the frame with it there in place of where the frame path has it may leave up to
+    ``moved_worse`` times the residual of the fit with both (its map is a little off the
+    shadow it casts, which the old map helps explain: up to 1.23 times at the jumps of the
+    tuning-side recordings, where ``worse`` turned some away; a lamp switched back on
+    beside a light left 1.32 times or more). ``enabled``:
     off, a jumped light keeps its old position, or goes unreported, until the solver has
     seen the jump."""
 
@@ -80,6 +85,7 @@ class DiscoverConfig:
     apart_deg: float = 6.0
     shortlist: int = 64
     worse: float = 1.1
+    moved_worse: float = 1.25
     balance: float = 5.0
     min_share: float = 0.02
     enabled: bool = True
@@ -196,7 +202,7 @@ class Discovery:
         shortlist = np.argsort(-eligible)[: config.shortlist]
         shortlist = shortlist[np.isfinite(eligible[shortlist])]
         new = 1.0 - self.bank.by_block[:, shortlist][known].T
-        found = _replaced(ratio[known], lit[known], new, shares, config)
+        found = _replaced(ratio[known], lit[known], new, shares, config.min_share, config.worse)
         if found is None:  # every light's map is still needed: one came on
             return Jump(None, self.bank.directions[best], float(r[best]))
         m = int(shortlist[found[1]])
@@ -235,7 +241,7 @@ class Discovery:
         shortlist = np.append(here, np.argsort(-moved[k])[: config.shortlist])
         new = 1.0 - self.bank.by_block[:, shortlist][known].T
         only = np.where(np.arange(len(shares)) == light, shares, 0.0)
-        found = _replaced(ratio[known], lit[known], new, only, config)
+        found = _replaced(ratio[known], lit[known], new, only, config.min_share, config.moved_worse)
         if found is None or found[1] == 0:
             return None  # it is where the frame path has it (the follow took it there)
         m = int(shortlist[found[1]])
@@ -396,22 +402,24 @@ def _replaced(
     lit: npt.NDArray[np.float32],
     new: npt.NDArray[np.float32],
     shares: Array,
-    config: DiscoverConfig,
+    min_share: float,
+    worse: float,
 ) -> tuple[int, int] | None:
     """Of the (S, B) ``new`` maps of the shortlist, over the known blocks of the frame's
     ``ratio`` (B,), the one that best explains it in place of one of the lights (their
-    ``lit`` (B, K)) that were on (their ``shares`` (K,), as reported or fitted), and that
-    light: ``(light, shortlisted)``, None if none does. The change points at where the
-    frame darkened, which a shadow that overlaps the old one leaves a crescent of; the
-    frame itself says which of the shortlist casts it."""
+    ``lit`` (B, K)) that were on (their ``shares`` (K,), as reported or fitted, of
+    ``min_share`` or more), leaving at most ``worse`` times the residual of the fit with
+    both, and that light: ``(light, shortlisted)``, None if none does. The change points at
+    where the frame darkened, which a shadow that overlaps the old one leaves a crescent
+    of; the frame itself says which of the shortlist casts it."""
     base = np.hstack([np.ones((len(ratio), 1)), lit])
     columns: Array = np.asarray(new, dtype=np.float64)
     squares = np.einsum("sb,sb->s", columns, columns)
     both = _residuals(ratio, base, columns, squares)
     out, least = None, np.inf
-    for k in np.flatnonzero(shares >= config.min_share):
+    for k in np.flatnonzero(shares >= min_share):
         alone = _residuals(ratio, np.delete(base, k + 1, axis=1), columns, squares)
-        alone[alone > config.worse * both] = np.inf
+        alone[alone > worse * both] = np.inf
         pick = int(np.argmin(alone))
         if alone[pick] < least:
             out, least = (int(k), pick), alone[pick]

@@ -26,12 +26,17 @@ def _directions() -> np.ndarray:
     return _sky(elevation.ravel(), azimuth.ravel())
 
 
-def _shadow(direction: np.ndarray) -> np.ndarray:
-    """(B,) a disc shadow opposite the light, farther out the lower the light."""
+def _distances(direction: np.ndarray) -> np.ndarray:
+    """(B,) each block's distance (blocks) from the centre of the light's shadow, opposite
+    the light and farther out the lower the light."""
     rows, columns = np.mgrid[:SIDE, :SIDE]
-    reach = 0.4 * SIDE * np.hypot(direction[0], direction[1])
-    centre = SIDE / 2 - reach * direction[:2] / max(np.hypot(direction[0], direction[1]), 1e-9)
-    return (np.hypot(columns - centre[0], rows - centre[1]) <= RADIUS).ravel().astype(np.float32)
+    centre = SIDE / 2 - 0.4 * SIDE * direction[:2]
+    return np.hypot(columns - centre[0], rows - centre[1]).ravel()
+
+
+def _shadow(direction: np.ndarray) -> np.ndarray:
+    """(B,) a disc shadow of the light."""
+    return (_distances(direction) <= RADIUS).astype(np.float32)
 
 
 @pytest.fixture(scope="module")
@@ -84,6 +89,29 @@ def test_a_light_that_jumped_a_few_degrees_is_found_where_it_went(discovery: Dis
     # Where the frame path has the light there already (the follow took it), no jump.
     lit = _lit(discovery, [A, B])
     assert discovery.jumped(after, before, lit, np.stack([near, B]), SHARES) is None
+
+
+def test_a_soft_shadowed_light_that_jumped_a_few_degrees_is_found(discovery: Discovery) -> None:
+    # Penumbrae the bank's hard maps lack: the fit of the frame with the light's new map
+    # alone leaves 1.17 times the residual of the fit that keeps its old map beside it
+    # (which explains some of the new penumbra), a move all the same.
+    rng = np.random.default_rng(5)
+    near = _sky(50, 40)
+
+    def soft(lights: list[tuple[np.ndarray, float]]) -> np.ndarray:
+        """Block ratios of discs dark to 3 blocks out, lit from 5."""
+        shadows = sum(share * np.clip((5.0 - _distances(d)) / 2.0, 0.0, 1.0) for d, share in lights)
+        return (1.0 - shadows + rng.normal(0, 0.003, SIDE * SIDE)).astype(np.float32)
+
+    before, after = soft([(A, 0.4), (B, 0.3)]), soft([(near, 0.4), (B, 0.3)])
+    lit, directions = _lit(discovery, [A, B]), np.stack([A, B])
+    found = discovery.jumped(after, before, lit, directions, SHARES)
+    assert found is not None
+    assert found.light == 0
+    assert np.degrees(np.arccos(min(1.0, found.direction @ near))) < 3.5
+    strict = Discovery(discovery.bank, discovery.pooling, DiscoverConfig(moved_worse=1.1))
+    missed = strict.jumped(after, before, lit, directions, SHARES)
+    assert missed is None or missed.light != 0
 
 
 @pytest.mark.parametrize(
