@@ -31,7 +31,9 @@ SWITCHES = (
 
 _CAPTURE = """
 const view = window.lightest;
-if (!view || (arguments[0] !== null && view.frame !== arguments[0])) return null;
+if (!view || (arguments[0] !== null && (view.frame !== arguments[0] || !view.pictured))) {
+  return null;
+}
 const picture = document.getElementById('view').toDataURL('image/png');
 return [JSON.parse(JSON.stringify(view)), picture];
 """
@@ -80,7 +82,8 @@ class Browser:
         self, frame: int | None = None, timeout: float = 60.0
     ) -> tuple[dict[str, Any], bytes]:
         """The page's state and its canvas as PNG, taken together once it has drawn
-        ``frame`` (any frame if None)."""
+        ``frame`` with its camera picture (any frame if None): the page draws the first
+        lights at once, before any picture has come, and those may be of ``frame`` too."""
         deadline = time.monotonic() + timeout
         while True:
             found = self.driver.execute_script(_CAPTURE, frame)

@@ -50,7 +50,7 @@ let lights = [];
 // What the page shows, for people (the status line) and for tests (window.lightest).
 const view = {
   status: 'connecting', message: '', stream: null, exposure: 1, camera: null, plane: null,
-  frame: null, lights: [], ambientHarmonics: null, dropped: 0,
+  frame: null, pictured: false, lights: [], ambientHarmonics: null, dropped: 0,
 };
 window.lightest = view;
 const stream = {
@@ -233,6 +233,7 @@ function draw(frame, image, message) {
   applyLights(message);
   renderer.render(scene, camera);
   view.frame = frame;
+  view.pictured = Boolean(image); // its camera picture drawn, not its lights alone
 }
 
 // Draw frame ``frame`` if its lights have come too, and forget what came before it (frame
