@@ -40,11 +40,20 @@ if TYPE_CHECKING:
     from lightest.synth import Truth
 
 #: Configurations (changes to the ``default`` preset), each rendered with every seed.
-#: Two of them with lamps of 0-3 cm radius drawn per light (soft shadows), one with points.
+#: Three of them with lamps of 0-3 cm radius drawn per light (soft shadows), one with
+#: points; three move a lamp along an arc about the scene, at its distance, and one carries
+#: it along a line, nearer or farther.
 CONFIGURATIONS: tuple[dict[str, Any], ...] = (
     {"lights": 1, "occluders": 2, "move_speed_mps": 0.3},
     {"lights": 2, "occluders": 3, "move_speed_mps": 0.6, "light_radius_m": (0.0, 0.03)},
     {"lights": 3, "occluders": 3, "move_speed_mps": 1.0, "light_radius_m": (0.0, 0.03)},
+    {
+        "lights": 2,
+        "occluders": 3,
+        "move_speed_mps": 0.8,
+        "move_path": "line",
+        "light_radius_m": (0.0, 0.03),
+    },
 )
 #: The segments of every recording: a second of steady motion between short static parts.
 SEGMENTS = {

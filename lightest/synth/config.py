@@ -11,6 +11,8 @@ from lightest.synth.textures import PICTURES, TEXTURES
 
 #: Timeline segments, in recording order.
 SEGMENTS = ("reference", "static", "move", "switch", "dim")
+#: Paths of a light moving at a steady speed (:attr:`SceneConfig.move_path`).
+MOVE_PATHS = ("arc", "line")
 
 
 Range = tuple[float, float]
@@ -92,10 +94,14 @@ class SceneConfig:
     #: Amplitudes of the moving light's loop: azimuth and elevation (degrees).
     move_azimuth_deg: float = 50.0
     move_elevation_deg: float = 12.0
-    #: Speed (m/s) of the moving light along a level arc about the plane centre, steadily
-    #: away from its home for the whole segment (it is back home in the next one: a jump);
-    #: None moves it around the loop above instead.
+    #: Speed (m/s) of the moving light along ``move_path``, steadily away from its home for
+    #: the whole segment (it is back home in the next one: a jump); None moves it around the
+    #: loop above instead.
     move_speed_mps: float | None = None
+    #: The way it goes at that speed: "arc", level about the plane centre, at its distance
+    #: from it; "line", level and straight in a heading drawn per scene, so that its
+    #: distance changes too (a lamp carried across the room).
+    move_path: str = "arc"
     #: Lowest intensity factor of the dimmed light.
     dim_floor: float = 0.3
 
@@ -143,6 +149,9 @@ class SceneConfig:
             "dim_floor must be in [0, 1]": 0 <= self.dim_floor <= 1,
             "fps must be > 0": self.fps > 0,
             "move_speed_mps must be > 0": self.move_speed_mps is None or self.move_speed_mps > 0,
+            f"move_path must be one of {', '.join(MOVE_PATHS)}": self.move_path in MOVE_PATHS,
+            "a move along a line needs move_speed_mps": self.move_path != "line"
+            or self.move_speed_mps is not None,
             "light_radius_m must be a range of radii >= 0": 0
             <= self.light_radius_m[0]
             <= self.light_radius_m[1],
@@ -216,6 +225,7 @@ _VARIETY = (
     "prints",
     "thin_occluders",
     "weak_light",
+    "move_path",
 )
 _PLAIN = SceneConfig()
 

@@ -146,6 +146,13 @@ def _exposures(config: SceneConfig, rng: np.random.Generator) -> Array:
     return config.exposure * np.exp(config.exposure_jitter * wander)
 
 
+def _level_heading(plane: ScenePlane, rng: np.random.Generator) -> Array:
+    """A unit direction parallel to the plane, any way round."""
+    angle = rng.uniform(0, 2 * math.pi)
+    u, v = plane.axes
+    return np.asarray(math.cos(angle) * u + math.sin(angle) * v, dtype=np.float64)
+
+
 def draw_timeline(
     config: SceneConfig,
     plane: ScenePlane,
@@ -165,6 +172,7 @@ def draw_timeline(
     elevation = math.asin(float(plane.normal @ home) / distance)
     azimuth = math.atan2(float(plane.axes[1] @ home), float(plane.axes[0] @ home))
     rise = 1.0 if elevation < math.radians(60) else -1.0
+    heading = _level_heading(plane, rng) if config.move_path == "line" else None
     frames = []
     for segment in segments:
         length = segment.stop - segment.start
@@ -175,10 +183,12 @@ def draw_timeline(
             for light in lights:
                 position, factor, on = light.position, 1.0, segment.name != "reference"
                 if segment.name == "move" and light.id == segment.light and config.move_speed_mps:
-                    # Arc length over the radius of the level circle the light runs on.
-                    turn = config.move_speed_mps * k / config.fps
-                    turn /= distance * math.cos(elevation)
-                    position = light_position(plane, distance, azimuth + turn, elevation)
+                    travelled = config.move_speed_mps * k / config.fps
+                    if heading is not None:
+                        position = mover.position + travelled * heading
+                    else:  # arc length over the radius of the level circle it runs on
+                        turn = travelled / (distance * math.cos(elevation))
+                        position = light_position(plane, distance, azimuth + turn, elevation)
                 elif segment.name == "move" and light.id == segment.light:
                     position = light_position(
                         plane,

@@ -71,6 +71,31 @@ def test_a_light_moving_at_a_steady_speed(speed: float) -> None:
         SceneConfig(move_speed_mps=0.0)
 
 
+def test_a_light_carried_along_a_line() -> None:
+    config = SceneConfig(lights=2, move_speed_mps=0.8, move_path="line")
+    distances = []
+    for seed in range(6):
+        scene = generate_scene(config, seed)
+        move = next(s for s in scene.segments if s.name == "move")
+        path = np.array(
+            [scene.frames[i].lights[move.light].position for i in range(move.start, move.stop)]
+        )
+        # Level, straight and steady: equal steps, all the same way, parallel to the plane.
+        steps = np.diff(path, axis=0)
+        np.testing.assert_allclose(np.linalg.norm(steps, axis=1), 0.8 / config.fps, rtol=1e-9)
+        np.testing.assert_allclose(steps, np.broadcast_to(steps[0], steps.shape), atol=1e-12)
+        np.testing.assert_allclose(steps @ scene.plane.normal, 0.0, atol=1e-12)
+        np.testing.assert_allclose(path[0], scene.lights[move.light].position)
+        centre = scene.plane.centre
+        distances.append(np.linalg.norm(path[-1] - centre) - np.linalg.norm(path[0] - centre))
+    # Headings any way round: some lamps carried nearer the scene, some away.
+    assert min(distances) < -0.1 and max(distances) > 0.1, distances
+    with pytest.raises(ValueError, match="move_path"):
+        SceneConfig(move_path="spiral")
+    with pytest.raises(ValueError, match="needs move_speed_mps"):
+        SceneConfig(move_path="line")
+
+
 def test_segments_follow_the_config_in_order_with_their_lengths() -> None:
     config = SceneConfig(
         lights=2, reference_frames=3, static_frames=0, move_frames=5, switch_frames=2, dim_frames=4
