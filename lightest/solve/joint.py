@@ -65,12 +65,13 @@ class JointConfig:
     ``direction_sigma_deg``: sigma of the prior that holds each light's direction from the
     scene centre to the one its shadows gave (None: no prior): shadows pin directions better
     than the falloff of a weak, far light does. ``priors``: a settled light is held where the
-    fits since its shadows placed it put it, by what they observed (:class:`Prior`; off
-    under a budget, where the joint fit moves a light's distance between its searches
-    across its direction, see docs/tuning.md). ``min_distance`` (m): a step that would put
-    a light nearer the scene centre is refused: a light that near is inside the scene,
-    where the falloff's 1 / r³ lets a faint light's map explain any shading the others'
-    leave (one the selection kept was fitted to 2 cm of the table's centre).
+    fits since its shadows placed it put it, by what they observed (:class:`Prior`; under a
+    budget, where searches run across directions only, a settled light its shadows move
+    across its ray keeps what they observed of its distance, see docs/tuning.md).
+    ``min_distance`` (m): a step that would put a light nearer the scene centre is
+    refused: a light that near is inside the scene, where the falloff's 1 / r³ lets a
+    faint light's map explain any shading the others' leave (one the selection kept was
+    fitted to 2 cm of the table's centre).
     ``enabled``: off keeps the positions of the selection.
     """
 

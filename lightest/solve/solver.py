@@ -159,12 +159,12 @@ class SolverConfig:
         """These options with ``units`` of refinement work a frame and ``select_rounds``
         rounds for a light found anew. A new light's search then runs across its direction
         alone, a few rounds a frame, and the joint fit, its edge states decided on 4096
-        pixels, gives its distance (see docs/tuning.md)."""
+        pixels, gives its distance, which it holds once settled (see docs/tuning.md)."""
         return dataclasses.replace(
             self,
             refine=dataclasses.replace(self.refine, lateral=True),
             joint=dataclasses.replace(
-                self.joint, decide_pixels=4096, iterations=10, pass_tol=0.005, priors=False
+                self.joint, decide_pixels=4096, iterations=10, pass_tol=0.005
             ),
             budget=BudgetConfig(units=units, select_rounds=select_rounds),
         )
@@ -660,6 +660,7 @@ class LightSolver:
                     # The shadows' direction, which the joint fit holds the light near.
                     anchor=step.position,
                     probes=None,
+                    prior=self._carried(light, step.position),
                 )
             )
         state = dataclasses.replace(state.with_lights(changed), joint_passes=joint_passes)
@@ -707,6 +708,7 @@ class LightSolver:
                 candidate=None if done else light.candidate,
                 anchor=search.position if done else light.anchor,
                 probes=None,
+                prior=self._carried(light, search.position),
             )
             lights.append(light)
             renders.append(len(lights) - 1)
@@ -766,6 +768,22 @@ class LightSolver:
                 )
                 rounds -= 1
         return searches
+
+    def _carried(self, light: TrackedLight, position: Array) -> Prior | None:
+        """The prior of a settled ``light`` that its shadows moved across its ray to
+        ``position``: what the shading said of its distance, which a fit of one frame's
+        shading observes poorly, still holds there, but no better than to the length of
+        the move (a lamp carried across the room changes its distance as it goes). None for
+        a light in its first refinement, or one searched for along its ray as well."""
+        prior = light.prior
+        if prior is None or light.candidate is not None or not self.config.refine.lateral:
+            return None
+        assert self.centre is not None
+        ray = (position - self.centre) / np.linalg.norm(position - self.centre)
+        radial = float(ray @ prior.information @ ray)
+        moved = float(np.sum((position - light.fitted) ** 2))
+        radial /= 1.0 + radial * moved  # the variance along the ray grows by the move's
+        return Prior(position, radial * np.outer(ray, ray))
 
     def _working_maps(self, searches: Sequence[Search]) -> list[npt.NDArray[np.float32]]:
         """The (N,) maps at the searches' positions on the working samples: their own when
@@ -1079,10 +1097,10 @@ def _own_shadow_medians(
 
 
 def _prior(light: TrackedLight) -> Prior | None:
-    """What the joint fits know of a settled light where they left it; None for a light
-    whose shadows placed it since (or still place it)."""
+    """What the joint fits know of a settled light where they left it, or where its
+    shadows moved it across its ray since; None for one still searching or aligning."""
     prior = light.prior
-    if prior is None or not light.settled or not np.array_equal(prior.position, light.fitted):
+    if prior is None or not light.settled:
         return None
     return prior
 

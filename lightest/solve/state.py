@@ -65,7 +65,8 @@ class TrackedLight:
     ``suspect``: the probe that gained in the last frame, short of a move
     (:class:`~lightest.solve.drift.Drift`). ``prior``: what the joint fits since its
     shadows last placed it know of its position (:class:`~lightest.solve.joint.Prior`;
-    it holds while the prior's position is ``fitted`` and the same lights are chosen).
+    it holds while the same lights are chosen; shadows that move a settled light across
+    its ray carry what it knows of its distance along).
     """
 
     id: int

@@ -429,6 +429,33 @@ def test_a_bounded_budget_bounds_every_frames_renders_and_settles(scene, truth) 
     assert render.maps > 1.5 * bound
 
 
+def test_a_far_light_moving_across_its_ray_keeps_the_distance_its_shading_gave(
+    scene, truth
+) -> None:
+    # The shading hardly observes a far light's distance: on one frame's shading, noisier
+    # than the frames the light stood still in, a fit of it alone moves it by decimetres.
+    # Moved across its ray by its shadows, what the earlier fits saw of its distance holds.
+    rng = np.random.default_rng(12)
+    share, x = np.array([0.5]), scene.points[:, 0]
+    solver = _bounded_solver(scene, truth, 6)
+    errors, off = [], []
+    for frame in range(40):
+        light = truth.light_at(2.8, 55, 120 + max(0, frame - 14) * 0.1)
+        ratios = _shaded_frame(scene, truth, rng, light[None], share)
+        if frame >= 14:
+            noisy = ratios.shading * (1 + rng.normal(0.0, 0.15, x.shape))
+            ratios = FrameRatios(ratios.delta, shading=noisy)
+        estimate = solver.step(ratios, frame=frame, timestamp=frame / 30)
+        if frame >= 14:
+            (found,) = estimate.lights
+            errors.append(float(np.linalg.norm(found.position - light)))
+            off.append(abs(float(np.linalg.norm(found.position)) - 2.8))
+    # Fitted anew each time it moved: 9.7 cm off in distance and 9.8 cm off in all (when
+    # written); held, 1.6 cm and 2.6 cm.
+    assert max(off) < 0.04, off
+    assert max(errors) < 0.06, errors
+
+
 def test_a_bounded_run_is_the_same_run_twice(scene, truth) -> None:
     runs = []
     for _ in range(2):
