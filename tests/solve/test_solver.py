@@ -433,7 +433,7 @@ def test_a_far_light_moving_across_its_ray_keeps_the_distance_its_shading_gave(
     scene, truth
 ) -> None:
     # The shading hardly observes a far light's distance: on one frame's shading, noisier
-    # than the frames the light stood still in, a fit of it alone moves it by decimetres.
+    # than the frames the light stood still in, a fit of it alone moves it by a decimetre.
     # Moved across its ray by its shadows, what the earlier fits saw of its distance holds.
     rng = np.random.default_rng(12)
     share, x = np.array([0.5]), scene.points[:, 0]
