@@ -15,11 +15,12 @@ shows the move, but not its old position: one moving steadily is carried on at i
 (:mod:`lightest.solve.predict`), and across the ray it goes where the frame's own shadow
 edges put it (:mod:`lightest.solve.follow`: the solver's process builds each map's edges);
 one that jumped is found in its new direction in the frame of the jump, from where that
-frame darkened since the last (:mod:`lightest.solve.discover`), and placed on its new
-shadow's edges (:func:`~lightest.solve.follow.placed`). A light that goes out has a share
-near 0 at once and is not reported; one that comes back on after the answers dropped it is
-reported in the frame it comes on, where it was and with its id, as its own shadow is
-where that frame darkened.
+frame darkened since the last (:mod:`lightest.solve.discover`), placed on its new
+shadow's edges (:func:`~lightest.solve.follow.placed`), at the distance along its ray that
+the frame's shading puts it (:func:`~lightest.solve.discover.shading_distance`). A light
+that goes out has a share near 0 at once and is not reported; one that comes back on after
+the answers dropped it is reported in the frame it comes on, where it was and with its id,
+as its own shadow is where that frame darkened.
 Taking the newest frame when free (``lightest serve``), which frames the solver solves
 depends on the timing; on a fixed schedule (``lightest estimate --lag``) it does not, and a
 run repeats exactly.
@@ -39,7 +40,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple, NoReturn, TypeVar
 import numpy as np
 
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
-from lightest.solve.discover import DiscoverConfig
+from lightest.solve.align import at_distance
+from lightest.solve.discover import DiscoverConfig, shading_distance
 from lightest.solve.follow import Edges, FollowConfig, Resteps, answer_edges, follow, placed
 from lightest.solve.predict import Answer, PredictConfig, predicted, steady, still, velocities
 from lightest.solve.state import TrackedLight
@@ -607,6 +609,7 @@ class LiveEstimator:
             )
         coarse = self.discovery.position(jump.direction, lights[jump.light].position)
         light = self._placed(lights, jump.light, coarse, ratios.delta, resteps)
+        light = self._at_shading_distance(lights, jump.light, light, ratios)
         self._found[light.id] = (frame, light)
         self._rest.pop(light.id, None)  # its bias where it was
         log.debug("frame %d: light %d jumped to %s", frame, light.id, np.round(light.position, 3))
@@ -625,6 +628,34 @@ class LiveEstimator:
         solver, follow, shares = self.estimator.solver, self.follow, self._shares
         at, visibility = placed(solver, lights, k, position, delta, follow, shares, resteps)
         return TrackedLight(lights[k].id, at, at, visibility)
+
+    def _at_shading_distance(
+        self, lights: list[TrackedLight], k: int, light: TrackedLight, ratios: FrameRatios
+    ) -> TrackedLight:
+        """``light``, the ``k``-th of ``lights`` placed where it jumped, at the distance the
+        frame's shading puts it along its ray, its map rendered there
+        (:func:`~lightest.solve.discover.shading_distance`); as it is without shading."""
+        assert self.discovery is not None
+        solver = self.estimator.solver
+        centre = solver.centre
+        if ratios.shading is None or solver.falloff is None or centre is None:
+            return light
+        others = [*lights[:k], light, *lights[k + 1 :]]
+        positions = np.stack([x.fitted for x in others])
+        maps = np.stack([x.visibility for x in others])
+        distance = shading_distance(
+            solver.falloff,
+            centre,
+            positions,
+            maps,
+            k,
+            ratios.shading,
+            self.discovery.config,
+        )
+        if distance is None or solver.render is None:
+            return light
+        at = at_distance(light.fitted, centre, distance)
+        return TrackedLight(light.id, at, at, solver.render(at[None])[0].astype(np.float32))
 
     def _lost_found(
         self,

@@ -19,7 +19,9 @@ a jump where the light it replaces is the one whose own map a fit of the frame n
 needs once that shadow is added (the fit without it is as good), else a light that came
 on. Shadows pin a light's direction from the scene centre far better than its distance,
 and a shadow's shape hardly depends on the distance, so the light keeps the distance it
-had until the solver's answer gives a better one; across the ray, where the bank's
+had, unless the frame's shading fits better with it elsewhere along its new ray
+(:func:`shading_distance`: a lamp carried across the room and home is home at another
+distance), until the solver's answer gives a better one; across the ray, where the bank's
 directions lie degrees apart, the frame path places it on its new shadow's edges
 (:func:`~lightest.solve.follow.placed`).
 """
@@ -34,6 +36,8 @@ import numpy as np
 from lightest.shadows.candidates import candidate_lights
 from lightest.solve.align import at_distance
 from lightest.solve.correlate import pearson
+from lightest.solve.intensities import TUKEY_C, fit_pixels, tukey_weights
+from lightest.stats import robust_sigma
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -41,6 +45,7 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from lightest.pooling import BlockPooling
+    from lightest.solve.joint import Falloff
 
     Array = npt.NDArray[np.float64]
 
@@ -72,7 +77,11 @@ class DiscoverConfig:
     ``moved_worse`` times the residual of the fit with both (its map is a little off the
     shadow it casts, which the old map helps explain: up to 1.23 times at the jumps of the
     tuning-side recordings, where ``worse`` turned some away; a lamp switched back on
-    beside a light left 1.32 times or more). ``enabled``:
+    beside a light left 1.32 times or more). A light that jumped keeps its distance from
+    the centre unless the frame's shading, fitted on ``distance_pixels`` with every map
+    held, leaves at most ``distance_better`` times its residual there at another of
+    ``distance_steps`` distances over ``distance_range`` times it (:func:`shading_distance`:
+    a lamp carried across the room, then home, is home at another distance). ``enabled``:
     off, a jumped light keeps its old position, or goes unreported, until the solver has
     seen the jump."""
 
@@ -88,6 +97,10 @@ class DiscoverConfig:
     moved_worse: float = 1.25
     balance: float = 5.0
     min_share: float = 0.02
+    distance_range: tuple[float, float] = (0.5, 1.7)
+    distance_steps: int = 25
+    distance_pixels: int = 1024
+    distance_better: float = 0.99
     enabled: bool = True
 
 
@@ -330,6 +343,59 @@ class Discovery:
         """A light at ``old`` moved to ``direction`` from the centre, at the same distance."""
         centre = self.bank.centre
         return at_distance(centre + direction, centre, np.linalg.norm(old - centre))
+
+
+def shading_distance(
+    falloff: Falloff,
+    centre: Array,
+    positions: Array,
+    maps: npt.NDArray[np.floating],
+    k: int,
+    shading: npt.NDArray[np.floating],
+    config: DiscoverConfig,
+) -> float | None:
+    """The distance from ``centre`` along the ray of the ``k``-th of the lights at
+    ``positions`` (K, 3) at which the (N,) ``shading`` fits best with their (K, N) ``maps``
+    held (a shadow hardly changes with its light's distance, the falloff's profile over
+    the plane does); None where none leaves at most ``config.distance_better`` times the
+    residual where it is. Each fit is a least-squares one of the ambient and the shares,
+    with Tukey's weights of the fit where the light is (the maps' edges are not exact)."""
+    pixels = fit_pixels(shading, config.distance_pixels)
+    target = np.asarray(shading, dtype=np.float64)[pixels]
+    held = np.asarray(maps, dtype=np.float64)[:, pixels]
+    design = np.column_stack([np.ones(len(pixels)), (falloff(positions, pixels) * held).T])
+    weights = np.ones(len(pixels))
+    for _ in range(2):  # a robust fit's weights, from the plain one
+        root = np.sqrt(weights)
+        solution = np.linalg.lstsq(design * root[:, None], target * root, rcond=None)[0]
+        residual = target - design @ solution
+        weights = tukey_weights(residual, TUKEY_C * max(robust_sigma(residual), 1e-12))
+    ray = positions[k] - centre
+    scales = np.linspace(*config.distance_range, config.distance_steps)
+    tried = falloff(centre + scales[:, None] * ray, pixels) * held[k]  # (S, n)
+    columns = np.vstack([tried, design[:, k + 1]])
+    costs = _added_residuals(np.delete(design, k + 1, axis=1), columns, target, weights)
+    best = int(np.argmin(costs[:-1]))
+    if not costs[best] <= config.distance_better * costs[-1]:
+        return None
+    return float(scales[best] * np.linalg.norm(ray))
+
+
+def _added_residuals(fixed: Array, columns: Array, target: Array, weights: Array) -> Array:
+    """(S,) the weighted sums of squares that the least-squares fits of ``target`` (n,) by
+    the ``fixed`` columns (n, m) and each of ``columns`` (S, n) leave: normal equations,
+    solved by pseudo-inverse (a light whose map is shadow on every pixel leaves a column
+    of zeros)."""
+    weighted = fixed * weights[:, None]
+    others = columns * weights
+    count, m = len(columns), fixed.shape[1]
+    normal = np.empty((count, m + 1, m + 1))
+    normal[:, :m, :m] = fixed.T @ weighted
+    normal[:, :m, m] = normal[:, m, :m] = others @ fixed
+    normal[:, m, m] = np.einsum("sn,sn->s", others, columns)
+    rhs = np.column_stack([np.broadcast_to(weighted.T @ target, (count, m)), others @ target])
+    solution = (np.linalg.pinv(normal, rcond=1e-10) @ rhs[..., None])[..., 0]
+    return float(target @ (weights * target)) - np.einsum("si,si->s", solution, rhs)
 
 
 def _correlations(

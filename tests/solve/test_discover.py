@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lightest.pooling import BlockPooling
-from lightest.solve.discover import DirectionBank, DiscoverConfig, Discovery
+from lightest.solve.discover import DirectionBank, DiscoverConfig, Discovery, shading_distance
 
 #: Blocks on a side of the plane, and the radius (blocks) of each direction's shadow.
 SIDE, RADIUS = 40, 3.5
@@ -211,3 +211,30 @@ def test_which_light_that_was_out_came_back_on(discovery: Discovery) -> None:
     assert discovery.came_on(_frame([(B, 0.3)], rng), before, gone) is None
     # A shadow none of them casts is none of them back.
     assert discovery.came_on(_frame([(B, 0.3), (_sky(60, 300), 0.3)], rng), before, gone) is None
+
+
+def test_a_jumped_lights_distance_is_where_the_shading_puts_it(scene, truth) -> None:
+    # A lamp carried nearer or farther, then home: found in its new direction at the
+    # distance it had. Its shadow hardly depends on the distance; with the maps held, the
+    # profile of its falloff over the plane gives it.
+    rng = np.random.default_rng(3)
+    still, home = truth.light_at(1.8, 50, 200), truth.light_at(2.2, 60, 30)
+    positions = np.stack([still, home])
+    maps = scene.maps(positions)
+    shares = np.array([0.3, 0.4])
+    falloff = truth.falloff(scene.points)
+    shading = 1 - shares.sum() + shares @ (falloff(positions) * maps)
+    shading *= 1 + rng.normal(0.0, 0.01, shading.shape)
+    config, centre = DiscoverConfig(), np.zeros(3)
+    unit = home / np.linalg.norm(home)
+    for kept in (1.6, 2.9):
+        at = np.stack([still, kept * unit])
+        distance = shading_distance(falloff, centre, at, maps, 1, shading, config)
+        assert distance == pytest.approx(2.2, abs=0.1), kept
+    # Where it is, no other distance fits the shading better: it stays.
+    assert shading_distance(falloff, centre, positions, maps, 1, shading, config) is None
+    # A light whose map is shadow on every pixel adds a column of zeros: the fits still hold.
+    dark = np.vstack([maps, np.zeros_like(maps[:1])])
+    at = np.stack([still, 1.6 * unit, truth.light_at(2.0, 70, 120)])
+    distance = shading_distance(falloff, centre, at, dark, 1, shading, config)
+    assert distance == pytest.approx(2.2, abs=0.1)
