@@ -638,7 +638,12 @@ class LiveEstimator:
         assert self.discovery is not None
         solver = self.estimator.solver
         centre = solver.centre
-        if ratios.shading is None or solver.falloff is None or centre is None:
+        if (
+            ratios.shading is None
+            or solver.falloff is None
+            or centre is None
+            or solver.render is None
+        ):
             return light
         others = [*lights[:k], light, *lights[k + 1 :]]
         positions = np.stack([x.fitted for x in others])
@@ -652,7 +657,7 @@ class LiveEstimator:
             ratios.shading,
             self.discovery.config,
         )
-        if distance is None or solver.render is None:
+        if distance is None:
             return light
         at = at_distance(light.fitted, centre, distance)
         return TrackedLight(light.id, at, at, solver.render(at[None])[0].astype(np.float32))

@@ -36,8 +36,7 @@ import numpy as np
 from lightest.shadows.candidates import candidate_lights
 from lightest.solve.align import at_distance
 from lightest.solve.correlate import pearson
-from lightest.solve.intensities import TUKEY_C, fit_pixels, tukey_weights
-from lightest.stats import robust_sigma
+from lightest.solve.intensities import TUKEY_C, bisquare, fit_pixels, weighted_lstsq
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -366,36 +365,20 @@ def shading_distance(
     design = np.column_stack([np.ones(len(pixels)), (falloff(positions, pixels) * held).T])
     weights = np.ones(len(pixels))
     for _ in range(2):  # a robust fit's weights, from the plain one
-        root = np.sqrt(weights)
-        solution = np.linalg.lstsq(design * root[:, None], target * root, rcond=None)[0]
-        residual = target - design @ solution
-        weights = tukey_weights(residual, TUKEY_C * max(robust_sigma(residual), 1e-12))
+        weights, _ = bisquare(target - design @ weighted_lstsq(design, target, weights), TUKEY_C)
     ray = positions[k] - centre
     scales = np.linspace(*config.distance_range, config.distance_steps)
     tried = falloff(centre + scales[:, None] * ray, pixels) * held[k]  # (S, n)
-    columns = np.vstack([tried, design[:, k + 1]])
-    costs = _added_residuals(np.delete(design, k + 1, axis=1), columns, target, weights)
+    # Weighted least squares: the rows scaled by the weights' roots.
+    root = np.sqrt(weights)
+    columns = np.vstack([tried, design[:, k + 1]]) * root
+    fixed = np.delete(design, k + 1, axis=1) * root[:, None]
+    squares = np.einsum("sn,sn->s", columns, columns)
+    costs = _residuals(target * root, fixed, columns, squares)
     best = int(np.argmin(costs[:-1]))
     if not costs[best] <= config.distance_better * costs[-1]:
         return None
     return float(scales[best] * np.linalg.norm(ray))
-
-
-def _added_residuals(fixed: Array, columns: Array, target: Array, weights: Array) -> Array:
-    """(S,) the weighted sums of squares that the least-squares fits of ``target`` (n,) by
-    the ``fixed`` columns (n, m) and each of ``columns`` (S, n) leave: normal equations,
-    solved by pseudo-inverse (a light whose map is shadow on every pixel leaves a column
-    of zeros)."""
-    weighted = fixed * weights[:, None]
-    others = columns * weights
-    count, m = len(columns), fixed.shape[1]
-    normal = np.empty((count, m + 1, m + 1))
-    normal[:, :m, :m] = fixed.T @ weighted
-    normal[:, :m, m] = normal[:, m, :m] = others @ fixed
-    normal[:, m, m] = np.einsum("sn,sn->s", others, columns)
-    rhs = np.column_stack([np.broadcast_to(weighted.T @ target, (count, m)), others @ target])
-    solution = (np.linalg.pinv(normal, rcond=1e-10) @ rhs[..., None])[..., 0]
-    return float(target @ (weights * target)) - np.einsum("si,si->s", solution, rhs)
 
 
 def _correlations(

@@ -17,7 +17,7 @@ the simplex, which is the non-negative QP in ``y = s L`` followed by ``L = y / s
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, cast
 
 import numpy as np
 
@@ -160,6 +160,20 @@ def tukey_weights(residual: Array, cutoff: float) -> Array:
     sigmas)."""
     u = residual / cutoff
     return np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+
+
+def bisquare(residual: Array, tukey_c: float) -> tuple[Array, float]:
+    """Tukey weights and the robust sigma they are scaled by."""
+    # MAD about zero: the ambient column already centres the residuals.
+    scale = max(robust_sigma(residual), 1e-12)
+    return tukey_weights(residual, tukey_c * scale), scale
+
+
+def weighted_lstsq(design: Array, target: Array, weights: Array) -> Array:
+    """The least squares of ``target`` (n,) by ``design`` (n, m), rows weighted."""
+    root = np.sqrt(weights)
+    solution = np.linalg.lstsq(design * root[:, None], target * root, rcond=None)[0]
+    return cast("Array", solution)  # numpy's stubs lose the float64 of lstsq
 
 
 def fit_pixels(delta: npt.ArrayLike, max_pixels: int | None) -> npt.NDArray[np.intp]:

@@ -25,12 +25,11 @@ long still moves little, and only as far as the shading observes.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple, cast
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from lightest.solve.intensities import TUKEY_C, fit_pixels, tukey_weights
-from lightest.stats import robust_sigma
+from lightest.solve.intensities import TUKEY_C, bisquare, fit_pixels, weighted_lstsq
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -130,19 +129,6 @@ class JointFit(NamedTuple):
     information: Array
 
 
-def _weighted_lstsq(design: Array, target: Array, weights: Array) -> Array:
-    root = np.sqrt(weights)
-    solution = np.linalg.lstsq(design * root[:, None], target * root, rcond=None)[0]
-    return cast("Array", solution)  # numpy's stubs lose the float64 of lstsq
-
-
-def _bisquare(residual: Array, tukey_c: float) -> tuple[Array, float]:
-    """Tukey weights and the robust sigma they are scaled by."""
-    # MAD about zero: the ambient column already centres the residuals.
-    scale = max(robust_sigma(residual), 1e-12)
-    return tukey_weights(residual, tukey_c * scale), scale
-
-
 def _lateral(anchors: Array, centre: Array, sigma_deg: float) -> Array:
     """(K, 3, 3) projections off each anchor's direction from ``centre``, over the lateral
     sigma there: the prior's residual of a light at P is ``R (P - anchor)``."""
@@ -202,11 +188,11 @@ def fit_positions(
         return data + float(np.sum(off**2))
 
     design, slopes = model.at(positions)
-    values = _weighted_lstsq(design, target, np.ones(len(target)))
+    values = weighted_lstsq(design, target, np.ones(len(target)))
     damping = DAMPING
     for _ in range(config.iterations):
-        weights, scale = _bisquare(target - design @ values, config.tukey_c)
-        values = _weighted_lstsq(design, target, weights)
+        weights, scale = bisquare(target - design @ values, config.tukey_c)
+        values = weighted_lstsq(design, target, weights)
         residual = target - design @ values
         current = cost(positions, residual, weights, scale)
         # d(design @ values)/d(coordinates), the linear unknowns projected out.
@@ -237,7 +223,7 @@ def fit_positions(
                 damping *= 4.0  # a shorter step stays out of the scene
                 continue
             trial_design, trial_slopes = model.at(trial)
-            trial_values = _weighted_lstsq(trial_design, target, weights)
+            trial_values = weighted_lstsq(trial_design, target, weights)
             trial_residual = target - trial_design @ trial_values
             if cost(trial, trial_residual, weights, scale) < current:
                 positions, design, slopes, values = trial, trial_design, trial_slopes, trial_values
