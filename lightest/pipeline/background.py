@@ -42,7 +42,15 @@ import numpy as np
 from lightest.pipeline.estimator import EstimatorConfig, LightEstimator
 from lightest.solve.align import at_distance
 from lightest.solve.discover import DiscoverConfig, shading_distance
-from lightest.solve.follow import Edges, FollowConfig, Resteps, answer_edges, follow, placed
+from lightest.solve.follow import (
+    Edges,
+    FollowConfig,
+    Placement,
+    Resteps,
+    answer_edges,
+    follow,
+    placed,
+)
 from lightest.solve.predict import Answer, PredictConfig, predicted, steady, still, velocities
 from lightest.solve.state import TrackedLight
 
@@ -608,8 +616,8 @@ class LiveEstimator:
                 jump.direction, lights, directions, ratios.delta, frame, resteps
             )
         coarse = self.discovery.position(jump.direction, lights[jump.light].position)
-        light = self._placed(lights, jump.light, coarse, ratios.delta, resteps)
-        light = self._at_shading_distance(lights, jump.light, light, ratios)
+        placement = self._placed(lights, jump.light, coarse, ratios.delta, resteps)
+        light = self._at_shading_distance(lights, jump.light, placement, ratios)
         self._found[light.id] = (frame, light)
         self._rest.pop(light.id, None)  # its bias where it was
         log.debug("frame %d: light %d jumped to %s", frame, light.id, np.round(light.position, 3))
@@ -622,22 +630,23 @@ class LiveEstimator:
         position: npt.NDArray[np.float64],
         delta: npt.NDArray[np.float32],
         resteps: Resteps,
-    ) -> TrackedLight:
+    ) -> Placement:
         """The ``k``-th of ``lights`` found anew near ``position``: on its shadow's edges on
-        ``delta`` (:func:`~lightest.solve.follow.placed`), with its map there."""
+        ``delta`` (:func:`~lightest.solve.follow.placed`)."""
         solver, follow, shares = self.estimator.solver, self.follow, self._shares
-        at, visibility = placed(solver, lights, k, position, delta, follow, shares, resteps)
-        return TrackedLight(lights[k].id, at, at, visibility)
+        return placed(solver, lights, k, position, delta, follow, shares, resteps)
 
     def _at_shading_distance(
-        self, lights: list[TrackedLight], k: int, light: TrackedLight, ratios: FrameRatios
+        self, lights: list[TrackedLight], k: int, placement: Placement, ratios: FrameRatios
     ) -> TrackedLight:
-        """``light``, the ``k``-th of ``lights`` placed where it jumped, at the distance the
-        frame's shading puts it along its ray, its map rendered there
-        (:func:`~lightest.solve.discover.shading_distance`); as it is without shading."""
+        """The ``k``-th of ``lights``, placed where it jumped, at the distance the frame's
+        shading puts it along its ray (:func:`~lightest.solve.discover.shading_distance`),
+        its map rendered there; where it was placed without shading."""
         assert self.discovery is not None
         solver = self.estimator.solver
         centre = solver.centre
+        at = placement.position
+        light = TrackedLight(lights[k].id, at, at, placement.visibility(solver, at))
         if (
             ratios.shading is None
             or solver.falloff is None
@@ -646,20 +655,18 @@ class LiveEstimator:
         ):
             return light
         others = [*lights[:k], light, *lights[k + 1 :]]
-        positions = np.stack([x.fitted for x in others])
-        maps = np.stack([x.visibility for x in others])
         distance = shading_distance(
             solver.falloff,
             centre,
-            positions,
-            maps,
+            np.stack([x.fitted for x in others]),
+            np.stack([x.visibility for x in others]),
             k,
             ratios.shading,
             self.discovery.config,
         )
         if distance is None:
             return light
-        at = at_distance(light.fitted, centre, distance)
+        at = at_distance(at, centre, distance)
         return TrackedLight(light.id, at, at, solver.render(at[None])[0].astype(np.float32))
 
     def _lost_found(
@@ -685,7 +692,9 @@ class LiveEstimator:
             return False
         _, lost = max(gone, key=lambda item: item[0])
         coarse = self.discovery.position(direction, lost.position)
-        light = self._placed([*lights, lost], len(lights), coarse, delta, resteps)
+        placement = self._placed([*lights, lost], len(lights), coarse, delta, resteps)
+        at = placement.position
+        light = TrackedLight(lost.id, at, at, placement.visibility(self.estimator.solver, at))
         self._found[light.id] = (frame, light)
         log.debug(
             "frame %d: light %d, lost, found at %s", frame, light.id, np.round(light.position, 3)

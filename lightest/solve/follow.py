@@ -195,7 +195,7 @@ def follow(
             aligned = _aligned(solver, model, predicted, delta, regions, align, config, resteps)
             if aligned is None:
                 continue  # the shadow left the band its edge model covers: a jump, or out
-            position, last = aligned
+            position, last, _ = aligned
             if last is not model:
                 built[light.id] = last
             out[k] = dataclasses.replace(light, position=position)
@@ -243,11 +243,13 @@ def _aligned(
     align: AlignConfig,
     config: FollowConfig,
     resteps: Resteps,
-) -> tuple[Array, EdgeModel] | None:
+    own: npt.NDArray[np.float32] | None = None,
+) -> tuple[Array, EdgeModel, npt.NDArray[np.float32] | None] | None:
     """Where the frame's edges on ``delta`` put a light ``predicted`` (3,) along its ray
     (at its distance from the centre: a step across the ray of a few tenths of a metre
-    would move it out by centimetres), by Gauss-Newton from its edges ``model``, and the
-    edges last built; None where the step sees too few edges. A lamp moved in a frame past
+    would move it out by centimetres), by Gauss-Newton from its edges ``model``, the
+    edges last built and their light's map (``own``, that of ``model``, if none was
+    built); None where the step sees too few edges. A lamp moved in a frame past
     its edges' reach (a jump its follow took) is left part way by one step, and stays there
     while the frame holds: after a step longer than ``config.restep``, edges are built
     where it put the light (one render, while ``resteps`` has one left) and the step they
@@ -266,8 +268,8 @@ def _aligned(
         out = at_distance(followed(predicted, model.position, move, model.axes), centre, distance)
         if length <= config.restep or not resteps.take():
             break
-        model, _ = _edge_model(solver, out, align)
-    return None if out is None else (out, model)
+        model, own = _edge_model(solver, out, align)
+    return None if out is None else (out, model, own)
 
 
 def _off(position: Array, model: EdgeModel) -> float:
@@ -284,6 +286,24 @@ def followed(predicted: Array, origin: Array, move: Array, axes: Array) -> Array
     return origin + move + ahead - axes.T @ (axes @ ahead)
 
 
+class Placement(NamedTuple):
+    """Where a light found anew was placed (``position``), and the map of the edges that
+    placed it (``near``, rendered at ``near_at``): the light's own where the last step was
+    within their bias, a render saved on a jump's frame, which renders most."""
+
+    position: Array
+    near: npt.NDArray[np.float32]
+    near_at: Array
+
+    def visibility(self, solver: LightSolver, position: Array) -> npt.NDArray[np.float32]:
+        """The map of the light at ``position`` (its own, or one along its ray): ``near``
+        where it was rendered there, else one render."""
+        assert solver.render is not None
+        if np.array_equal(position, self.near_at):
+            return self.near
+        return solver.render(position[None])[0].astype(np.float32)
+
+
 def placed(
     solver: LightSolver,
     lights: Sequence[TrackedLight],
@@ -293,24 +313,28 @@ def placed(
     config: FollowConfig,
     shares: Mapping[int, float] | None = None,
     resteps: Resteps | None = None,
-) -> tuple[Array, npt.NDArray[np.float32]]:
+) -> Placement:
     """The ``k``-th of ``lights``, found anew at a coarse ``position`` (a jump's direction
     on a bank of them), moved across its ray by Gauss-Newton steps of its shadow's edges
     onto the (N,) ``delta``'s where the others cast none (``shares``: the last frame's, by
-    id; ``resteps``: what is left of the frame's, see :func:`_aligned`), and its map there:
-    a bank's directions are degrees apart, centimetres at the lamps' distances, which
-    edges resolve."""
+    id; ``resteps``: what is left of the frame's, see :func:`_aligned`): a bank's
+    directions are degrees apart, centimetres at the lamps' distances, which edges
+    resolve. Its map is left to :meth:`Placement.visibility`, as the caller may move it
+    along its ray first."""
     assert solver.render is not None
     if not config.enabled or solver.grid is None:
-        return position, solver.render(position[None])[0].astype(np.float32)
+        own = solver.render(position[None])[0].astype(np.float32)
+        return Placement(position, own, position)
     align = config.align(solver.config.align)
     model, own = _edge_model(solver, position, align)
     regions = solver.regions(lights, k, solver.casting(lights, delta, shares))
     resteps = Resteps(config.resteps) if resteps is None else resteps
-    aligned = _aligned(solver, model, position, delta, regions, align, config, resteps)
+    aligned = _aligned(solver, model, position, delta, regions, align, config, resteps, own)
     if aligned is None:
-        return position, own
-    return aligned[0], solver.render(aligned[0][None])[0].astype(np.float32)
+        return Placement(position, own, position)
+    at, last, near = aligned
+    assert near is not None
+    return Placement(at, near, last.position)
 
 
 def _edge_model(

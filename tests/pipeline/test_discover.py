@@ -99,9 +99,14 @@ def test_a_coarse_direction_is_placed_on_the_frames_shadow_edges(jump: dict[str,
     off = np.radians(3.0) * np.linalg.norm(position - solver.centre)
     for axis in (*lateral_axes(position, solver.centre), *-lateral_axes(position, solver.centre)):
         coarse = position + off * axis
-        at, visibility = placed(solver, lights, 0, coarse, delta, FollowConfig())
+        placement = placed(solver, lights, 0, coarse, delta, FollowConfig())
+        at = placement.position
         assert np.linalg.norm(at - position) < 0.5 * np.linalg.norm(coarse - position)
-        assert np.array_equal(visibility, solver.render(at[None])[0].astype(np.float32))
+        own = solver.render(at[None])[0].astype(np.float32)
+        assert np.array_equal(placement.visibility(solver, at), own)
+        # Its edges' map is the one they were built at, this one or the last step's start.
+        near = solver.render(placement.near_at[None])[0].astype(np.float32)
+        assert np.array_equal(placement.near, near)
 
 
 def test_a_static_frame_and_a_light_moving_on_start_no_jump(jump: dict[str, Any]) -> None:
