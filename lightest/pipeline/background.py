@@ -367,7 +367,7 @@ class LiveEstimator:
         self.lag = lag
         self.predict = PredictConfig() if predict is None else predict
         self._lights: list[TrackedLight] | None = None
-        self._answer: Answer | None = None
+        self._answers: list[Answer] = []  # the last few, oldest first
         self._velocity: dict[int, npt.NDArray[np.float64]] = {}  # between the last answers
         self._steady: dict[int, npt.NDArray[np.float64]] = {}  # those carried on
         self.follow = FollowConfig() if follow is None else follow
@@ -457,7 +457,7 @@ class LiveEstimator:
         """Forget the lights (a cut in the recording): the next frame waits for the solver."""
         self.background.reset()
         self._lights = None
-        self._answer = None
+        self._answers = []
         self._velocity, self._steady, self._edges, self._built = {}, {}, {}, {}
         self._rest, self._moved, self._bias_changes, self._zones = {}, {}, {}, {}
         self._found, self._gone, self._blocks, self._lit, self._shares = {}, {}, None, None, {}
@@ -474,10 +474,12 @@ class LiveEstimator:
         solved = self._aliased(solved)
         answer = Answer.of(solved.timestamp, solved.lights)
         ids = {x.id for x in solved.lights}
-        if self._answer is not None:
-            velocity = velocities(self._answer, answer, self.predict)
-            self._velocity, self._steady = velocity, steady(self._velocity, velocity, self.predict)
-            self._rested(still(self._answer, answer, self.predict), solved.edges, ids)
+        if self._answers:
+            last = self._answers[-1]
+            self._velocity = velocities(last, answer, self.predict)
+            self._rested(still(last, answer, self.predict), solved.edges, ids)
+        self._answers = [*self._answers, answer][-self.predict.answers :]
+        self._steady = steady(self._answers, self.predict)
         # A light dropped is one gone out (or lost) for as long as the solver keeps its track.
         kept = self.estimator.solver.config.track.max_missed
         dropped = {x.id: (solved.frame, x) for x in self._lights or [] if x.id not in ids}
@@ -486,7 +488,7 @@ class LiveEstimator:
             for light_id, (left, light) in (self._gone | dropped).items()
             if light_id not in ids and solved.frame - left <= kept
         }
-        self._lights, self._answer = solved.lights, answer
+        self._lights = solved.lights
         self.solved_frame = solved.frame
         self._edges = solved.edges
         # A light found here stays found until the solver answers for a frame that shows
@@ -574,8 +576,8 @@ class LiveEstimator:
         """The last answer's lights as of ``timestamp``: those moving carried on at their
         velocities, those that jumped or came back on where the frame path found them."""
         lights = self._lights or []
-        if self._steady and self._answer is not None:
-            elapsed = timestamp - self._answer.timestamp
+        if self._steady:
+            elapsed = timestamp - self._answers[-1].timestamp
             lights = predicted(lights, self._steady, elapsed, self.predict)
         return self._with_found(lights)
 

@@ -3,11 +3,10 @@
 The live solver (:mod:`lightest.pipeline.background`) answers for a frame some frames after
 that frame was taken, and a lamp carried at 1 m/s moves 3 cm a frame at 30 frames/s: by the
 time an answer is used, the frame it describes is 3-8 frames old, its lamp 10-25 cm back.
-The frame path therefore reports each light where the velocity between its last two answers
-carries it: the predict step of a constant-velocity tracking filter. Only a light that moved
-at a lamp's speed, and at much the same velocity over its last three answers, is carried,
-and only a short time ahead: a static light holds exactly still, and neither a jump nor a
-refinement closing in on a light that appeared is taken for a speed.
+The frame path therefore reports each light where the velocity fitted to its last few
+answers carries it: the predict step of a constant-velocity tracking filter. Only a light
+that moved at a lamp's speed, along a line over those answers, is carried, and only a short
+time ahead: a static light holds exactly still, and a jump is not taken for a speed.
 """
 
 from __future__ import annotations
@@ -27,20 +26,26 @@ if TYPE_CHECKING:
 
     Array = npt.NDArray[np.float64]
 
+#: Fewest answers a velocity is fitted to: two fit any line.
+MIN_FIT_ANSWERS = 3
+
 
 @dataclass(frozen=True)
 class PredictConfig:
     """``min_speed`` (m/s): a slower change between two answers is re-estimation, not motion;
-    ``max_speed`` (m/s): a faster one is a jump or a light refitted, not motion;
-    ``agreement``: the most a velocity may differ from the one before it, relative to its
-    speed, and still be taken as steady; ``horizon``
-    (s): farthest ahead of its answer's frame a light is carried (an answer that old is a
-    solver that fell behind, and the lamp may have stopped). ``enabled``: off reports each
-    light where its last answer put it."""
+    ``max_speed`` (m/s): a faster one is a jump or a light refitted, not motion. A light is
+    carried at the velocity fitted to its last ``answers`` answers (three at least) where
+    they lie along that line to within ``noise`` (m, the answers' own scatter, RMS) plus
+    ``scatter`` times the distance it moved over them: a step (a jump, a refit) does not.
+    ``horizon`` (s): farthest ahead of its answer's frame a light is carried (an answer
+    that old is a solver that fell behind, and the lamp may have stopped). ``enabled``: off
+    reports each light where its last answer put it."""
 
     min_speed: float = 0.05
     max_speed: float = 3.0
-    agreement: float = 0.5
+    answers: int = 4
+    noise: float = 0.02
+    scatter: float = 0.1
     horizon: float = 0.3
     enabled: bool = True
 
@@ -91,17 +96,44 @@ def _between(earlier: Answer, later: Answer) -> dict[int, Array]:
     }
 
 
-def steady(
-    before: dict[int, Array], now: dict[int, Array], config: PredictConfig
-) -> dict[int, Array]:
-    """The velocities ``now`` that agree with those ``before`` (of the answers before)."""
-    return {
-        light_id: velocity
-        for light_id, velocity in now.items()
-        if light_id in before
-        and np.linalg.norm(velocity - before[light_id])
-        <= config.agreement * np.linalg.norm(velocity)
-    }
+def steady(answers: Sequence[Answer], config: PredictConfig) -> dict[int, Array]:
+    """Velocities (m/s, (3,)) of the lights of the last of ``answers`` (oldest first) that
+    moved at a lamp's speed along a line over their last ``config.answers``, by id: the
+    least-squares fit of position over time. Two answers' difference is the velocity of
+    their errors as much as the lamp's (answers a few centimetres off and a tenth of a
+    second apart are half a metre a second off), which a fit over more of them averages."""
+    if not config.enabled or not answers:
+        return {}
+    out = {}
+    for light_id in answers[-1].positions:
+        held = _holding(answers, light_id)[: config.answers]
+        if len(held) < MIN_FIT_ANSWERS:
+            continue
+        times = np.array([a.timestamp for a in held])
+        positions = np.array([a.positions[light_id] for a in held])
+        span = float(times[0] - times[-1])
+        times -= times.mean()
+        positions -= positions.mean(axis=0)
+        velocity = times @ positions / float(times @ times)
+        speed = float(np.linalg.norm(velocity))
+        scatter = float(np.sqrt(np.mean(np.sum((positions - np.outer(times, velocity)) ** 2, 1))))
+        if (
+            config.min_speed <= speed <= config.max_speed
+            and scatter <= config.noise + config.scatter * speed * span
+        ):
+            out[light_id] = velocity
+    return out
+
+
+def _holding(answers: Sequence[Answer], light_id: int) -> list[Answer]:
+    """The last of ``answers`` that have the light, newest first, back to one without it
+    or one out of order (a clock that went back)."""
+    held: list[Answer] = []
+    for answer in reversed(answers):
+        if light_id not in answer.positions or (held and answer.timestamp >= held[-1].timestamp):
+            break
+        held.append(answer)
+    return held
 
 
 def predicted(

@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 from lightest.solve import TrackedLight
-from lightest.solve.predict import Answer, PredictConfig, predicted, still, velocities
+from lightest.solve.predict import (
+    Answer,
+    PredictConfig,
+    predicted,
+    steady,
+    still,
+    velocities,
+)
 
 
 def _tracked(light_id: int, position) -> TrackedLight:
@@ -59,3 +66,44 @@ def test_a_light_still_between_answers_is_one_moved_slower_than_a_lamp() -> None
     # Nor is a light new in the later answer, or either in an answer out of order, still.
     assert still(earlier, Answer.of(0.1, [_tracked(2, [0.0, 0.0, 2.0])]), config) == set()
     assert still(later, earlier, config) == set()
+
+
+def _answers(times, xs_by_id) -> list[Answer]:
+    """Answers at ``times`` with light ``i`` at x = ``xs_by_id[i][k]`` (None: not in it)."""
+    return [
+        Answer.of(
+            t, [_tracked(i, [xs[k], 0.0, 2.0]) for i, xs in xs_by_id.items() if xs[k] is not None]
+        )
+        for k, t in enumerate(times)
+    ]
+
+
+def test_a_lamp_moving_steadily_is_carried_at_the_velocity_fitted_over_its_answers() -> None:
+    # Light 0 moves at 0.8 m/s along x; each answer is 3 cm off, alternately ahead and behind
+    # (a budgeted solver's answers). Light 1 stays put.
+    times = [0.0, 0.1, 0.2, 0.3]
+    scatter = np.array([0.03, -0.03, 0.03, -0.03])
+    answers = _answers(times, {0: 0.8 * np.array(times) + scatter, 1: [1.0] * 4})
+    # The last two answers' difference is a quarter of the speed; the two before, 1.4 m/s.
+    last = velocities(answers[-2], answers[-1], PredictConfig())[0][0]
+    before = velocities(answers[-3], answers[-2], PredictConfig())[0][0]
+    assert last < 0.25 and before > 1.35
+    velocity = steady(answers, PredictConfig())
+    assert list(velocity) == [0]
+    assert abs(velocity[0][0] - 0.8) < 0.15 and np.allclose(velocity[0][1:], 0.0)
+
+
+def test_a_jump_or_too_few_answers_give_no_velocity() -> None:
+    config = PredictConfig()
+    times = [0.0, 0.1, 0.2, 0.3]
+    # A jump of 30 cm between the second and the third answer is a step, not a line.
+    assert steady(_answers(times, {0: [0.0, 0.0, 0.3, 0.3]}), config) == {}
+    # Two answers fit any line; a light missing from an answer starts anew after it.
+    moving = 0.8 * np.array(times)
+    assert steady(_answers(times[:2], {0: moving[:2]}), config) == {}
+    assert steady(_answers(times, {0: [moving[0], None, *moving[2:]]}), config) == {}
+    assert 0 in steady(_answers(times, {0: [None, *moving[1:]]}), config)
+    # Nor does a clock that went back: the answers before it are not counted.
+    assert steady(_answers([0.0, 0.1, 0.2, 0.05], {0: moving}), config) == {}
+    # Off, nothing is carried.
+    assert steady(_answers(times, {0: moving}), PredictConfig(enabled=False)) == {}
