@@ -188,17 +188,29 @@ def observed_edge(
     return edge
 
 
+class EdgeStep(NamedTuple):
+    """One Gauss-Newton step of shadow-edge alignment: the ``move`` (3,) off the model's
+    position, the observed edge samples it used (``edges``), and its standard ``error``
+    (m, RMS over the two axes: the residuals' weighted scatter through the inverse normal
+    matrix; NaN where too few edges were seen). A far or faint lamp's few, shallow edges
+    give a step centimetres off from frame to frame, a near lamp's millimetres."""
+
+    move: Array
+    edges: int
+    error: float
+
+
 def edge_move(
     model: EdgeModel,
     delta: npt.NDArray[np.float32],
     *,
     regions: npt.NDArray[np.integer] | None = None,
     config: AlignConfig | None = None,
-) -> tuple[Array, int]:
-    """The move (3,) off ``model.position`` that one Gauss-Newton step puts the light's
-    shadow edge on the (N,) ratio map ``delta``'s, and the edge samples it used (zero
-    move with fewer than ``config.min_edge``); ``regions``: see :func:`observed_edge`
-    (one region of all samples if None). No render: the frame path can take it."""
+) -> EdgeStep:
+    """The step off ``model.position`` that puts the light's shadow edge on the (N,) ratio
+    map ``delta``'s (zero move with fewer than ``config.min_edge`` edge samples);
+    ``regions``: see :func:`observed_edge` (one region of all samples if None). No
+    render: the frame path can take it."""
     config = AlignConfig() if config is None else config
     regions = np.zeros(len(delta), dtype=np.int64) if regions is None else regions
     distances = model.distances
@@ -206,7 +218,7 @@ def edge_move(
     edge &= np.abs(distances[0]) <= config.band
     count = int(edge.sum())
     if count < config.min_edge:
-        return np.zeros(3), count
+        return EdgeStep(np.zeros(3), count, np.nan)
     # The observed edge samples lie half a sample inside the rendered shadow when aligned.
     own = distances[0][edge].astype(np.float64)
     residual = own + 0.5
@@ -214,11 +226,14 @@ def edge_move(
     weights = np.minimum(1.0, config.huber / np.maximum(np.abs(residual), 1e-12))
     normal = jacobian.T @ (jacobian * weights[:, None])
     normal += config.damping * np.trace(normal) * np.eye(2) + 1e-12 * np.eye(2)
-    move = -np.linalg.solve(normal, jacobian.T @ (weights * residual)) @ model.axes
+    step = -np.linalg.solve(normal, jacobian.T @ (weights * residual))
+    move = step @ model.axes
     length = float(np.linalg.norm(move))
     if length > config.max_step:
         move *= config.max_step / length
-    return move, count
+    left = residual + jacobian @ step
+    variance = float(weights @ np.square(left)) / max(count - len(step), 1)
+    return EdgeStep(move, count, float(np.sqrt(variance * np.trace(np.linalg.inv(normal)))))
 
 
 def align_step(
@@ -241,6 +256,6 @@ def align_step(
     maps = render(np.concatenate([position[None], off]))
     model = edge_model(position, axes, maps, grid, config)
     delta = np.asarray(delta, dtype=np.float32)
-    move, count = edge_move(model, delta, regions=regions, config=config)
+    move, count, _ = edge_move(model, delta, regions=regions, config=config)
     own = np.asarray(maps[0], dtype=np.float32)
     return Aligned(position + move, own, float(np.linalg.norm(move)), count)

@@ -70,8 +70,12 @@ class FollowConfig:
     ``noise_answers`` answers that had it still (the edges' own noise: a soft or a far
     lamp's shadow edge wanders by centimetres from frame to frame, and a dead zone under
     that noise moves the light back and forth; 2.6 medians is the 1 % tail of that change
-    for noise alike across the ray). The rest of
-    the alignment's options are the solver's (:class:`~lightest.solve.align.AlignConfig`).
+    for noise alike across the ray); ``significance``: nor is a still light followed by a
+    move of its edges within this many standard errors of their step
+    (:class:`~lightest.solve.align.EdgeStep`): a far or faint lamp's edges wander by more
+    than the dead zone from the first frames, before its answers tell their noise. The
+    rest of the alignment's options are the solver's
+    (:class:`~lightest.solve.align.AlignConfig`).
     ``enabled``: off, lights are carried on their velocities alone."""
 
     offset: float = 0.25
@@ -84,6 +88,7 @@ class FollowConfig:
     rest_tolerance: float = 0.01
     noise_zone: float = 2.6
     noise_answers: int = 8
+    significance: float = 3.0
     enabled: bool = True
 
     def align(self, base: AlignConfig) -> AlignConfig:
@@ -137,7 +142,7 @@ def answer_edges(
             model, _ = _edge_model(solver, light.fitted, align, light.visibility)
         built[light.id] = model
         regions = solver.regions(lights, k, casting)
-        move, count = edge_move(model, delta, regions=regions, config=align)
+        move, count, _ = edge_move(model, delta, regions=regions, config=align)
         out[light.id] = Edges(model, move if count >= align.min_edge else None)
     for light_id in set(built) - set(out):
         del built[light_id]
@@ -200,9 +205,11 @@ def follow(
                 built[light.id] = last
             out[k] = dataclasses.replace(light, position=position)
             continue
-        move, count = edge_move(model, delta, regions=regions, config=align)
-        zone = zones.get(light.id, config.dead_zone)
-        if count < align.min_edge or np.linalg.norm(move - bias) < zone:
+        move, count, error = edge_move(model, delta, regions=regions, config=align)
+        if count < align.min_edge:
+            continue
+        zone = max(zones.get(light.id, config.dead_zone), config.significance * error)
+        if np.linalg.norm(move - bias) < zone:
             continue
         if light.id in rest:
             move, origin = move - rest[light.id], model.position
@@ -261,7 +268,7 @@ def _aligned(
     distance = float(np.linalg.norm(predicted - centre))
     out: Array | None = None
     while True:
-        move, count = edge_move(model, delta, regions=regions, config=align)
+        move, count, _ = edge_move(model, delta, regions=regions, config=align)
         length = float(np.linalg.norm(move))
         if count < align.min_edge or (out is not None and length <= config.relinearise):
             break

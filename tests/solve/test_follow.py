@@ -50,7 +50,7 @@ def test_one_step_off_the_answers_map_finds_where_the_light_went(scene, truth, m
     maps = scene.render(np.concatenate([start[None], off]))
     model = edge_model(start, axes, maps, scene.grid, config)
     regions = np.where(scene.grid.interior(2), 0, -1)
-    step, count = edge_move(model, delta, regions=regions, config=config)
+    step, count, _ = edge_move(model, delta, regions=regions, config=config)
     assert count > 200
     # Half a sample of edge is ~2 cm of lateral error (see test_align.py). One step on maps
     # linearised at the start falls short of a long move, whose edges left the maps' band:
@@ -194,3 +194,49 @@ def test_a_lamp_moved_past_its_edges_reach_in_a_frame_is_followed_there_on_edges
     assert np.linalg.norm(out[0].position) == pytest.approx(np.linalg.norm(light), rel=1e-9)
     # The edges last built are kept for the next frame.
     assert set(built) == {0}
+
+
+@pytest.mark.parametrize(("distance", "intensity"), [(2.0, 0.4), (3.0, 0.1)])
+def test_an_edge_steps_standard_error_is_its_scatter_over_frames(
+    scene, truth, distance, intensity
+) -> None:
+    # A near, bright lamp's shadow edges place it to millimetres; a far, faint one's, to
+    # centimetres. The step's standard error says which, from one frame.
+    rng = np.random.default_rng(11)
+    light = truth.light_at(distance, 60, 30)
+    config = FollowConfig().align(AlignConfig())
+    axes, off = edge_maps(light, np.zeros(3), config.offset)
+    maps = scene.render(np.concatenate([light[None], off]))
+    model = edge_model(light, axes, maps, scene.grid, config)
+    regions = np.where(scene.grid.interior(2), 0, -1)
+    steps = [
+        edge_move(
+            model, truth.ratio_map(maps[:1], [intensity], rng), regions=regions, config=config
+        )
+        for _ in range(24)
+    ]
+    moves = np.array([step.move for step in steps])
+    scatter = float(np.sqrt(np.mean(np.sum((moves - moves.mean(axis=0)) ** 2, axis=1))))
+    error = float(np.median([step.error for step in steps]))
+    assert 0.5 * error < scatter < 2.0 * error
+
+
+def test_a_still_light_whose_few_edges_wander_is_not_moved_by_them(scene, truth) -> None:
+    # A far, faint lamp on a sparse map (four samples in five unknown): some 40 edges, which
+    # place it 3-4 cm apart from frame to frame, past the dead zone, before its answers
+    # could tell that noise. A move within three standard errors of the step is the edges'.
+    rng = np.random.default_rng(12)
+    light = truth.light_at(3.0, 60, 30)
+    solver = LightSolver(scene.bank, scene.render, centre=np.zeros(3), grid=scene.grid)
+    answered = [_tracked(scene, 0, light)]
+    maps = scene.maps(light[None])
+    frames = [truth.ratio_map(maps, [0.15], rng, noise=0.04, unknown=0.8) for _ in range(13)]
+    edges = answer_edges(solver, answered, frames[0], {}, FollowConfig())
+    assert edges[0].bias is not None
+
+    def moved(config: FollowConfig) -> int:
+        followed = [follow(solver, answered, answered, edges, f, set(), config) for f in frames[1:]]
+        return sum(not np.array_equal(x[0].position, light) for x in followed)
+
+    assert moved(FollowConfig(significance=0.0)) >= 4
+    assert moved(FollowConfig()) == 0
