@@ -367,7 +367,7 @@ class LiveEstimator:
         self.lag = lag
         self.predict = PredictConfig() if predict is None else predict
         self._lights: list[TrackedLight] | None = None
-        self._answers: list[Answer] = []  # the last few, oldest first
+        self._answers: list[Answer] = []  # those of the prediction's window, oldest first
         self._velocity: dict[int, npt.NDArray[np.float64]] = {}  # between the last answers
         self._steady: dict[int, npt.NDArray[np.float64]] = {}  # those carried on
         self.follow = FollowConfig() if follow is None else follow
@@ -478,7 +478,9 @@ class LiveEstimator:
             last = self._answers[-1]
             self._velocity = velocities(last, answer, self.predict)
             self._rested(still(last, answer, self.predict), solved.edges, ids)
-        self._answers = [*self._answers, answer][-self.predict.answers :]
+        window = self.predict.window
+        kept = [x for x in self._answers if 0.0 <= answer.timestamp - x.timestamp <= window]
+        self._answers = [*kept, answer]
         self._steady = steady(self._answers, self.predict)
         # A light dropped is one gone out (or lost) for as long as the solver keeps its track.
         kept = self.estimator.solver.config.track.max_missed

@@ -34,16 +34,18 @@ MIN_FIT_ANSWERS = 3
 class PredictConfig:
     """``min_speed`` (m/s): a slower change between two answers is re-estimation, not motion;
     ``max_speed`` (m/s): a faster one is a jump or a light refitted, not motion. A light is
-    carried at the velocity fitted to its last ``answers`` answers (three at least) where
-    they lie along that line to within ``noise`` (m, the answers' own scatter, RMS) plus
-    ``scatter`` times the distance it moved over them: a step (a jump, a refit) does not.
+    carried at the velocity fitted to its answers of the last ``window`` seconds (three at
+    least: four answers three frames apart at 30 frames/s, more where the solver answers
+    more often) where they lie along that line to within ``noise`` (m, the answers' own
+    scatter, RMS) plus ``scatter`` times the distance it moved over them: a step (a jump,
+    a refit) does not.
     ``horizon`` (s): farthest ahead of its answer's frame a light is carried (an answer
     that old is a solver that fell behind, and the lamp may have stopped). ``enabled``: off
     reports each light where its last answer put it."""
 
     min_speed: float = 0.05
     max_speed: float = 3.0
-    answers: int = 4
+    window: float = 0.35
     noise: float = 0.02
     scatter: float = 0.1
     horizon: float = 0.3
@@ -98,15 +100,16 @@ def _between(earlier: Answer, later: Answer) -> dict[int, Array]:
 
 def steady(answers: Sequence[Answer], config: PredictConfig) -> dict[int, Array]:
     """Velocities (m/s, (3,)) of the lights of the last of ``answers`` (oldest first) that
-    moved at a lamp's speed along a line over their last ``config.answers``, by id: the
-    least-squares fit of position over time. Two answers' difference is the velocity of
-    their errors as much as the lamp's (answers a few centimetres off and a tenth of a
-    second apart are half a metre a second off), which a fit over more of them averages."""
+    moved at a lamp's speed along a line over their answers of the last ``config.window``
+    seconds, by id: the least-squares fit of position over time. Two answers' difference
+    is the velocity of their errors as much as the lamp's (answers a few centimetres off
+    and a tenth of a second apart are half a metre a second off), which a fit over more
+    of them averages."""
     if not config.enabled or not answers:
         return {}
-    out = {}
+    out, last = {}, answers[-1].timestamp
     for light_id in answers[-1].positions:
-        held = _holding(answers, light_id)[: config.answers]
+        held = [a for a in _holding(answers, light_id) if last - a.timestamp <= config.window]
         if len(held) < MIN_FIT_ANSWERS:
             continue
         times = np.array([a.timestamp for a in held])

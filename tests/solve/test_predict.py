@@ -105,5 +105,7 @@ def test_a_jump_or_too_few_answers_give_no_velocity() -> None:
     assert 0 in steady(_answers(times, {0: [None, *moving[1:]]}), config)
     # Nor does a clock that went back: the answers before it are not counted.
     assert steady(_answers([0.0, 0.1, 0.2, 0.05], {0: moving}), config) == {}
+    # An answer older than the window is not counted, nor its jump.
+    assert 0 in steady(_answers([-0.4, *times], {0: [1.0, *moving]}), config)
     # Off, nothing is carried.
     assert steady(_answers(times, {0: moving}), PredictConfig(enabled=False)) == {}
