@@ -479,8 +479,8 @@ class LiveEstimator:
             self._velocity = velocities(last, answer, self.predict)
             self._rested(still(last, answer, self.predict), solved.edges, ids)
         window = self.predict.window
-        kept = [x for x in self._answers if 0.0 <= answer.timestamp - x.timestamp <= window]
-        self._answers = [*kept, answer]
+        recent = [x for x in self._answers if 0.0 <= answer.timestamp - x.timestamp <= window]
+        self._answers = [*recent, answer]
         self._steady = steady(self._answers, self.predict)
         # A light dropped is one gone out (or lost) for as long as the solver keeps its track.
         kept = self.estimator.solver.config.track.max_missed

@@ -295,8 +295,9 @@ def followed(predicted: Array, origin: Array, move: Array, axes: Array) -> Array
 
 class Placement(NamedTuple):
     """Where a light found anew was placed (``position``), and the map of the edges that
-    placed it (``near``, rendered at ``near_at``): the light's own where the last step was
-    within their bias, a render saved on a jump's frame, which renders most."""
+    placed it (``near``, rendered at ``near_at``). Where their step left it where they were
+    built (edges built again where a long step put it, whose own step was short), that is
+    its own map: a render saved on a jump's frame, the frame that renders most."""
 
     position: Array
     near: npt.NDArray[np.float32]
