@@ -191,9 +191,10 @@ def observed_edge(
 class EdgeStep(NamedTuple):
     """One Gauss-Newton step of shadow-edge alignment: the ``move`` (3,) off the model's
     position, the observed edge samples it used (``edges``), and its standard ``error``
-    (m, RMS over the two axes: the residuals' weighted scatter through the inverse normal
-    matrix; NaN where too few edges were seen). A far or faint lamp's few, shallow edges
-    give a step centimetres off from frame to frame, a near lamp's millimetres."""
+    (m, the root of its two axes' variances summed: the residuals' weighted scatter through
+    the inverse normal matrix; NaN where too few edges were seen). A far or faint lamp's
+    few, shallow edges give a step centimetres off from frame to frame, a near lamp's
+    millimetres."""
 
     move: Array
     edges: int
