@@ -419,8 +419,8 @@ class LiveEstimator:
         solver = self.estimator.solver
         followed_at = time.perf_counter()
         resteps = Resteps(self.follow.resteps)  # this frame's, the follow's and the finds'
+        carried = lights
         if self.follow.enabled:
-            carried = lights
             lights = follow(
                 solver,
                 self._lights or [],
@@ -438,7 +438,16 @@ class LiveEstimator:
             moved = (x.id for x, y in zip(carried, lights, strict=True) if x is not y)
             self._moved |= dict.fromkeys(moved, frame.index)
         found_at = time.perf_counter()
-        if self.discovery is not None and self._rediscovered(ratios, lights, frame.index, resteps):
+        # The jump test on the maps the lights had before the follow (the answers'): a
+        # moving light the follow put on edges it built here has its map there for this
+        # frame's intensities, but the change from the last frame is of the maps held then.
+        held = [
+            x
+            if x.fitted is y.fitted
+            else dataclasses.replace(x, fitted=y.fitted, visibility=y.visibility)
+            for x, y in zip(lights, carried, strict=True)
+        ]
+        if self.discovery is not None and self._rediscovered(ratios, held, frame.index, resteps):
             lights = self._with_found(lights)
         relit_at = time.perf_counter()
         estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)

@@ -92,7 +92,8 @@ class EdgeModel(NamedTuple):
     of its map's shadow there (where any edge residual lies), the signed distances (3, M) in
     samples to the edges of that map's shadow and of the maps rendered ``offset`` m along
     each axis, and each sample's eight ``neighbours`` (M, 8) among them (M where there is
-    none)."""
+    none); ``own``: the light's map at ``position`` where it is kept with the model (the
+    frame path's, :mod:`lightest.solve.follow`), else None."""
 
     position: Array
     axes: Array
@@ -100,6 +101,7 @@ class EdgeModel(NamedTuple):
     distances: npt.NDArray[np.float32]
     neighbours: npt.NDArray[np.int32]
     offset: float
+    own: npt.NDArray[np.float32] | None = None
 
 
 def edge_maps(

@@ -139,7 +139,7 @@ def answer_edges(
     for k, light in enumerate(lights):
         model = built.get(light.id)
         if model is None or _off(light.fitted, model) > config.rebuild:
-            model, _ = _edge_model(solver, light.fitted, align, light.visibility)
+            model = _edge_model(solver, light.fitted, align, light.visibility)
         built[light.id] = model
         regions = solver.regions(lights, k, casting)
         move, count, _ = edge_move(model, delta, regions=regions, config=align)
@@ -167,7 +167,8 @@ def follow(
     their positions across the ray taken from the frame's edges on ``delta``: a light that
     is ``moving`` (by id: its answers moved it) where its edges put it, on edges
     linearised near where it is predicted (:func:`_moving_model`; ``built``, by id, keeps
-    those the frame path built), one that is not by how far its edges moved since its
+    those the frame path built, whose map, nearer than its answer's, it then has for the
+    frame's intensities), one that is not by how far its edges moved since its
     answer, past ``config.dead_zone``, and then off its ``rest`` bias where there is one
     (by id: the bias its edges had on the frame of an answer that found it at rest, not the
     last answer's, which may be a lag; see :class:`Edges`). ``shares``: the last frame's,
@@ -200,10 +201,15 @@ def follow(
             aligned = _aligned(solver, model, predicted, delta, regions, align, config, resteps)
             if aligned is None:
                 continue  # the shadow left the band its edge model covers: a jump, or out
-            position, last, _ = aligned
+            position, last = aligned
             if last is not model:
                 built[light.id] = last
-            out[k] = dataclasses.replace(light, position=position)
+            if last.own is None:
+                out[k] = dataclasses.replace(light, position=position)
+            else:  # its map where its edges were built here, nearer than its answer's
+                out[k] = dataclasses.replace(
+                    light, position=position, fitted=last.position, visibility=last.own
+                )
             continue
         move, count, error = edge_move(model, delta, regions=regions, config=align)
         if count < align.min_edge:
@@ -237,7 +243,7 @@ def _moving_model(
     for model in (None if known is None else known.model, built.get(light.id)):
         if model is not None and _off(light.position, model) <= config.relinearise:
             return model
-    built[light.id], _ = _edge_model(solver, light.position, align)
+    built[light.id] = _edge_model(solver, light.position, align)
     return built[light.id]
 
 
@@ -250,13 +256,11 @@ def _aligned(
     align: AlignConfig,
     config: FollowConfig,
     resteps: Resteps,
-    own: npt.NDArray[np.float32] | None = None,
-) -> tuple[Array, EdgeModel, npt.NDArray[np.float32] | None] | None:
+) -> tuple[Array, EdgeModel] | None:
     """Where the frame's edges on ``delta`` put a light ``predicted`` (3,) along its ray
     (at its distance from the centre: a step across the ray of a few tenths of a metre
-    would move it out by centimetres), by Gauss-Newton from its edges ``model``, the
-    edges last built and their light's map (``own``, that of ``model``, if none was
-    built); None where the step sees too few edges. A lamp moved in a frame past
+    would move it out by centimetres), by Gauss-Newton from its edges ``model``, and the
+    edges last built; None where the step sees too few edges. A lamp moved in a frame past
     its edges' reach (a jump its follow took) is left part way by one step, and stays there
     while the frame holds: after a step longer than ``config.restep``, edges are built
     where it put the light (one render, while ``resteps`` has one left) and the step they
@@ -275,8 +279,8 @@ def _aligned(
         out = at_distance(followed(predicted, model.position, move, model.axes), centre, distance)
         if length <= config.restep or not resteps.take():
             break
-        model, own = _edge_model(solver, out, align)
-    return None if out is None else (out, model, own)
+        model = _edge_model(solver, out, align)
+    return None if out is None else (out, model)
 
 
 def _off(position: Array, model: EdgeModel) -> float:
@@ -334,15 +338,16 @@ def placed(
         own = solver.render(position[None])[0].astype(np.float32)
         return Placement(position, own, position)
     align = config.align(solver.config.align)
-    model, own = _edge_model(solver, position, align)
+    model = _edge_model(solver, position, align)
+    assert model.own is not None
     regions = solver.regions(lights, k, solver.casting(lights, delta, shares))
     resteps = Resteps(config.resteps) if resteps is None else resteps
-    aligned = _aligned(solver, model, position, delta, regions, align, config, resteps, own)
+    aligned = _aligned(solver, model, position, delta, regions, align, config, resteps)
     if aligned is None:
-        return Placement(position, own, position)
-    at, last, near = aligned
-    assert near is not None
-    return Placement(at, near, last.position)
+        return Placement(position, model.own, position)
+    at, last = aligned
+    assert last.own is not None
+    return Placement(at, last.own, last.position)
 
 
 def _edge_model(
@@ -350,14 +355,15 @@ def _edge_model(
     position: Array,
     align: AlignConfig,
     own: npt.NDArray[np.floating] | None = None,
-) -> tuple[EdgeModel, npt.NDArray[np.float32]]:
-    """The :class:`EdgeModel` of a light at ``position`` and its own map there: ``own``
-    if given, else rendered with the derivative maps in one draw."""
+) -> EdgeModel:
+    """The :class:`EdgeModel` of a light at ``position``: with ``own`` (its map there, an
+    answer's) given, only the derivative maps are rendered; without, its map is rendered
+    with them in one draw and kept with the model (:attr:`EdgeModel.own`)."""
     assert solver.render is not None and solver.grid is not None
     axes, off = edge_maps(position, solver.centre, align.offset)
-    if own is None:
-        maps = np.asarray(solver.render(np.vstack([position[None], off])))
-    else:
+    if own is not None:
         maps = np.concatenate([np.asarray(own)[None], solver.render(off)])
+        return edge_model(position, axes, maps, solver.grid, align)
+    maps = np.asarray(solver.render(np.vstack([position[None], off])))
     model = edge_model(position, axes, maps, solver.grid, align)
-    return model, maps[0].astype(np.float32)
+    return model._replace(own=maps[0].astype(np.float32))

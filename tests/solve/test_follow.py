@@ -25,6 +25,14 @@ def _tracked(scene, light_id: int, position: np.ndarray) -> TrackedLight:
     return TrackedLight(light_id, position.copy(), position.copy(), visibility)
 
 
+def _share(delta: np.ndarray, visibility: np.ndarray) -> float:
+    """The share of one light of map ``visibility`` in a least-squares fit of the ratio map
+    ``delta`` by the ambient and that light (``1 - s + s v``) over its known samples."""
+    known = np.isfinite(delta)
+    design = np.stack([np.ones(known.sum()), visibility[known] - 1.0], axis=1)
+    return float(np.linalg.lstsq(design, delta[known], rcond=None)[0][1])
+
+
 def _answered(scene, truth, seed: int, off: np.ndarray | None = None):
     """A solver's answer of one light (``off`` its true place by that much) on a frame of
     it, with the answer's edges: the solver, the true light, the answer, its edges and the
@@ -167,6 +175,14 @@ def test_a_moving_light_past_its_answers_edges_is_followed_on_edges_built_ahead(
     out = follow(solver, answered, predicted, edges, frame, {0}, FollowConfig(), built=built)
     assert set(built) == {0}
     assert _lateral_error(out[0].position, now) < 0.5 * _lateral_error(predicted[0].position, now)
+    # Its intensity is fitted on the map its edges were built with, 15 cm on, which casts
+    # the frame's shadow where the answer's 20 cm back does not: the share of 0.4 it has.
+    np.testing.assert_array_equal(out[0].fitted, built[0].position)
+    np.testing.assert_array_equal(
+        out[0].visibility, _tracked(scene, 0, built[0].position).visibility
+    )
+    shares = [_share(frame, x.visibility) for x in (answered[0], out[0])]
+    assert abs(shares[1] - 0.4) < 0.05 < abs(shares[0] - 0.4)
     # Predicted within `relinearise` of them, and a step short of `restep`, the edges at
     # hand serve: no render.
     near = [dataclasses.replace(answered[0], position=light + 0.03 * axes[0])]
