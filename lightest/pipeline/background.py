@@ -51,7 +51,15 @@ from lightest.solve.follow import (
     follow,
     placed,
 )
-from lightest.solve.predict import Answer, PredictConfig, predicted, steady, still, velocities
+from lightest.solve.predict import (
+    Answer,
+    PredictConfig,
+    predicted,
+    recent,
+    steady,
+    still,
+    velocities,
+)
 from lightest.solve.state import TrackedLight
 
 if TYPE_CHECKING:
@@ -438,16 +446,9 @@ class LiveEstimator:
             moved = (x.id for x, y in zip(carried, lights, strict=True) if x is not y)
             self._moved |= dict.fromkeys(moved, frame.index)
         found_at = time.perf_counter()
-        # The jump test on the maps the lights had before the follow (the answers'): a
-        # moving light the follow put on edges it built here has its map there for this
-        # frame's intensities, but the change from the last frame is of the maps held then.
-        held = [
-            x
-            if x.fitted is y.fitted
-            else dataclasses.replace(x, fitted=y.fitted, visibility=y.visibility)
-            for x, y in zip(lights, carried, strict=True)
-        ]
-        if self.discovery is not None and self._rediscovered(ratios, held, frame.index, resteps):
+        if self.discovery is not None and self._rediscovered(
+            ratios, _with_maps_of(lights, carried), frame.index, resteps
+        ):
             lights = self._with_found(lights)
         relit_at = time.perf_counter()
         estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
@@ -487,9 +488,7 @@ class LiveEstimator:
             last = self._answers[-1]
             self._velocity = velocities(last, answer, self.predict)
             self._rested(still(last, answer, self.predict), solved.edges, ids)
-        window = self.predict.window
-        recent = [x for x in self._answers if 0.0 <= answer.timestamp - x.timestamp <= window]
-        self._answers = [*recent, answer]
+        self._answers = recent([*self._answers, answer], self.predict)
         self._steady = steady(self._answers, self.predict)
         # A light dropped is one gone out (or lost) for as long as the solver keeps its track.
         kept = self.estimator.solver.config.track.max_missed
@@ -680,7 +679,7 @@ class LiveEstimator:
         if distance is None:
             return light
         at = at_distance(at, centre, distance)
-        return TrackedLight(light.id, at, at, solver.render(at[None])[0].astype(np.float32))
+        return TrackedLight(light.id, at, at, placement.visibility(solver, at))
 
     def _lost_found(
         self,
@@ -734,6 +733,18 @@ class LiveEstimator:
         self._found[gone[back].id] = (frame, gone[back])
         log.debug("frame %d: light %d came back on", frame, gone[back].id)
         return True
+
+
+def _with_maps_of(lights: list[TrackedLight], held: list[TrackedLight]) -> list[TrackedLight]:
+    """``lights`` with the maps of ``held`` (the same lights before the follow): the jump
+    test compares the frame with the last, whose change is of the maps held then, not of
+    those a moving light's edges were built with on this frame (for its intensities)."""
+    return [
+        x
+        if x.fitted is y.fitted
+        else dataclasses.replace(x, fitted=y.fitted, visibility=y.visibility)
+        for x, y in zip(lights, held, strict=True)
+    ]
 
 
 @contextlib.contextmanager

@@ -107,9 +107,9 @@ def steady(answers: Sequence[Answer], config: PredictConfig) -> dict[int, Array]
     of them averages."""
     if not config.enabled or not answers:
         return {}
-    out, last = {}, answers[-1].timestamp
+    answers, out = recent(answers, config), {}
     for light_id in answers[-1].positions:
-        held = [a for a in _holding(answers, light_id) if last - a.timestamp <= config.window]
+        held = _holding(answers, light_id)
         if len(held) < MIN_FIT_ANSWERS:
             continue
         times = np.array([a.timestamp for a in held])
@@ -128,12 +128,26 @@ def steady(answers: Sequence[Answer], config: PredictConfig) -> dict[int, Array]
     return out
 
 
+def recent(answers: Sequence[Answer], config: PredictConfig) -> list[Answer]:
+    """The last of ``answers`` (oldest first) that a velocity is fitted over, in order:
+    back from the last while within ``config.window`` seconds of it and before the one
+    after them (a clock that went back ends them)."""
+    out: list[Answer] = []
+    for answer in reversed(answers):
+        if out and (
+            answer.timestamp >= out[-1].timestamp
+            or out[0].timestamp - answer.timestamp > config.window
+        ):
+            break
+        out.append(answer)
+    return out[::-1]
+
+
 def _holding(answers: Sequence[Answer], light_id: int) -> list[Answer]:
-    """The last of ``answers`` that have the light, newest first, back to one without it
-    or one out of order (a clock that went back)."""
+    """The last of ``answers`` that have the light, newest first, back to one without it."""
     held: list[Answer] = []
     for answer in reversed(answers):
-        if light_id not in answer.positions or (held and answer.timestamp >= held[-1].timestamp):
+        if light_id not in answer.positions:
             break
         held.append(answer)
     return held
