@@ -624,10 +624,13 @@ class LiveEstimator:
         if self._returned(ratio, before, {x.id for x in lights}, frame):
             return True
         if jump.light is None:
+            blocks = (ratio, before)
             return self._lost_found(
-                jump.direction, lights, directions, ratios.delta, frame, resteps
+                jump.direction, lights, directions, blocks, ratios.delta, frame, resteps
             )
-        coarse = self.discovery.position(jump.direction, lights[jump.light].position)
+        shadow = 1.0 - self._lit[1][:, jump.light]
+        old = lights[jump.light].position
+        coarse = self.discovery.aimed(jump.direction, old, ratio, before, shadow)
         placement = self._placed(lights, jump.light, coarse, ratios.delta, resteps)
         light = self._at_shading_distance(lights, jump.light, placement, ratios)
         self._found[light.id] = (frame, light)
@@ -686,6 +689,7 @@ class LiveEstimator:
         direction: npt.NDArray[np.float64],
         lights: list[TrackedLight],
         rays: npt.NDArray[np.float64],
+        blocks: tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]],
         delta: npt.NDArray[np.float32],
         frame: int,
         resteps: Resteps,
@@ -693,9 +697,10 @@ class LiveEstimator:
         """Whether a new shadow that none of ``lights`` casts, in ``direction`` from the
         centre, is the light the answers dropped last (one lost as it moved, as a lamp
         carried fast may be, its shadow gone from where it was): it is then there, at its
-        distance, on its shadow's edges on ``delta``, until the solver answers for this
-        frame. Not where the shadow is near one of ``lights`` (a faint one brightening),
-        whose (K, 3) ``rays`` from the centre are given."""
+        distance, aimed on the frame's block ratios and the last's (``blocks``), on its
+        shadow's edges on ``delta``, until the solver answers for this frame. Not where the
+        shadow is near one of ``lights`` (a faint one brightening), whose (K, 3) ``rays``
+        from the centre are given."""
         assert self.discovery is not None
         shown = {x.id for x in lights}
         gone = [item for light_id, item in self._gone.items() if light_id not in shown]
@@ -703,7 +708,7 @@ class LiveEstimator:
         if not gone or (cosines > np.cos(np.radians(self.discovery.config.apart_deg))).any():
             return False
         _, lost = max(gone, key=lambda item: item[0])
-        coarse = self.discovery.position(direction, lost.position)
+        coarse = self.discovery.aimed(direction, lost.position, *blocks)
         placement = self._placed([*lights, lost], len(lights), coarse, delta, resteps)
         at = placement.position
         light = TrackedLight(lost.id, at, at, placement.visibility(self.estimator.solver, at))

@@ -38,7 +38,7 @@ from lightest.solve import (
     SolverConfig,
     sample_blocks,
 )
-from lightest.solve.discover import DirectionBank, DiscoverConfig, Discovery
+from lightest.solve.discover import DirectionBank, DiscoverConfig, Discovery, block_shadows
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -220,7 +220,8 @@ class LightEstimator:
     def discovery(self, config: DiscoverConfig | None = None) -> Discovery:
         """The frame path's bank of directions (:mod:`lightest.solve.discover`) at the
         candidates' median distance, its shadows rendered on the search level's samples
-        when there is one (several times cheaper), from the cache when present."""
+        when there is one (several times cheaper), from the cache when present; those that
+        aim a light found, on the same samples (24 in about 1 ms on llvmpipe)."""
         config = DiscoverConfig() if config is None else config
         renderer = self.search_renderer or self.renderer
         blocks = block_pooling(
@@ -246,7 +247,11 @@ class LightEstimator:
         # The first draw compiles the renderer's shaders (tens of ms on llvmpipe): here,
         # not in the frame of the first jump.
         self.renderer.render(self.bank.positions[:1])
-        return Discovery(bank, self.search_blocks.then(blocks), config)
+
+        def shadows(at: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:
+            return block_shadows(self._render(at, renderer=renderer), blocks.mean_of_maps)
+
+        return Discovery(bank, self.search_blocks.then(blocks), config, shadows)
 
     def _render(
         self, positions: npt.NDArray[np.floating], *, renderer: ShadowRenderer | None = None

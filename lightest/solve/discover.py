@@ -21,8 +21,12 @@ on. Shadows pin a light's direction from the scene centre far better than its di
 and a shadow's shape hardly depends on the distance, so the light keeps the distance it
 had, unless the frame's shading fits better with it elsewhere along its new ray
 (:func:`shading_distance`: a lamp carried across the room and home is home at another
-distance), until the solver's answer gives a better one; across the ray, where the bank's
-directions lie degrees apart, the frame path places it on its new shadow's edges
+distance), until the solver's answer gives a better one. A shadow is cast from the
+occluders, not from the scene centre the bank's directions are taken from: a lamp nearer
+or farther than the bank's radius casts it from another direction, degrees off at a
+table's scale, so the light is aimed at the distance it keeps over a few dozen directions
+about the bank's, drawn on the frame path (:meth:`Discovery.aimed`). Across the ray, where
+those lie a degree apart, the frame path then places it on its new shadow's edges
 (:func:`~lightest.solve.follow.placed`).
 """
 
@@ -34,7 +38,6 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from lightest.shadows.candidates import candidate_lights
-from lightest.solve.align import at_distance
 from lightest.solve.correlate import pearson
 from lightest.solve.intensities import TUKEY_C, bisquare, fit_pixels, weighted_lstsq
 
@@ -80,7 +83,11 @@ class DiscoverConfig:
     the centre unless the frame's shading, fitted on ``distance_pixels`` with every map
     held, leaves at most ``distance_better`` times its residual there at another of
     ``distance_steps`` distances over ``distance_range`` times it (:func:`shading_distance`:
-    a lamp carried across the room, then home, is home at another distance). ``enabled``:
+    a lamp carried across the room, then home, is home at another distance). It is aimed at
+    the distance it keeps over ``aim_count`` directions within each of ``aim_degrees`` in
+    turn, each about the best of the last (the bank's first): at five of the tuning side's
+    worst jumps (lamps 1.2-2.9 m from the centre), the bank's direction was 3.8-7.4 degrees
+    off, the aimed one 1.4-4.5 (wider caps, three of them, did no better). ``enabled``:
     off, a jumped light keeps its old position, or goes unreported, until the solver has
     seen the jump."""
 
@@ -100,6 +107,8 @@ class DiscoverConfig:
     distance_steps: int = 25
     distance_pixels: int = 1024
     distance_better: float = 0.99
+    aim_degrees: tuple[float, ...] = (8.0, 2.5)
+    aim_count: int = 12
     enabled: bool = True
 
 
@@ -147,21 +156,39 @@ class DirectionBank:
         which ``pool`` takes to (D, B) block means."""
         rays = positions - centre
         directions = rays / np.linalg.norm(rays, axis=1)[:, None]
-        shadows = 1.0 - np.asarray(pool(visibility), np.float32).T
-        # Blocks the plane mask leaves empty read as lit.
-        by_block = np.ascontiguousarray(np.nan_to_num(shadows, nan=0.0))
+        by_block = np.ascontiguousarray(block_shadows(visibility, pool))
         sums = np.stack([by_block.sum(axis=0, dtype=np.float64), _squares(by_block)])
         return cls(np.asarray(centre, np.float64), directions, by_block, sums)
 
 
+def block_shadows(
+    visibility: npt.NDArray[np.generic],
+    pool: Callable[[npt.NDArray[np.generic]], npt.NDArray[np.floating]],
+) -> npt.NDArray[np.float32]:
+    """(B, D) one minus the mean visibility per block of D maps (D, M), which ``pool`` takes
+    to (D, B) block means; blocks the plane mask leaves empty read as lit."""
+    shadows = 1.0 - np.asarray(pool(visibility), np.float32).T
+    return np.nan_to_num(shadows, nan=0.0)
+
+
 class Discovery:
     """A scene's :class:`DirectionBank` and the ``pooling`` of the working samples into its
-    blocks: where a light that jumped between two frames went."""
+    blocks: where a light that jumped between two frames went. ``shadows``: (B, n) block
+    shadows (:func:`block_shadows`) of lights at (n, 3) positions, rendered on the bank's
+    samples, which aim a light found (:meth:`aimed`; None: it is put in the bank's
+    direction)."""
 
-    def __init__(self, bank: DirectionBank, pooling: BlockPooling, config: DiscoverConfig) -> None:
+    def __init__(
+        self,
+        bank: DirectionBank,
+        pooling: BlockPooling,
+        config: DiscoverConfig,
+        shadows: Callable[[Array], npt.NDArray[np.float32]] | None = None,
+    ) -> None:
         self.bank = bank
         self.pooling = pooling
         self.config = config
+        self.shadows = shadows
 
     def blocks(self, delta: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
         """The (B,) block means of a (N,) ratio map."""
@@ -338,10 +365,39 @@ class Discovery:
         c = self.bank.sums[0] - unknown.sum(axis=0, dtype=np.float64)
         return c, self.bank.sums[1] - _squares(unknown)
 
-    def position(self, direction: Array, old: Array) -> Array:
-        """A light at ``old`` moved to ``direction`` from the centre, at the same distance."""
-        centre = self.bank.centre
-        return at_distance(centre + direction, centre, np.linalg.norm(old - centre))
+    def aimed(
+        self,
+        direction: Array,
+        old: Array,
+        ratio: npt.NDArray[np.float32],
+        before: npt.NDArray[np.float32],
+        shadow: npt.NDArray[np.float32] | None = None,
+    ) -> Array:
+        """A light found in ``direction`` (3,) from the centre, at the distance of ``old``
+        (3,), where it was: in the direction near it in which its shadow, less its old one
+        (``shadow`` (B,) per block; None: a light that came on, which cast none), best
+        correlates with the change between the frames of the (B,) block ratios ``before``
+        and ``ratio``. The bank's direction is the shadow's from its radius; from another
+        distance the same shadow is cast from another direction."""
+        centre, config = self.bank.centre, self.config
+        distance = float(np.linalg.norm(old - centre))
+        darkened = self._darkened(ratio, before)
+        if self.shadows is None or darkened is None:
+            return centre + distance * direction
+        known, _, change, _ = darkened
+        n = float(known.sum())
+        d_sum, d_squares = float(change.sum()), float(np.square(change, dtype=np.float64).sum())
+        best = direction
+        for degrees in config.aim_degrees:
+            near = np.vstack([best, _cap(best, degrees, config.aim_count)])
+            moved = self.shadows(centre + distance * near)
+            if shadow is not None:
+                moved = moved - shadow[:, None]
+            moved = np.where(known[:, None], moved, np.float32(0.0))
+            sums, squares = moved.sum(axis=0, dtype=np.float64), _squares(moved)
+            r = pearson(sums, change @ moved, squares, n, d_sum, d_squares)
+            best = near[int(np.argmax(r))]
+        return centre + distance * best
 
 
 def shading_distance(
@@ -379,6 +435,19 @@ def shading_distance(
     if not costs[best] <= config.distance_better * costs[-1]:
         return None
     return float(scales[best] * np.linalg.norm(ray))
+
+
+def _cap(axis: Array, degrees: float, count: int) -> Array:
+    """(count, 3) unit directions spread evenly (a Fibonacci spiral) within ``degrees`` of
+    the unit ``axis``."""
+    across = np.linalg.svd(axis[None])[2][1:]
+    k = np.arange(count) + 0.5
+    z = 1.0 - k / count * (1.0 - np.cos(np.radians(degrees)))
+    turn = k * np.pi * (3.0 - np.sqrt(5.0))
+    ring = np.sqrt(1.0 - z * z)[:, None]
+    return z[:, None] * axis + ring * (
+        np.cos(turn)[:, None] * across[0] + np.sin(turn)[:, None] * across[1]
+    )
 
 
 def _correlations(

@@ -327,11 +327,15 @@ def test_a_new_shadow_of_no_light_is_the_one_lost_last(live: tuple) -> None:
     now = _across(light.position, centre, 0.05)
     direction = (now - centre) / np.linalg.norm(now - centre)
     delta = _lit_by(solver, [now], size, 4)
-    assert frame_path._lost_found(direction, [], np.zeros((0, 3)), delta, 20, Resteps(1))
+    blocks = (
+        frame_path.discovery.blocks(delta),
+        frame_path.discovery.blocks(_lit_by(solver, [], size, 5)),
+    )
+    assert frame_path._lost_found(direction, [], np.zeros((0, 3)), blocks, delta, 20, Resteps(1))
     assert set(frame_path._found) == {4}
     assert np.linalg.norm(frame_path._found[4][1].position - now) < 0.03
     # Near a light the frame path holds, it is that light's (a faint one brightening).
     frame_path._found = {}
     near = [_track(solver, 3, now)]
     rays = np.array([now - centre])
-    assert not frame_path._lost_found(direction, near, rays, delta, 20, Resteps(1))
+    assert not frame_path._lost_found(direction, near, rays, blocks, delta, 20, Resteps(1))

@@ -72,7 +72,9 @@ def test_a_light_that_jumped_is_found_where_it_went(discovery: Discovery) -> Non
     assert found.light == 0
     # The bank is 3 degrees apart in elevation and azimuth: its nearest, or a neighbour.
     assert np.degrees(np.arccos(min(1.0, found.direction @ ELSEWHERE))) < 3.5
-    assert discovery.position(found.direction, 1.5 * A) == pytest.approx(1.5 * found.direction)
+    assert discovery.aimed(found.direction, 1.5 * A, after, before) == pytest.approx(
+        1.5 * found.direction
+    )
 
 
 def test_a_light_that_jumped_a_few_degrees_is_found_where_it_went(discovery: Discovery) -> None:
@@ -238,3 +240,56 @@ def test_a_jumped_lights_distance_is_where_the_shading_puts_it(scene, truth) -> 
     at = np.stack([still, 1.6 * unit, truth.light_at(2.0, 70, 120)])
     distance = shading_distance(falloff, centre, at, dark, 1, shading, config)
     assert distance == pytest.approx(2.2, abs=0.1)
+
+
+#: A ball (centre, radius, m) over a plane of SIDE x SIDE blocks of BLOCK m about the
+#: origin, off the scene centre, where the bank's directions are from.
+BALL, BALL_RADIUS, BLOCK = np.array([0.15, 0.1, 0.2]), 0.1, 0.05
+
+
+def _ball_shadow(positions: np.ndarray) -> np.ndarray:
+    """(B, n) share of each block in the ball's shadow from lights at (n, 3) positions:
+    a disc about where the ray from each light through the ball's centre meets the plane,
+    its edge a block wide."""
+    rows, columns = np.mgrid[:SIDE, :SIDE]
+    blocks = BLOCK * (np.stack([columns.ravel(), rows.ravel()], axis=1) - (SIDE - 1) / 2)
+    rise = positions[:, 2] - BALL[2]
+    centres = BALL[:2] + (BALL[:2] - positions[:, :2]) * (BALL[2] / rise)[:, None]
+    radii = BALL_RADIUS * positions[:, 2] / rise
+    off = np.linalg.norm(blocks[:, None] - centres[None], axis=2)
+    return np.clip((radii[None] - off) / BLOCK + 0.5, 0.0, 1.0).astype(np.float32)
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(min(1.0, a @ b / np.linalg.norm(a) / np.linalg.norm(b)))))
+
+
+def test_a_jumped_light_is_aimed_at_the_distance_it_keeps() -> None:
+    # The bank's shadows are cast from 2 m; a lamp 1 m from the centre casts the same
+    # shadow from a direction degrees off, which the lamp is put in once aimed there.
+    directions = _directions()
+    visibility = 1.0 - _ball_shadow(2.0 * directions).T
+    bank = DirectionBank.of_visibility(2.0 * directions, visibility, lambda maps: maps, np.zeros(3))
+    pooling = BlockPooling(np.ones((SIDE, SIDE), bool), np.arange(SIDE * SIDE)[:, None])
+    discovery = Discovery(bank, pooling, DiscoverConfig(), _ball_shadow)
+    rng = np.random.default_rng(8)
+    was, went = 1.0 * _sky(55, 20), 1.0 * _sky(50, 160)
+
+    def frame(light: np.ndarray) -> np.ndarray:
+        ratio = 1.0 - 0.4 * _ball_shadow(light[None])[:, 0]
+        return (ratio + rng.normal(0, 0.003, SIDE * SIDE)).astype(np.float32)
+
+    before, after = frame(was), frame(went)
+    shadow = _ball_shadow(was[None])[:, 0]
+    found = discovery.jumped(after, before, 1.0 - shadow[:, None], was[None], np.array([0.4]))
+    assert found is not None and found.light == 0
+    assert _angle(found.direction, went) > 4.0  # the direction that casts it from 2 m
+    aimed = discovery.aimed(found.direction, was, after, before, shadow)
+    assert np.linalg.norm(aimed) == pytest.approx(1.0)
+    # Twelve directions a cap: the first's lie 4 degrees apart, the second's 1.3.
+    assert _angle(aimed, went) < 3.0
+    # Without the shadows to aim with: in the bank's direction.
+    plain = Discovery(bank, pooling, DiscoverConfig())
+    assert plain.aimed(found.direction, was, after, before, shadow) == pytest.approx(
+        found.direction
+    )
