@@ -146,7 +146,9 @@ class LightEstimator:
         )
         clock = _lap(timing, "mesh", clock)
         self.renderer = ShadowRenderer(self.mesh, plane.normal, plane.offset, self.samples)
+        self.intrinsics = intrinsics
         self.search_renderer: ShadowRenderer | None = None
+        self.aim_renderer: ShadowRenderer | None = None
         self.search_mesh = self.mesh
         # The working samples pooled into the search level's blocks (themselves if none).
         self.search_blocks = search_blocks = block_pooling(
@@ -220,8 +222,9 @@ class LightEstimator:
     def discovery(self, config: DiscoverConfig | None = None) -> Discovery:
         """The frame path's bank of directions (:mod:`lightest.solve.discover`) at the
         candidates' median distance, its shadows rendered on the search level's samples
-        when there is one (several times cheaper), from the cache when present; those that
-        aim a light found, on the same samples (24 in about 1 ms on llvmpipe)."""
+        when there is one (several times cheaper), from the cache when present. Those that
+        aim a light found are drawn on two by two samples a block (a dozen in 0.3 ms on
+        llvmpipe, against 1.3 ms on the search level's four by four)."""
         config = DiscoverConfig() if config is None else config
         renderer = self.search_renderer or self.renderer
         blocks = block_pooling(
@@ -248,8 +251,28 @@ class LightEstimator:
         # not in the frame of the first jump.
         self.renderer.render(self.bank.positions[:1])
 
+        aim_pool = max(1, config.block // 2)
+        aim_level = block_pooling(self.pooling.mask, aim_pool)
+        aim_blocks = block_pooling(aim_level.mask, config.block // aim_pool)
+        if self.aim_renderer is None:
+            self.aim_renderer = ShadowRenderer(
+                self.search_mesh,
+                plane.normal,
+                plane.offset,
+                plane_samples(
+                    plane.inliers,
+                    self.intrinsics,
+                    plane.normal,
+                    plane.offset,
+                    factor=self.samples.factor * aim_pool,
+                    mask=aim_level.mask,
+                ),
+                context=self.renderer.ctx,
+            )
+        aim = self.aim_renderer
+
         def shadows(at: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:
-            return block_shadows(self._render(at, renderer=renderer), blocks.mean_of_maps)
+            return block_shadows(self._render(at, renderer=aim), aim_blocks.mean_of_maps)
 
         return Discovery(bank, self.search_blocks.then(blocks), config, shadows)
 
@@ -288,8 +311,9 @@ class LightEstimator:
         return masks
 
     def close(self) -> None:
-        if self.search_renderer is not None:
-            self.search_renderer.close()
+        for renderer in (self.aim_renderer, self.search_renderer):
+            if renderer is not None:
+                renderer.close()
         self.renderer.close()
 
     def __enter__(self) -> LightEstimator:
