@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from scipy.sparse import csr_array
 
 from lightest.shadows.candidates import candidate_lights
 from lightest.solve.correlate import pearson
@@ -128,12 +129,15 @@ class DirectionBank:
     """(D, 3) unit ``directions`` from ``centre`` and their shadows ``by_block`` (B, D): one
     minus the mean visibility of each of B blocks of the samples, block-major, so that the
     blocks that darkened are a gather of rows; ``sums`` (2, D): each shadow's sum and sum
-    of squares over all blocks."""
+    of squares over all blocks; ``sparse``: ``by_block`` transposed, sparse (D, B): a
+    shadow covers a few per cent of the blocks, and the product of a frame's change with
+    every shadow, on every frame that changed, is then half as long."""
 
     centre: Array
     directions: Array
     by_block: npt.NDArray[np.float32]
     sums: Array
+    sparse: csr_array
 
     @staticmethod
     def positions(plane: tuple[Array, float], centre: Array, radius: float, count: int) -> Array:
@@ -158,7 +162,8 @@ class DirectionBank:
         directions = rays / np.linalg.norm(rays, axis=1)[:, None]
         by_block = np.ascontiguousarray(block_shadows(visibility, pool))
         sums = np.stack([by_block.sum(axis=0, dtype=np.float64), _squares(by_block)])
-        return cls(np.asarray(centre, np.float64), directions, by_block, sums)
+        sparse = csr_array(by_block.T)
+        return cls(np.asarray(centre, np.float64), directions, by_block, sums, sparse)
 
 
 def block_shadows(
@@ -306,7 +311,7 @@ class Discovery:
         degrees leaves a crescent of new shadow beside one of old shadow lit, which the new
         shadow alone correlates with poorly."""
         old, old_sum, old_squares = _known_shadows(lit, known)
-        products = np.vstack([change[None], old.T]) @ self.bank.by_block  # (1 + K, D)
+        products = (self.bank.sparse @ np.vstack([change[None], old.T]).T).T  # (1 + K, D)
         n = float(known.sum())
         d_sum, d_squares = float(change.sum()), float(np.square(change, dtype=np.float64).sum())
         old_change = (old.T @ change).astype(np.float64)[:, None]
