@@ -270,6 +270,7 @@ class LightEstimator:
                 context=self.renderer.ctx,
             )
         aim = self.aim_renderer
+        aim.render(self.bank.positions[:1])  # its own shaders, compiled here too
 
         def shadows(at: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:
             return block_shadows(self._render(at, renderer=aim), aim_blocks.mean_of_maps)
