@@ -251,6 +251,8 @@ class LightEstimator:
         # not in the frame of the first jump.
         self.renderer.render(self.bank.positions[:1])
 
+        if not config.aim_degrees:
+            return Discovery(bank, self.search_blocks.then(blocks), config)
         aim_pool = max(1, config.block // 2)
         aim_level = block_pooling(self.pooling.mask, aim_pool)
         aim_blocks = block_pooling(aim_level.mask, config.block // aim_pool)

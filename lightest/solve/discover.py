@@ -88,7 +88,10 @@ class DiscoverConfig:
     the distance it keeps over ``aim_count`` directions within each of ``aim_degrees`` in
     turn, each about the best of the last (the bank's first): at five of the tuning side's
     worst jumps (lamps 1.2-2.9 m from the centre), the bank's direction was 3.8-7.4 degrees
-    off, the aimed one 1.4-4.5 (wider caps, three of them, did no better). ``enabled``:
+    off, the aimed one 1.4-4.5 (wider caps, three of them, did no better). Off (no caps) by
+    default: the caps cost a jump's frame 2.4 ms, and on the motion bench `serve`'s p99
+    rose 23-25 -> 29-34 ms while its jumps' first estimates did not improve (docs/tuning.md).
+    ``enabled``:
     off, a jumped light keeps its old position, or goes unreported, until the solver has
     seen the jump."""
 
@@ -108,7 +111,7 @@ class DiscoverConfig:
     distance_steps: int = 25
     distance_pixels: int = 1024
     distance_better: float = 0.99
-    aim_degrees: tuple[float, ...] = (8.0, 2.5)
+    aim_degrees: tuple[float, ...] = ()
     aim_count: int = 12
     enabled: bool = True
 

@@ -11,6 +11,7 @@ import pytest
 from lightest.pipeline import EstimatorConfig, open_live, open_replay
 from lightest.pipeline.estimator import LightEstimator
 from lightest.solve.align import lateral_axes
+from lightest.solve.discover import DiscoverConfig
 from lightest.solve.follow import FollowConfig, placed
 from lightest.solve.state import TrackedLight
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
@@ -84,6 +85,19 @@ def test_a_jumped_light_is_found_in_its_new_direction(jump: dict[str, Any]) -> N
     # The bank's directions lie about 2 degrees apart (4096 over the sky above the plane):
     # within two of them.
     assert _angle(found.direction, ray) < 4.0 < 10.0 < _angle(found.direction, old)
+
+
+def test_the_aims_shadows_are_the_banks_blocks(jump: dict[str, Any]) -> None:
+    # Drawn on two by two samples a block, where the bank's are on four by four: the same
+    # blocks, in the same order, the same shadows but for their edges' sampling.
+    estimator, bank = jump["estimator"], jump["discovery"].bank
+    aiming = estimator.discovery(DiscoverConfig(aim_degrees=(8.0, 2.5)))
+    radius = float(np.median(np.linalg.norm(estimator.bank.positions - bank.centre, axis=1)))
+    picked = np.arange(0, len(bank.directions), 512)
+    drawn = aiming.shadows(bank.centre + radius * bank.directions[picked])
+    assert drawn.shape == bank.by_block[:, picked].shape
+    assert np.abs(drawn - bank.by_block[:, picked]).mean() < 0.02
+    assert np.corrcoef(drawn.ravel(), bank.by_block[:, picked].ravel())[0, 1] > 0.95
 
 
 def test_a_coarse_direction_is_placed_on_the_frames_shadow_edges(jump: dict[str, Any]) -> None:

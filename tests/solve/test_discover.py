@@ -271,7 +271,7 @@ def test_a_jumped_light_is_aimed_at_the_distance_it_keeps() -> None:
     visibility = 1.0 - _ball_shadow(2.0 * directions).T
     bank = DirectionBank.of_visibility(2.0 * directions, visibility, lambda maps: maps, np.zeros(3))
     pooling = BlockPooling(np.ones((SIDE, SIDE), bool), np.arange(SIDE * SIDE)[:, None])
-    discovery = Discovery(bank, pooling, DiscoverConfig(), _ball_shadow)
+    discovery = Discovery(bank, pooling, DiscoverConfig(aim_degrees=(8.0, 2.5)), _ball_shadow)
     rng = np.random.default_rng(8)
     was, went = 1.0 * _sky(55, 20), 1.0 * _sky(50, 160)
 
