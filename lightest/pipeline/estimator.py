@@ -222,9 +222,10 @@ class LightEstimator:
     def discovery(self, config: DiscoverConfig | None = None) -> Discovery:
         """The frame path's bank of directions (:mod:`lightest.solve.discover`) at the
         candidates' median distance, its shadows rendered on the search level's samples
-        when there is one (several times cheaper), from the cache when present. Those that
-        aim a light found are drawn on two by two samples a block (a dozen in 0.3 ms on
-        llvmpipe, against 1.3 ms on the search level's four by four)."""
+        when there is one (several times cheaper), from the cache when present. Where the
+        config aims a light found, its shadows are drawn on two by two samples a block (13
+        maps and their block means in 1.2 ms on llvmpipe, about 2 ms on the search level's
+        four by four)."""
         config = DiscoverConfig() if config is None else config
         renderer = self.search_renderer or self.renderer
         blocks = block_pooling(

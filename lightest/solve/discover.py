@@ -24,9 +24,10 @@ had, unless the frame's shading fits better with it elsewhere along its new ray
 distance), until the solver's answer gives a better one. A shadow is cast from the
 occluders, not from the scene centre the bank's directions are taken from: a lamp nearer
 or farther than the bank's radius casts it from another direction, degrees off at a
-table's scale, so the light is aimed at the distance it keeps over a few dozen directions
-about the bank's, drawn on the frame path (:meth:`Discovery.aimed`). Across the ray, where
-those lie a degree apart, the frame path then places it on its new shadow's edges
+table's scale, so the light can be aimed at the distance it keeps over a few dozen
+directions about the bank's, drawn on the frame path (:meth:`Discovery.aimed`; off by
+default, see :class:`DiscoverConfig`). Across the ray, where a degree or two is
+centimetres at a lamp's distance, the frame path then places it on its new shadow's edges
 (:func:`~lightest.solve.follow.placed`).
 """
 
