@@ -390,8 +390,10 @@ class Discovery:
         distance the same shadow is cast from another direction."""
         centre, config = self.bank.centre, self.config
         distance = float(np.linalg.norm(old - centre))
+        if self.shadows is None or not config.aim_degrees:
+            return centre + distance * direction
         darkened = self._darkened(ratio, before)
-        if self.shadows is None or darkened is None:
+        if darkened is None:
             return centre + distance * direction
         known, _, change, _ = darkened
         n = float(known.sum())
@@ -402,8 +404,7 @@ class Discovery:
             moved = self.shadows(centre + distance * near)
             if shadow is not None:
                 moved = moved - shadow[:, None]
-            moved = np.where(known[:, None], moved, np.float32(0.0))
-            sums, squares = moved.sum(axis=0, dtype=np.float64), _squares(moved)
+            moved, sums, squares = _on_known(moved, known)
             r = pearson(sums, change @ moved, squares, n, d_sum, d_squares)
             best = near[int(np.argmax(r))]
         return centre + distance * best
@@ -483,8 +484,16 @@ def _known_shadows(
 ) -> tuple[npt.NDArray[np.float32], Array, Array]:
     """The (B, K) shadows of K lights of block visibility ``lit`` on the ``known`` blocks
     (0 elsewhere), and each one's sum and sum of squares (K,) there."""
-    shadows = np.where(known[:, None], 1.0 - lit, 0.0).astype(np.float32)
-    return shadows, shadows.sum(axis=0, dtype=np.float64), _squares(shadows)
+    return _on_known(1.0 - lit, known)
+
+
+def _on_known(
+    shadows: npt.NDArray[np.floating], known: npt.NDArray[np.bool_]
+) -> tuple[npt.NDArray[np.float32], Array, Array]:
+    """(B, K) ``shadows`` on the ``known`` blocks (0 elsewhere), and each column's sum and
+    sum of squares (K,) there."""
+    on = np.where(known[:, None], shadows, 0.0).astype(np.float32)
+    return on, on.sum(axis=0, dtype=np.float64), _squares(on)
 
 
 def _left(
