@@ -82,6 +82,14 @@ T = TypeVar("T")
 #: CPU renderer it solved every second or third frame, where running each refinement to its
 #: end left the lights 5-20 frames behind.
 LIVE_BUDGET = 6
+#: Milliseconds into a ``serve`` frame by which its optional refinements end (a re-step of
+#: a light's edges, a jump's placement on its edges, its shading's distance; one that
+#: would not is not started, :class:`~lightest.solve.follow.Resteps`): the frame's budget
+#: of 33 ms less its intensities after them (3-5 ms on a 2-core CPU renderer).
+REFINED_BY_MS = 28.0
+#: Seconds a jump's shading distance takes on a 2-core CPU renderer (its fit and its map
+#: rendered there; 3 ms at the median, 5-6 at p90): what it asks of a frame's deadline.
+SHADING_DISTANCE_S = 0.004
 #: Fewest changes of a still light's edges' bias between answers that tell its edges' noise
 #: (one or two may be a move the answers had not seen).
 MIN_NOISE_ANSWERS = 3
@@ -350,9 +358,13 @@ class LiveEstimator:
     :func:`open_live`), each frame's change from the last is searched for a light that
     jumped (:mod:`lightest.solve.discover`), which is reported in its new direction, or
     one the answers dropped that came back on, reported where it was, until the solver
-    answers for that frame or a later one. Each estimate's ``timing_ms`` has
-    ``ratio``, the frame path's stages, ``wait`` (handing the frame to the solver, and
-    waiting for it), with the follow ``follow`` and with a discovery ``discover``.
+    answers for that frame or a later one. ``refined_by_ms``: how far into a frame its
+    optional refinements (an edge re-step, a found light's placement and shading distance)
+    must end, a later frame placing what one left (:func:`open_live` sets
+    :data:`REFINED_BY_MS` without a lag); None: no deadline, the same work run to run.
+    Each estimate's ``timing_ms`` has ``ratio``, the frame path's stages, ``wait``
+    (handing the frame to the solver, and waiting for it), with the follow ``follow`` and
+    with a discovery ``discover``.
     :attr:`solved_frame`: the frame whose solution the last estimate's lights come from;
     :attr:`waited`: whether the last estimate waited for the solver's whole solve.
     """
@@ -366,6 +378,7 @@ class LiveEstimator:
         predict: PredictConfig | None = None,
         follow: FollowConfig | None = None,
         discovery: Discovery | None = None,
+        refined_by_ms: float | None = None,
     ) -> None:
         if lag is not None and lag < 1:
             msg = f"a lag of {lag} frames: it must be at least 1"
@@ -390,9 +403,13 @@ class LiveEstimator:
         self._bias_changes: dict[int, list[float]] = {}
         self._zones: dict[int, float] = {}
         self.discovery = discovery
+        self.refined_by_ms = refined_by_ms
         # Lights that jumped or came back on, found here: by id, the frame they were found
         # in and the light; and those the answers dropped, by id, since which answer's frame.
         self._found: dict[int, tuple[int, TrackedLight]] = {}
+        # Those of them left unplaced, past their frame's deadline: by id, whether their
+        # distance is to be taken from the shading (a jump's; a lost light keeps its own).
+        self._unplaced: dict[int, bool] = {}
         self._gone: dict[int, tuple[int, TrackedLight]] = {}
         # The solver's ids of lights it took for new where the frame path had found one
         # that jumped, to the ids they are reported under; and every id it answered with
@@ -425,10 +442,16 @@ class LiveEstimator:
         wait_ms = 1e3 * (time.perf_counter() - start) - ratio_ms
         lights = self._current(frame.timestamp)
         solver = self.estimator.solver
+        # This frame's, the finds' and the follow's, and the time they have.
+        refined_by = self.refined_by_ms
+        deadline = None if refined_by is None else start + refined_by / 1e3
+        resteps = Resteps(self.follow.resteps, deadline)
+        found_at = time.perf_counter()
+        if self.discovery is not None and self._rediscovered(ratios, lights, frame.index, resteps):
+            lights = self._with_found(lights)
         followed_at = time.perf_counter()
-        resteps = Resteps(self.follow.resteps)  # this frame's, the follow's and the finds'
-        carried = lights
         if self.follow.enabled:
+            carried = lights
             lights = follow(
                 solver,
                 self._lights or [],
@@ -445,11 +468,8 @@ class LiveEstimator:
             )
             moved = (x.id for x, y in zip(carried, lights, strict=True) if x is not y)
             self._moved |= dict.fromkeys(moved, frame.index)
-        found_at = time.perf_counter()
-        if self.discovery is not None and self._rediscovered(
-            ratios, _with_maps_of(lights, carried), frame.index, resteps
-        ):
-            lights = self._with_found(lights)
+        if self._unplaced:
+            lights = self._placed_late(lights, ratios, resteps)
         relit_at = time.perf_counter()
         estimate = solver.relight(ratios, lights, frame=frame.index, timestamp=frame.timestamp)
         # Those not reported were faint, or their shadow lit (out).
@@ -457,9 +477,9 @@ class LiveEstimator:
         self._shares |= {x.id: x.intensity for x in estimate.lights}
         timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
         if self.follow.enabled:
-            timing["follow"] = 1e3 * (found_at - followed_at)
+            timing["follow"] = 1e3 * (relit_at - followed_at)
         if self.discovery is not None:
-            timing["discover"] = 1e3 * (relit_at - found_at)
+            timing["discover"] = 1e3 * (followed_at - found_at)
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return dataclasses.replace(estimate, timing_ms=timing)
 
@@ -471,6 +491,7 @@ class LiveEstimator:
         self._velocity, self._steady, self._edges, self._built = {}, {}, {}, {}
         self._rest, self._moved, self._bias_changes, self._zones = {}, {}, {}, {}
         self._found, self._gone, self._blocks, self._lit, self._shares = {}, {}, None, None, {}
+        self._unplaced = {}
         self._aliases, self._solver_ids = {}, set()
         self._count = 0
         self.solved_frame = -1
@@ -508,6 +529,7 @@ class LiveEstimator:
             for light_id, (seen, found) in self._found.items()
             if solved.frame < seen
         }
+        self._unplaced = {i: v for i, v in self._unplaced.items() if i in self._found}
 
     def _aliased(self, solved: Solved) -> Solved:
         """``solved`` with its lights under the ids they are reported by. A lamp that jumped
@@ -603,7 +625,11 @@ class LiveEstimator:
         """Whether a light jumped since the last frame, or came back on, or one the answers
         lost casts a shadow again (:mod:`lightest.solve.discover`): it is then where the
         frame's change puts it, or where it was, until the solver answers for this frame
-        (placed on its shadow's edges with what is left of the frame's ``resteps``)."""
+        (placed on its shadow's edges with the frame's ``resteps``). Asked before the
+        follow, of ``lights`` where the answers and their velocities put them: on a jump's
+        frame the follow spends the frame's time on edges the lamp has left (7-9 ms, a
+        render and a re-step, at tuned 101-3's jump home), which the frame's deadline then
+        takes from the jump's placement."""
         assert self.discovery is not None
         ratio = self.discovery.blocks(ratios.delta)
         before, self._blocks = self._blocks, ratio
@@ -631,12 +657,61 @@ class LiveEstimator:
         shadow = 1.0 - self._lit[1][:, jump.light]
         old = lights[jump.light].position
         coarse = self.discovery.aimed(jump.direction, old, ratio, before, shadow)
-        placement = self._placed(lights, jump.light, coarse, ratios.delta, resteps)
-        light = self._at_shading_distance(lights, jump.light, placement, ratios)
+        light = self._refined(lights, jump.light, coarse, ratios.delta, resteps, ratios)
         self._found[light.id] = (frame, light)
         self._rest.pop(light.id, None)  # its bias where it was
-        log.debug("frame %d: light %d jumped to %s", frame, light.id, np.round(light.position, 3))
+        late = " (past the frame's deadline: not placed)" if light.id in self._unplaced else ""
+        at = np.round(light.position, 3)
+        log.debug("frame %d: light %d jumped to %s%s", frame, light.id, at, late)
         return True
+
+    def _refined(
+        self,
+        lights: list[TrackedLight],
+        k: int,
+        coarse: npt.NDArray[np.float64],
+        delta: npt.NDArray[np.float32],
+        resteps: Resteps,
+        shading: FrameRatios | None = None,
+    ) -> TrackedLight:
+        """The ``k``-th of ``lights`` found anew at ``coarse``: placed on its shadow's edges
+        on ``delta``, then, with the frame's ratios (``shading``), at the distance their
+        shading puts it, its map rendered there. A frame past its deadline (``resteps``)
+        leaves it at ``coarse`` and keeps it for a later frame to place
+        (:meth:`_placed_late`)."""
+        in_time = resteps.in_time()
+        placement = self._placed(lights, k, coarse, delta, resteps)
+        if shading is not None:
+            light = self._at_shading_distance(lights, k, placement, shading, resteps)
+        else:
+            at = placement.position
+            light = TrackedLight(
+                lights[k].id, at, at, placement.visibility(self.estimator.solver, at)
+            )
+        if in_time:
+            self._unplaced.pop(light.id, None)
+        else:
+            self._unplaced[light.id] = shading is not None
+        return light
+
+    def _placed_late(
+        self, lights: list[TrackedLight], ratios: FrameRatios, resteps: Resteps
+    ) -> list[TrackedLight]:
+        """``lights`` with those an earlier frame found but left unplaced, past its deadline,
+        placed on this frame's edges while it has time (:meth:`_refined`): the refinement
+        spread over the frames after, until the solver answers for the one it was found in.
+        """
+        out = list(lights)
+        for k, light in enumerate(lights):
+            if light.id not in self._unplaced or not resteps.in_time():
+                continue
+            shading = ratios if self._unplaced[light.id] else None
+            out[k] = self._refined(out, k, light.position, ratios.delta, resteps, shading)
+            seen, _ = self._found[light.id]
+            self._found[light.id] = (seen, out[k])
+            at = np.round(out[k].position, 3)
+            log.debug("light %d, found in frame %d, placed at %s", light.id, seen, at)
+        return out
 
     def _placed(
         self,
@@ -652,18 +727,25 @@ class LiveEstimator:
         return placed(solver, lights, k, position, delta, follow, shares, resteps)
 
     def _at_shading_distance(
-        self, lights: list[TrackedLight], k: int, placement: Placement, ratios: FrameRatios
+        self,
+        lights: list[TrackedLight],
+        k: int,
+        placement: Placement,
+        ratios: FrameRatios,
+        resteps: Resteps,
     ) -> TrackedLight:
         """The ``k``-th of ``lights``, placed where it jumped, at the distance the frame's
         shading puts it along its ray (:func:`~lightest.solve.discover.shading_distance`),
-        its map rendered there; where it was placed without shading."""
+        its map rendered there; where it was placed without shading, or past the frame's
+        deadline (``resteps``)."""
         assert self.discovery is not None
         solver = self.estimator.solver
         centre = solver.centre
         at = placement.position
         light = TrackedLight(lights[k].id, at, at, placement.visibility(solver, at))
         if (
-            ratios.shading is None
+            not resteps.in_time(SHADING_DISTANCE_S)
+            or ratios.shading is None
             or solver.falloff is None
             or centre is None
             or solver.render is None
@@ -709,9 +791,7 @@ class LiveEstimator:
             return False
         _, lost = max(gone, key=lambda item: item[0])
         coarse = self.discovery.aimed(direction, lost.position, *blocks)
-        placement = self._placed([*lights, lost], len(lights), coarse, delta, resteps)
-        at = placement.position
-        light = TrackedLight(lost.id, at, at, placement.visibility(self.estimator.solver, at))
+        light = self._refined([*lights, lost], len(lights), coarse, delta, resteps)
         self._found[light.id] = (frame, light)
         log.debug(
             "frame %d: light %d, lost, found at %s", frame, light.id, np.round(light.position, 3)
@@ -736,20 +816,9 @@ class LiveEstimator:
         if back is None:
             return False
         self._found[gone[back].id] = (frame, gone[back])
+        self._unplaced.pop(gone[back].id, None)  # where it was
         log.debug("frame %d: light %d came back on", frame, gone[back].id)
         return True
-
-
-def _with_maps_of(lights: list[TrackedLight], held: list[TrackedLight]) -> list[TrackedLight]:
-    """``lights`` with the maps of ``held`` (the same lights before the follow): the jump
-    test compares the frame with the last, whose change is of the maps held then, not of
-    those a moving light's edges were built with on this frame (for its intensities)."""
-    return [
-        x
-        if x.fitted is y.fitted
-        else dataclasses.replace(x, fitted=y.fitted, visibility=y.visibility)
-        for x, y in zip(lights, held, strict=True)
-    ]
 
 
 @contextlib.contextmanager
@@ -768,7 +837,8 @@ def open_live(
     closed on the way out. ``predict``, ``follow`` and ``discover``: options of the frame
     path's prediction, follow and discovery (all on by default),
     :mod:`lightest.solve.predict`, :mod:`lightest.solve.follow` and
-    :mod:`lightest.solve.discover`."""
+    :mod:`lightest.solve.discover`. Without a ``lag``, each frame's optional refinements
+    end :data:`REFINED_BY_MS` into it (:class:`LiveEstimator`)."""
     discover = DiscoverConfig() if discover is None else discover
     with (
         LightEstimator(scene, intrinsics, config=config) as estimator,
@@ -776,7 +846,13 @@ def open_live(
     ):
         discovery = estimator.discovery(discover) if discover.enabled else None
         live = LiveEstimator(
-            estimator, background, lag=lag, predict=predict, follow=follow, discovery=discovery
+            estimator,
+            background,
+            lag=lag,
+            predict=predict,
+            follow=follow,
+            discovery=discovery,
+            refined_by_ms=REFINED_BY_MS if lag is None else None,
         )
         with _set_up_frozen():
             yield live

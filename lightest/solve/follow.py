@@ -24,6 +24,7 @@ frame path keeps.
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -95,16 +96,32 @@ class FollowConfig:
         return dataclasses.replace(base, offset=self.offset, max_step=self.max_step)
 
 
+#: Seconds an edge model and its step take on a 2-core CPU renderer (three maps rendered,
+#: their distance transforms; 6 ms at the median and 8 at p90 over the jumps of three
+#: recordings): what a re-step or a jump's placement asks of a frame's deadline.
+EDGE_MODEL_S = 0.007
+
+
 @dataclass
 class Resteps:
     """What is ``left`` of a frame's :attr:`FollowConfig.resteps`: each is a render (an
-    edge model, 6-8 ms on a CPU renderer), and a jump's frame may ask for several."""
+    edge model, 6-8 ms on a CPU renderer), and a jump's frame may ask for several. With a
+    ``deadline`` (a :func:`time.perf_counter` time), none is started that would end past
+    it, nor a jump's other refinements that ask :meth:`in_time`: a frame that got little
+    of the CPU still ends within its budget, its lights less refined (``lightest serve``;
+    without one, a run's work is the same run to run)."""
 
     left: int
+    deadline: float | None = None
+
+    def in_time(self, cost: float = EDGE_MODEL_S) -> bool:
+        """Whether work of ``cost`` seconds started now ends by the deadline (always,
+        without one)."""
+        return self.deadline is None or time.perf_counter() + cost <= self.deadline
 
     def take(self) -> bool:
-        """Whether one is left, taking it."""
-        if self.left <= 0:
+        """Whether one is left, and time for it, taking it."""
+        if self.left <= 0 or not self.in_time():
             return False
         self.left -= 1
         return True
@@ -331,17 +348,17 @@ def placed(
     onto the (N,) ``delta``'s where the others cast none (``shares``: the last frame's, by
     id; ``resteps``: what is left of the frame's, see :func:`_aligned`): a bank's
     directions are degrees apart, centimetres at the lamps' distances, which edges
-    resolve. Its map is left to :meth:`Placement.visibility`, as the caller may move it
-    along its ray first."""
+    resolve. Past the frame's deadline (``resteps``) it stays at ``position``. Its map is
+    left to :meth:`Placement.visibility`, as the caller may move it along its ray first."""
     assert solver.render is not None
-    if not config.enabled or solver.grid is None:
+    resteps = Resteps(config.resteps) if resteps is None else resteps
+    if not config.enabled or solver.grid is None or not resteps.in_time():
         own = solver.render(position[None])[0].astype(np.float32)
         return Placement(position, own, position)
     align = config.align(solver.config.align)
     model = _edge_model(solver, position, align)
     assert model.own is not None
     regions = solver.regions(lights, k, solver.casting(lights, delta, shares))
-    resteps = Resteps(config.resteps) if resteps is None else resteps
     aligned = _aligned(solver, model, position, delta, regions, align, config, resteps)
     if aligned is None:
         return Placement(position, model.own, position)

@@ -3,6 +3,7 @@ went, and that neither a static frame nor a light moving on between frames is a 
 
 from __future__ import annotations
 
+import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -12,7 +13,7 @@ from lightest.pipeline import EstimatorConfig, open_live, open_replay
 from lightest.pipeline.estimator import LightEstimator
 from lightest.solve.align import lateral_axes
 from lightest.solve.discover import DiscoverConfig
-from lightest.solve.follow import FollowConfig, placed
+from lightest.solve.follow import FollowConfig, Resteps, placed
 from lightest.solve.state import TrackedLight
 from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 
@@ -123,6 +124,29 @@ def test_a_coarse_direction_is_placed_on_the_frames_shadow_edges(jump: dict[str,
         assert np.array_equal(placement.near, near)
 
 
+def test_past_its_frames_deadline_a_coarse_direction_is_not_placed(jump: dict[str, Any]) -> None:
+    # A frame that got little of the CPU (serve's deadline passed) starts no placement: the
+    # light stays where the bank put it, with its map there, and the re-step is left.
+    truth, solver = jump["truth"], jump["estimator"].solver
+    home = next(s for s in truth.segments if s.name == "switch").start
+    position = np.asarray(truth.frames[home].lights[0].position, dtype=np.float64)
+    old = np.asarray(truth.frames[home - 1].lights[0].position, dtype=np.float64)
+    lights = [TrackedLight(0, old, old, solver.render(old[None])[0].astype(np.float32))]
+    delta = jump["estimator"].sample_ratios(jump["frames"][home].color).delta
+    off = np.radians(3.0) * np.linalg.norm(position - solver.centre)
+    coarse = position + off * lateral_axes(position, solver.centre)[0]
+    late = Resteps(1, deadline=time.perf_counter())
+    placement = placed(solver, lights, 0, coarse, delta, FollowConfig(), resteps=late)
+    np.testing.assert_array_equal(placement.position, coarse)
+    own = solver.render(coarse[None])[0].astype(np.float32)
+    assert np.array_equal(placement.visibility(solver, coarse), own)
+    assert late.left == 1
+    # With time left, the same call places it.
+    in_time = Resteps(1, deadline=time.perf_counter() + 600.0)
+    placement = placed(solver, lights, 0, coarse, delta, FollowConfig(), resteps=in_time)
+    assert np.linalg.norm(placement.position - position) < 0.5 * off
+
+
 def test_a_static_frame_and_a_light_moving_on_start_no_jump(jump: dict[str, Any]) -> None:
     truth, discovery = jump["truth"], jump["discovery"]
     static = next(s for s in truth.segments if s.name == "static")
@@ -145,6 +169,45 @@ def test_the_frame_path_reports_a_jump_in_its_own_frame(jump: dict[str, Any]) ->
     errors = [np.linalg.norm(light.position - position) for light in estimates[-1].lights]
     assert jumped > 0.3
     assert min(errors, default=np.inf) < 0.15
+
+
+def test_past_its_deadline_a_frame_reports_a_jump_unplaced_and_the_next_places_it(
+    jump: dict[str, Any],
+) -> None:
+    # A deadline at each frame's start: no placement on the edges, no shading distance.
+    # The frame path finds the moving light jumped once (frame 11 of seed 4): it is
+    # reported in its frame in one of the bank's directions (about 2 degrees apart) at the
+    # distance it had, 16 cm off, where without the deadline a placement moves it off them.
+    # The next frame, with time, places it on its own edges.
+    truth, frames = jump["truth"], jump["frames"]
+    home = next(s for s in truth.segments if s.name == "switch").start
+
+    def error(light: TrackedLight, index: int) -> float:
+        return float(np.linalg.norm(light.position - truth.frames[index].lights[0].position))
+
+    with open_live(*jump["live"], lag=3) as live:
+        live.refined_by_ms = 0.0
+        bank = live.discovery.bank
+        found: tuple[int, TrackedLight] | None = None
+        for index in sorted(frames):
+            if index >= home - 1:
+                break
+            for light in live.estimate(frames[index]).lights:
+                ray = light.position - bank.centre
+                if (bank.directions @ ray).max() > (1.0 - 1e-9) * np.linalg.norm(ray):
+                    found = (index, light)
+            if found is not None:
+                break
+        assert found is not None
+        index, light = found
+        assert error(light, index) < 0.25
+        live.refined_by_ms = None
+        after = {x.id: x for x in live.estimate(frames[index + 1]).lights}
+        assert live.solved_frame < index  # not the solver's answer
+    placed = after[light.id]
+    ray = placed.position - bank.centre
+    assert (bank.directions @ ray).max() < (1.0 - 1e-6) * np.linalg.norm(ray)
+    assert error(placed, index + 1) < 0.5 * error(light, index)
 
 
 #: Two lights, the second switched off for a third of the switch segment (12 frames, as in
