@@ -675,19 +675,17 @@ class LiveEstimator:
         shading: FrameRatios | None = None,
     ) -> TrackedLight:
         """The ``k``-th of ``lights`` found anew at ``coarse``: placed on its shadow's edges
-        on ``delta``, then, with the frame's ratios (``shading``), at the distance their
-        shading puts it, its map rendered there. A frame past its deadline (``resteps``)
-        leaves it at ``coarse`` and keeps it for a later frame to place
-        (:meth:`_placed_late`)."""
-        in_time = resteps.in_time()
-        placement = self._placed(lights, k, coarse, delta, resteps)
+        on ``delta`` (:func:`~lightest.solve.follow.placed`), then, with the frame's ratios
+        (``shading``), at the distance their shading puts it, its map rendered there. A
+        frame past its deadline (``resteps``) leaves it at ``coarse`` and keeps it for a
+        later frame to place (:meth:`_placed_late`)."""
+        solver, in_time = self.estimator.solver, resteps.in_time()
+        placement = placed(solver, lights, k, coarse, delta, self.follow, self._shares, resteps)
         if shading is not None:
             light = self._at_shading_distance(lights, k, placement, shading, resteps)
         else:
             at = placement.position
-            light = TrackedLight(
-                lights[k].id, at, at, placement.visibility(self.estimator.solver, at)
-            )
+            light = TrackedLight(lights[k].id, at, at, placement.visibility(solver, at))
         if in_time:
             self._unplaced.pop(light.id, None)
         else:
@@ -712,19 +710,6 @@ class LiveEstimator:
             at = np.round(out[k].position, 3)
             log.debug("light %d, found in frame %d, placed at %s", light.id, seen, at)
         return out
-
-    def _placed(
-        self,
-        lights: list[TrackedLight],
-        k: int,
-        position: npt.NDArray[np.float64],
-        delta: npt.NDArray[np.float32],
-        resteps: Resteps,
-    ) -> Placement:
-        """The ``k``-th of ``lights`` found anew near ``position``: on its shadow's edges on
-        ``delta`` (:func:`~lightest.solve.follow.placed`)."""
-        solver, follow, shares = self.estimator.solver, self.follow, self._shares
-        return placed(solver, lights, k, position, delta, follow, shares, resteps)
 
     def _at_shading_distance(
         self,

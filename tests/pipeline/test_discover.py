@@ -101,16 +101,23 @@ def test_the_aims_shadows_are_the_banks_blocks(jump: dict[str, Any]) -> None:
     assert np.corrcoef(drawn.ravel(), bank.by_block[:, picked].ravel())[0, 1] > 0.95
 
 
-def test_a_coarse_direction_is_placed_on_the_frames_shadow_edges(jump: dict[str, Any]) -> None:
-    # A bank's direction is a degree or two off the light's, and its shadow maps are at
-    # the bank's radius: 3 degrees off, each way across the ray, the edges' step more than
-    # halves the error (on this scene, to 1-3 cm).
+def _jump_home(jump: dict[str, Any]) -> tuple[Any, np.ndarray, list[TrackedLight], np.ndarray]:
+    """The solver, where the light jumped home to, the light where it was the frame before
+    (a track of id 0), and the ratio map of the jump's frame."""
     truth, solver = jump["truth"], jump["estimator"].solver
     home = next(s for s in truth.segments if s.name == "switch").start
     position = np.asarray(truth.frames[home].lights[0].position, dtype=np.float64)
     old = np.asarray(truth.frames[home - 1].lights[0].position, dtype=np.float64)
     lights = [TrackedLight(0, old, old, solver.render(old[None])[0].astype(np.float32))]
     delta = jump["estimator"].sample_ratios(jump["frames"][home].color).delta
+    return solver, position, lights, delta
+
+
+def test_a_coarse_direction_is_placed_on_the_frames_shadow_edges(jump: dict[str, Any]) -> None:
+    # A bank's direction is a degree or two off the light's, and its shadow maps are at
+    # the bank's radius: 3 degrees off, each way across the ray, the edges' step more than
+    # halves the error (on this scene, to 1-3 cm).
+    solver, position, lights, delta = _jump_home(jump)
     off = np.radians(3.0) * np.linalg.norm(position - solver.centre)
     for axis in (*lateral_axes(position, solver.centre), *-lateral_axes(position, solver.centre)):
         coarse = position + off * axis
@@ -127,12 +134,7 @@ def test_a_coarse_direction_is_placed_on_the_frames_shadow_edges(jump: dict[str,
 def test_past_its_frames_deadline_a_coarse_direction_is_not_placed(jump: dict[str, Any]) -> None:
     # A frame that got little of the CPU (serve's deadline passed) starts no placement: the
     # light stays where the bank put it, with its map there, and the re-step is left.
-    truth, solver = jump["truth"], jump["estimator"].solver
-    home = next(s for s in truth.segments if s.name == "switch").start
-    position = np.asarray(truth.frames[home].lights[0].position, dtype=np.float64)
-    old = np.asarray(truth.frames[home - 1].lights[0].position, dtype=np.float64)
-    lights = [TrackedLight(0, old, old, solver.render(old[None])[0].astype(np.float32))]
-    delta = jump["estimator"].sample_ratios(jump["frames"][home].color).delta
+    solver, position, lights, delta = _jump_home(jump)
     off = np.radians(3.0) * np.linalg.norm(position - solver.centre)
     coarse = position + off * lateral_axes(position, solver.centre)[0]
     late = Resteps(1, deadline=time.perf_counter())
