@@ -468,6 +468,7 @@ class LiveEstimator:
             )
             moved = (x.id for x, y in zip(carried, lights, strict=True) if x is not y)
             self._moved |= dict.fromkeys(moved, frame.index)
+        placed_at = time.perf_counter()
         if self._unplaced:
             lights = self._placed_late(lights, ratios, resteps)
         relit_at = time.perf_counter()
@@ -477,9 +478,9 @@ class LiveEstimator:
         self._shares |= {x.id: x.intensity for x in estimate.lights}
         timing = {"ratio": ratio_ms, "wait": wait_ms, **estimate.timing_ms}
         if self.follow.enabled:
-            timing["follow"] = 1e3 * (relit_at - followed_at)
-        if self.discovery is not None:
-            timing["discover"] = 1e3 * (followed_at - found_at)
+            timing["follow"] = 1e3 * (placed_at - followed_at)
+        if self.discovery is not None:  # the finds, and those left unplaced placed now
+            timing["discover"] = 1e3 * (followed_at - found_at + relit_at - placed_at)
         timing["total"] = 1e3 * (time.perf_counter() - start)
         return dataclasses.replace(estimate, timing_ms=timing)
 
