@@ -680,17 +680,17 @@ class LiveEstimator:
         (``shading``), at the distance their shading puts it, its map rendered there. A
         frame past its deadline (``resteps``) leaves it at ``coarse`` and keeps it for a
         later frame to place (:meth:`_placed_late`)."""
-        solver, in_time = self.estimator.solver, resteps.in_time()
+        solver = self.estimator.solver
         placement = placed(solver, lights, k, coarse, delta, self.follow, self._shares, resteps)
         if shading is not None:
             light = self._at_shading_distance(lights, k, placement, shading, resteps)
         else:
             at = placement.position
             light = TrackedLight(lights[k].id, at, at, placement.visibility(solver, at))
-        if in_time:
-            self._unplaced.pop(light.id, None)
-        else:
+        if placement.late:
             self._unplaced[light.id] = shading is not None
+        else:
+            self._unplaced.pop(light.id, None)
         return light
 
     def _placed_late(

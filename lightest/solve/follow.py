@@ -323,6 +323,7 @@ class Placement(NamedTuple):
     position: Array
     near: npt.NDArray[np.float32]
     near_at: Array
+    late: bool = False  # not placed: the frame was past its deadline
 
     def visibility(self, solver: LightSolver, position: Array) -> npt.NDArray[np.float32]:
         """The map of the light at ``position`` (its own, or one along its ray): ``near``
@@ -352,9 +353,10 @@ def placed(
     left to :meth:`Placement.visibility`, as the caller may move it along its ray first."""
     assert solver.render is not None
     resteps = Resteps(config.resteps) if resteps is None else resteps
-    if not config.enabled or solver.grid is None or not resteps.in_time():
+    late = not resteps.in_time()
+    if not config.enabled or solver.grid is None or late:
         own = solver.render(position[None])[0].astype(np.float32)
-        return Placement(position, own, position)
+        return Placement(position, own, position, late)
     align = config.align(solver.config.align)
     model = _edge_model(solver, position, align)
     assert model.own is not None

@@ -140,12 +140,14 @@ def test_past_its_frames_deadline_a_coarse_direction_is_not_placed(jump: dict[st
     late = Resteps(1, deadline=time.perf_counter())
     placement = placed(solver, lights, 0, coarse, delta, FollowConfig(), resteps=late)
     np.testing.assert_array_equal(placement.position, coarse)
+    assert placement.late
     own = solver.render(coarse[None])[0].astype(np.float32)
     assert np.array_equal(placement.visibility(solver, coarse), own)
     assert late.left == 1
     # With time left, the same call places it.
     in_time = Resteps(1, deadline=time.perf_counter() + 600.0)
     placement = placed(solver, lights, 0, coarse, delta, FollowConfig(), resteps=in_time)
+    assert not placement.late
     assert np.linalg.norm(placement.position - position) < 0.5 * off
 
 
