@@ -15,7 +15,13 @@ What they do not ignore is how the frame's lit level, exposure and compression r
 soft shadow's penumbra from frame to frame: on a static light the gains wander by 0.01-0.04
 (sensor noise alone accounts for 0.0005), each wander a refit that moves the light. So a
 gain past ``margin`` is a move only when the same probe gained past it in the frame before
-(a light that moves keeps gaining the same way); past ``sure_margin``, at once.
+(a light that moves keeps gaining the same way); past ``sure_margin``, at once. The
+fitting frame's own wander, as the baseline, would stay in every later frame's gains the
+same way each time, and so pass that test of two frames in a row (held-out 201-1: a still
+lamp's probe gained 0.017 and 0.024 two frames running, and its refit on the budgeted
+solver's search level took it 13 cm off). So the baseline is the mean gain of the fitting
+frame and of the next ``baseline_frames - 1`` frames read without a move: one frame's
+noise, averaged over several.
 """
 
 from __future__ import annotations
@@ -45,7 +51,9 @@ class DriftConfig:
     other lights' shadows the coefficients are taken; ``min_correlation``: the light's own
     coefficient below which its probes say nothing (a light gone out leaves only noise,
     whose ratios read as moves). ``sure_margin``: a gain that is a move in one frame (one
-    past ``margin`` only is when the frame before gained toward the same probe)."""
+    past ``margin`` only is when the frame before gained toward the same probe).
+    ``baseline_frames``: frames whose gains the baseline averages, the fitting frame's
+    first."""
 
     lateral: float = 0.08
     radial: float = 0.25
@@ -53,18 +61,23 @@ class DriftConfig:
     sure_margin: float = 0.05
     clearance: int = 4
     min_correlation: float = 0.15
+    baseline_frames: int = 4
 
 
 class Probes(NamedTuple):
     """Maps a little off a fitted light, kept on the ``pixels`` (U,) any of them or the
     light's own map shadows (elsewhere all are lit and add nothing to the coefficients):
     ``offsets`` (P, 3) m; ``shadows`` (P + 1, U) float32 ``1 - visibility``, the light's own
-    first; ``delta`` (N,) the fitting frame's ratio, NaN where other lights shadowed it."""
+    first; ``delta`` (N,) the fitting frame's ratio, NaN where other lights shadowed it;
+    ``baseline`` (P,): the mean gain of the ``readings`` frames read so far since the fit
+    (the fitting frame's, zero by definition, first)."""
 
     offsets: Array
     pixels: npt.NDArray[np.intp]
     shadows: npt.NDArray[np.float32]
     delta: npt.NDArray[np.float32]
+    baseline: Array
+    readings: int = 1
 
 
 def probe_offsets(
@@ -100,15 +113,19 @@ def make_probes(
     maps = np.asarray(render(np.asarray(position, dtype=np.float64) + offsets))
     shadows = 1.0 - np.concatenate([np.asarray(visibility)[None], maps]).astype(np.float32)
     pixels = np.flatnonzero(shadows.max(axis=0) > 0)
-    return Probes(offsets, pixels, shadows[:, pixels], _only(delta, others_lit))
+    baseline = np.zeros(len(offsets))
+    return Probes(offsets, pixels, shadows[:, pixels], _only(delta, others_lit), baseline)
 
 
 class Drift(NamedTuple):
     """A frame's reading of a light's probes: ``toward`` the probe it moved toward (None:
-    it stays put); ``suspect``: the probe that gained past the margin, for the next frame."""
+    it stays put); ``suspect``: the probe that gained past the margin, for the next frame;
+    ``probes``: the probes with this frame's gains in their baseline, if it still takes
+    them."""
 
     toward: int | None
     suspect: int | None
+    probes: Probes
 
 
 def moved(
@@ -120,9 +137,9 @@ def moved(
     suspect: int | None = None,
 ) -> Drift:
     """Which probe, if any, the light moved toward since the fit: the one that gained most
-    on the light's own map, by more than ``config.sure_margin``, or by more than
-    ``config.margin`` where it was the frame before's ``suspect`` too. ``others_lit`` (N,):
-    where no other light of this frame casts a shadow."""
+    on the light's own map over the probes' baseline, by more than ``config.sure_margin``,
+    or by more than ``config.margin`` where it was the frame before's ``suspect`` too.
+    ``others_lit`` (N,): where no other light of this frame casts a shadow."""
     config = DriftConfig() if config is None else config
     delta = np.asarray(delta, dtype=np.float32)
     # Both frames are compared on the pixels known in both, and lit by the others in this one.
@@ -131,14 +148,18 @@ def moved(
         known &= others_lit
     coefficients = _coefficients(probes, delta, known)
     if coefficients[0] < config.min_correlation:
-        return Drift(None, None)
-    gain = _gains(coefficients) - _gains(_coefficients(probes, probes.delta, known))
+        return Drift(None, None, probes)
+    since_fit = _gains(coefficients) - _gains(_coefficients(probes, probes.delta, known))
+    gain = since_fit - probes.baseline
     best = int(np.argmax(gain))
-    if gain[best] <= config.margin:
-        return Drift(None, None)
-    if gain[best] > config.sure_margin or best == suspect:
-        return Drift(best, None)
-    return Drift(None, best)
+    past = gain[best] > config.margin
+    if past and (gain[best] > config.sure_margin or best == suspect):
+        return Drift(best, None, probes)
+    if probes.readings < config.baseline_frames:
+        readings = probes.readings + 1
+        baseline = probes.baseline + (since_fit - probes.baseline) / readings
+        probes = probes._replace(baseline=baseline, readings=readings)
+    return Drift(None, best if past else None, probes)
 
 
 def _only(delta: npt.ArrayLike, pixels: npt.NDArray[np.bool_] | None) -> npt.NDArray[np.float32]:

@@ -588,12 +588,12 @@ class LightSolver:
             if light.probes is None or not light.settled:
                 continue
             lit = self._lit_by_others(state, chosen, k)
-            toward, suspect = moved(
+            toward, suspect, probes = moved(
                 light.probes, delta, lit, self.config.drift, suspect=light.suspect
             )
             if toward is None:
-                if suspect != light.suspect:
-                    changed.append(dataclasses.replace(light, suspect=suspect))
+                if suspect != light.suspect or probes is not light.probes:
+                    changed.append(dataclasses.replace(light, suspect=suspect, probes=probes))
                 continue
             if self.grid is not None and self.config.align.enabled:
                 changed.append(
