@@ -511,16 +511,25 @@ def _left(
     factor ``balance`` of each other (a shadow moved keeps its area, so the parts it
     left and took are alike). A light switched off lights its shadow up and casts none,
     which the correlation of a move can mistake for another light's: the others' shadows
-    deepen, as their share of the light there is now less."""
+    deepen, as their share of the light there is now less. A new shadow that lies within
+    the old one (a lamp carried nearer and lower, held-out 201-3: 4 blocks inside 10)
+    takes no blocks of its own; then the blocks both shadow must not have lit up past
+    the ``floor``, as all of a shadow does whose light went out."""
     left = alone & (old > 0.5) & (new < 0.5)
     came = alone & (new > 0.5) & (old < 0.5)
+    kept = alone & (new > 0.5) & (old > 0.5)
     rest = alone & (old < 0.5) & (new < 0.5)
-    if not left.any() or not came.any() or not rest.any():
+    if not left.any() or not rest.any() or not (came.any() or kept.any()):
         return False
     # Against the rest's change: a light that went out or came on shifts the exposure.
     shift = float(np.median(change[rest]))
-    lit, darkened = change[left] - shift, shift - change[came]
-    if lit.mean() <= floor or darkened.mean() <= floor:
+    lit = change[left] - shift
+    if lit.mean() <= floor:
+        return False
+    if not came.any():
+        return bool((change[kept] - shift).mean() <= floor)
+    darkened = shift - change[came]
+    if darkened.mean() <= floor:
         return False
     return bool(lit.sum() <= balance * darkened.sum() and darkened.sum() <= balance * lit.sum())
 

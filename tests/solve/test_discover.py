@@ -293,3 +293,25 @@ def test_a_jumped_light_is_aimed_at_the_distance_it_keeps() -> None:
     assert plain.aimed(found.direction, was, after, before, shadow) == pytest.approx(
         found.direction
     )
+
+
+def test_a_light_whose_new_shadow_lies_within_its_old_one_is_found(discovery: Discovery) -> None:
+    # A lamp carried nearer and lower (held-out 201-3): its shadow before was wider than
+    # the bank's (7.5 blocks), the new one lies inside it and takes no blocks of its own;
+    # nearer, the lamp's share of the table grows, and the new shadow is the deeper.
+    rng = np.random.default_rng(6)
+    near = _sky(50, 40)
+    wide = (_distances(A) <= 7.5).astype(np.float32)
+    assert np.all(wide >= _shadow(near))
+    b = _shadow(B)
+    before = (1.0 - 0.4 * wide - 0.3 * b + rng.normal(0, 0.003, SIDE * SIDE)).astype(np.float32)
+    lit = discovery.lit([1.0 - wide, 1.0 - b])
+    after = _frame([(near, 0.5), (B, 0.3)], rng)
+    found = discovery.jumped(after, before, lit, np.stack([A, B]), SHARES)
+    assert found is not None
+    assert found.light == 0
+    assert np.degrees(np.arccos(min(1.0, found.direction @ near))) < 3.5
+    # Gone out, it lights all of its shadow up, the part a new one would keep too.
+    out = _frame([(B, 0.45)], rng)
+    gone = discovery.jumped(out, before, lit, np.stack([A, B]), SHARES)
+    assert gone is None or gone.light != 0
