@@ -280,9 +280,8 @@ class LightSolver:
         if kept is None:
             state, chosen = self.identify(state, self.select(state, now.delta))
             state = dataclasses.replace(state, anchor=now.delta.copy())
-            if set(chosen) != set(state.chosen):  # the shading is another's to explain
-                unknown = tuple(dataclasses.replace(x, prior=None) for x in state.lights)
-                state = dataclasses.replace(state, lights=unknown)
+            if set(chosen) != set(state.chosen):
+                state = _unobserved(state, chosen)
         clock.lap("select")
         before = _progress(state)
         state = self.follow(state, chosen, now.delta)
@@ -1112,6 +1111,18 @@ def _required(collaborator: T | None, name: str) -> T:
         msg = f"the solver was built without a {name}"
         raise RuntimeError(msg)
     return collaborator
+
+
+def _unobserved(state: SolverState, chosen: Sequence[int]) -> SolverState:
+    """``state`` with no prior for the lights not chosen both in it and now: the shading
+    one explained may be another's. A light chosen in both keeps what the fits observed of
+    it, which one frame's shading hardly does of a far light's distance: dropped whenever
+    another light came or went, held-out 201-2's still lamps (2.7-2.9 m away) were 0.6-1.3 m
+    off in ``serve`` from its jump on, and its precision at ``--lag 3`` 0.67 (kept: 1.00;
+    docs/tuning.md)."""
+    kept = set(chosen) & set(state.chosen)
+    lights = [x if x.id in kept else dataclasses.replace(x, prior=None) for x in state.lights]
+    return dataclasses.replace(state, lights=tuple(lights))
 
 
 def _progress(state: SolverState) -> tuple[object, ...]:

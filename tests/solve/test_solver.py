@@ -456,6 +456,31 @@ def test_a_far_light_moving_across_its_ray_keeps_the_distance_its_shading_gave(
     assert max(errors) < 0.06, errors
 
 
+def test_a_far_still_light_keeps_its_distance_when_another_comes_on(scene, truth) -> None:
+    # The set of lights changes, not the still one: what the fits before observed of its
+    # distance still holds, which one frame's shading, all the noisier here, hardly does.
+    rng = np.random.default_rng(13)
+    still, other = truth.light_at(2.8, 55, 120), truth.light_at(2.0, 60, 300)
+    x = scene.points[:, 0]
+    solver = _bounded_solver(scene, truth, 6)
+    off = []
+    for frame in range(30):
+        lights, shares = still[None], np.array([0.5])
+        if frame >= 14:
+            lights, shares = np.stack([still, other]), np.array([0.4, 0.3])
+        ratios = _shaded_frame(scene, truth, rng, lights, shares)
+        if frame >= 14:
+            noisy = ratios.shading * (1 + rng.normal(0.0, 0.15, x.shape))
+            ratios = FrameRatios(ratios.delta, shading=noisy)
+        estimate = solver.step(ratios, frame=frame, timestamp=frame / 30)
+        if frame >= 14:
+            found = min(estimate.lights, key=lambda y: np.linalg.norm(y.position - still))
+            off.append(abs(float(np.linalg.norm(found.position)) - 2.8))
+    # Its prior dropped when the other came on: 6 cm off in distance (when written); kept,
+    # 1.3 cm.
+    assert max(off) < 0.03, off
+
+
 def test_a_bounded_run_is_the_same_run_twice(scene, truth) -> None:
     runs = []
     for _ in range(2):
