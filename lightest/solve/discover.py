@@ -511,10 +511,11 @@ def _left(
     factor ``balance`` of each other (a shadow moved keeps its area, so the parts it
     left and took are alike). A light switched off lights its shadow up and casts none,
     which the correlation of a move can mistake for another light's: the others' shadows
-    deepen, as their share of the light there is now less. A new shadow that lies within
-    the old one (a lamp carried nearer and lower, held-out 201-3: 4 blocks inside 10)
-    takes no blocks of its own; then the blocks both shadow must not have lit up past
-    the ``floor``, as all of a shadow does whose light went out."""
+    deepen, as their share of the light there is now less. A new shadow that lies mostly
+    within the old one (a lamp carried nearer and lower, held-out 201-3: 4 blocks inside
+    10; 201-1: 3 of 4) takes few blocks of its own, or none; then it is a move all the
+    same if the blocks both shadow did not light up past the ``floor``, as all of a
+    shadow does whose light went out."""
     left = alone & (old > 0.5) & (new < 0.5)
     came = alone & (new > 0.5) & (old < 0.5)
     kept = alone & (new > 0.5) & (old > 0.5)
@@ -526,12 +527,12 @@ def _left(
     lit = change[left] - shift
     if lit.mean() <= floor:
         return False
-    if not came.any():
-        return bool((change[kept] - shift).mean() <= floor)
-    darkened = shift - change[came]
-    if darkened.mean() <= floor:
-        return False
-    return bool(lit.sum() <= balance * darkened.sum() and darkened.sum() <= balance * lit.sum())
+    if came.any():
+        darkened = shift - change[came]
+        balanced = lit.sum() <= balance * darkened.sum() and darkened.sum() <= balance * lit.sum()
+        if darkened.mean() > floor and balanced:
+            return True
+    return bool(kept.any() and (change[kept] - shift).mean() <= floor)
 
 
 def _fitted(before: npt.NDArray[np.float32], lit: npt.NDArray[np.float32]) -> Array:

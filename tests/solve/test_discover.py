@@ -295,22 +295,35 @@ def test_a_jumped_light_is_aimed_at_the_distance_it_keeps() -> None:
     )
 
 
-def test_a_light_whose_new_shadow_lies_within_its_old_one_is_found(discovery: Discovery) -> None:
-    # A lamp carried nearer and lower (held-out 201-3): its shadow before was wider than
-    # the bank's (7.5 blocks), the new one lies inside it and takes no blocks of its own;
-    # nearer, the lamp's share of the table grows, and the new shadow is the deeper.
+@pytest.mark.parametrize(
+    ("radius", "azimuth"),
+    [
+        pytest.param(7.5, 40.0, id="all of it inside"),
+        pytest.param(5.0, 42.0, id="two blocks of its own"),
+    ],
+)
+def test_a_light_whose_new_shadow_lies_within_its_old_one_is_found(
+    discovery: Discovery, radius: float, azimuth: float
+) -> None:
+    # A lamp carried nearer and lower (held-out 201-1 and 201-3): its shadow before was
+    # wider than the bank's (``radius`` blocks), the new one lies inside it, all of it or
+    # but for a few blocks, far fewer than the old one left; nearer, the lamp's share of
+    # the table grows, and the new shadow is the deeper. Its penumbra (dark to 3 blocks
+    # out, lit from 5) darkens the blocks of its own by less than its core.
     rng = np.random.default_rng(6)
-    near = _sky(50, 40)
-    wide = (_distances(A) <= 7.5).astype(np.float32)
-    assert np.all(wide >= _shadow(near))
+    near = _sky(50, azimuth)
+    wide = (_distances(A) <= radius).astype(np.float32)
     b = _shadow(B)
-    before = (1.0 - 0.4 * wide - 0.3 * b + rng.normal(0, 0.003, SIDE * SIDE)).astype(np.float32)
+    noise = rng.normal(0, 0.003, (2, SIDE * SIDE))
+    before = (1.0 - 0.4 * wide - 0.3 * b + noise[0]).astype(np.float32)
     lit = discovery.lit([1.0 - wide, 1.0 - b])
-    after = _frame([(near, 0.5), (B, 0.3)], rng)
+    soft = np.clip((5.0 - _distances(near)) / 2.0, 0.0, 1.0)
+    after = (1.0 - 0.5 * soft - 0.3 * b + noise[1]).astype(np.float32)
     found = discovery.jumped(after, before, lit, np.stack([A, B]), SHARES)
     assert found is not None
     assert found.light == 0
-    assert np.degrees(np.arccos(min(1.0, found.direction @ near))) < 3.5
+    # Its nearest on the bank's 3-degree grid, or a neighbour (3.6 degrees on a diagonal).
+    assert np.degrees(np.arccos(min(1.0, found.direction @ near))) < 3.7
     # Gone out, it lights all of its shadow up, the part a new one would keep too.
     out = _frame([(B, 0.45)], rng)
     gone = discovery.jumped(out, before, lit, np.stack([A, B]), SHARES)
