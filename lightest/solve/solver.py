@@ -1117,7 +1117,7 @@ def _unobserved(state: SolverState, chosen: Sequence[int]) -> SolverState:
     """``state`` with no prior for the lights not chosen both in it and now: the shading
     one explained may be another's. A light chosen in both keeps what the fits observed of
     it, which one frame's shading hardly does of a far light's distance: dropped whenever
-    another light came or went, held-out 201-2's still lamps (2.7-2.9 m away) were 0.6-1.3 m
+    another light came or went, held-out 201-2's still lamps (2.7-2.9 m away) were 0.3-1.3 m
     off in ``serve`` from its jump on, and its precision at ``--lag 3`` 0.67 (kept: 1.00;
     docs/tuning.md)."""
     kept = set(chosen) & set(state.chosen)

@@ -19,18 +19,20 @@ from lightest.synth import PRESETS, generate_scene, load_truth, write_synth
 #: The committed recording: two tinted lights (shares 0.45 and 0.26), ambient 0.29.
 DEFAULT = Path(__file__).resolve().parents[2] / "recordings" / "default"
 #: Bounds the default estimator meets on it (precision, recall, intensity and ambient MAE
-#: measured 0.92, 0.92, 0.012, 0.014). The strong light is found in every frame, 2-6 cm off
-#: when still and up to 24 cm while it moves (median 0.070 m). The weak one (share 0.26, 79
-#: degrees up, 3 m away) is lost for four frames of that move and comes out up to 0.49 m too
-#: far: its distance, which the falloff of the shading fixes, follows the 0.2 % smooth
-#: errors the recording's JPEG color leaves, and which way it goes turns on the last bits of
-#: the fit's sums: a median of 0.18 m with OpenBLAS's Zen and Haswell kernels, 0.25 m with
-#: its generic one. So each light has its bound; the median over both, which falls between
-#: the two lights' errors, moved from 0.174 to 0.184 m between kernels.
+#: measured 1.00, 1.00, 0.012, 0.014). The strong light is found in every frame, 2-6 cm off
+#: when still and up to 24 cm while it moves (median 0.062 m). The weak one (share 0.26, 79
+#: degrees up, 3 m away) comes out 0.31-0.35 m too far in every frame: its distance, which
+#: the falloff of the shading fixes, follows the 0.2 % smooth errors the recording's JPEG
+#: color leaves in the first frame's fit, and the fits after it hold it there (what they
+#: observed of it, kept while the other light moves). Which way it goes turns on the last
+#: bits of the fit's sums (OpenBLAS's kernels): up to 0.49 m too far was measured. Until the
+#: priors of lights still chosen were kept across a change of the set, it was lost for four
+#: frames of the other light's move and fitted anew after (median 0.17 m; precision and
+#: recall 0.92). So each light has its bound.
 #: The shares are fitted to the measured shading with a free scale, then made shares of
 #: intensity x color (as luminance shares, the tinted lights' were 0.045 and 0.034 off).
 STRONG_BOUND_M = 0.1
-WEAK_BOUND_M = 0.35
+WEAK_BOUND_M = 0.45
 #: Farthest the strong light is in a static frame.
 STATIC_BOUND_M = 0.18
 PRECISION_BOUND = 0.9
