@@ -520,7 +520,7 @@ def _left(
     came = alone & (new > 0.5) & (old < 0.5)
     kept = alone & (new > 0.5) & (old > 0.5)
     rest = alone & (old < 0.5) & (new < 0.5)
-    if not left.any() or not rest.any() or not (came.any() or kept.any()):
+    if not left.any() or not rest.any():
         return False
     # Against the rest's change: a light that went out or came on shifts the exposure.
     shift = float(np.median(change[rest]))
